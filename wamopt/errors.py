@@ -1,0 +1,97 @@
+"""The exception hierarchy of wamopt.
+
+Every error the package raises derives from :class:`WamoptError`. Errors caused by bad
+input also derive from :class:`ValueError`, so ``except ValueError`` keeps working for
+callers that do not know wamopt. Each error carries the data that explains it
+(``argument``, ``index``, ``value``, ``expected``) as attributes, not only in its message.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from typing import Any
+
+__all__ = [
+    "ConstraintConflictError",
+    "InputError",
+    "NonFiniteError",
+    "RobotError",
+    "ShapeError",
+    "SolverError",
+    "UnknownNameError",
+    "WamoptError",
+]
+
+
+class WamoptError(Exception):
+    """Root of every error raised by wamopt."""
+
+
+class InputError(WamoptError, ValueError):
+    """An argument, file or key has a value the function cannot use.
+
+    Attributes
+    ----------
+    argument : str
+        Name of the offending argument (or file/key).
+    expected : str
+        What would have been accepted.
+    value : object
+        The offending value (or a short summary of it), ``None`` if not meaningful.
+    index : int or None
+        Position of the offending element, where there is one.
+    """
+
+    def __init__(
+        self,
+        argument: str,
+        expected: str,
+        value: Any = None,
+        *,
+        index: int | None = None,
+        detail: str | None = None,
+    ) -> None:
+        self.argument = argument
+        self.expected = expected
+        self.value = value
+        self.index = index
+        where = f"{argument}[{index}]" if index is not None else argument
+        msg = f"{where}: expected {expected}"
+        if value is not None:
+            msg += f", got {_short(value)}"
+        if detail:
+            msg += f" ({detail})"
+        super().__init__(msg)
+
+
+class ShapeError(InputError):
+    """An array argument has the wrong number of dimensions or the wrong size."""
+
+
+class NonFiniteError(InputError):
+    """An array argument contains NaN or infinity."""
+
+
+class ConstraintConflictError(InputError):
+    """The same constrained index is given twice with different positions."""
+
+
+class UnknownNameError(InputError):
+    """A variant was chosen by a name that is not registered; ``choices`` lists valid names."""
+
+    def __init__(self, argument: str, value: str, choices: Iterable[str]) -> None:
+        self.choices = tuple(sorted(choices))
+        super().__init__(argument, "one of " + ", ".join(repr(c) for c in self.choices), value)
+
+
+class SolverError(WamoptError, ArithmeticError):
+    """A numerical solve failed (for instance a singular system)."""
+
+
+class RobotError(WamoptError):
+    """Base class for errors of the robot layer (URDF loading, IK, collision)."""
+
+
+def _short(value: Any, limit: int = 80) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
