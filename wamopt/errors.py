@@ -95,3 +95,44 @@ class RobotError(WamoptError):
 def _short(value: Any, limit: int = 80) -> str:
     text = repr(value)
     return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+# --- Robot layer (URDF loading, IK, collision) -------------------------------------------
+
+
+class UrdfError(RobotError, InputError):
+    """A URDF file is missing, cannot be parsed, or describes a model wamopt cannot use."""
+
+
+class FrameNotFoundError(RobotError, UnknownNameError):
+    """An end-effector (or other) frame name is not in the model; ``choices`` lists the frames."""
+
+
+class JointLimitError(RobotError, InputError):
+    """A joint configuration given as input lies outside the model's joint limits."""
+
+
+class UnreachableError(RobotError):
+    """Path tracking could not meet a sample to tolerance.
+
+    Attributes
+    ----------
+    index : int
+        Index of the first failed sample.
+    residual : float
+        Its remaining end-effector position error [m].
+    failures : tuple
+        All failures of the tracking run, as ``(index, residual)`` pairs.
+    """
+
+    def __init__(self, index: int, residual: float, failures: Iterable[tuple[int, float]] = ()):
+        self.index = int(index)
+        self.residual = float(residual)
+        self.failures = tuple(failures)
+        more = f" ({len(self.failures)} failed samples in total)" if len(self.failures) > 1 else ""
+        super().__init__(
+            f"path sample {self.index} is unreachable: residual {self.residual:.3e} m{more}"
+        )
+
+
+__all__ += ["FrameNotFoundError", "JointLimitError", "UnreachableError", "UrdfError"]

@@ -1,0 +1,157 @@
+"""Banded least squares for path graphs, Eq. (5), by Givens QR in O(n).
+
+The LTE system of Eq. (5) stacks the tridiagonal Laplacian rows of Eq. (3) on the
+weighted positional-constraint rows ``ω P̄``. Its normal equations are pentadiagonal but
+their condition number grows like ``n⁴ ω²`` (REFERENCE.md §2), so they are never formed.
+Instead the rectangular system is reduced row by row with Givens rotations into an upper
+triangular factor ``R`` of bandwidth 3 — a backward-stable QR that costs O(n) time and
+memory, never builds a dense matrix and handles ``ω = 1e9`` as well as ``ω = 1``. Hard
+constraints (``ω = ∞``) are eliminated exactly instead of weighted.
+
+Row format
+----------
+Row ``i`` of the banded part reads ``lo[i]·x[i-1] + di[i]·x[i] + up[i]·x[i+1] ≈ rhs[i]``
+(``lo[0]`` and ``up[n-1]`` are ignored), scaled by ``row_w[i]``; rows with ``row_w[i] == 0``
+are skipped. Soft constraint rows read ``cw·x[cidx[k]] ≈ cw·cval[k]`` and fixed unknowns
+``x[i] = fixval[i]`` where ``fixed[i]``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+__all__ = ["SINGULAR", "banded_lstsq"]
+
+#: Return code of :func:`banded_lstsq` when the system does not determine every unknown.
+SINGULAR = -1
+
+
+@njit(cache=True, inline="always")
+def _push_row(R, z, has, j, a0, a1, a2, b, n):
+    """Rotate one row (coefficients at columns j, j+1, j+2; rhs ``b``) into ``R``, ``z``."""
+    d = b.shape[0]
+    while j < n:
+        if a0 == 0.0:  # exact zero: column absent from this row (or fixed)
+            if a1 == 0.0 and a2 == 0.0:
+                return
+            j += 1
+            a0, a1, a2 = a1, a2, 0.0
+            continue
+        if not has[j]:
+            R[j, 0] = a0
+            R[j, 1] = a1
+            R[j, 2] = a2
+            for k in range(d):
+                z[j, k] = b[k]
+            has[j] = True
+            return
+        r0 = R[j, 0]
+        rho = math.hypot(r0, a0)
+        c = r0 / rho
+        s = a0 / rho
+        r1 = R[j, 1]
+        r2 = R[j, 2]
+        R[j, 0] = rho
+        R[j, 1] = c * r1 + s * a1
+        R[j, 2] = c * r2 + s * a2
+        n1 = c * a1 - s * r1
+        n2 = c * a2 - s * r2
+        for k in range(d):
+            zk = z[j, k]
+            z[j, k] = c * zk + s * b[k]
+            b[k] = c * b[k] - s * zk
+        j += 1
+        a0, a1, a2 = n1, n2, 0.0
+
+
+@njit(cache=True)
+def banded_lstsq(lo, di, up, rhs, row_w, fixed, fixval, cidx, cval, cw, out):
+    """Solve the banded least-squares problem described in the module docstring.
+
+    Parameters
+    ----------
+    lo, di, up : array, shape (n,)
+        Sub-, main and super-diagonal coefficients of the banded rows.
+    rhs : array, shape (n, d)
+        Right-hand sides of the banded rows.
+    row_w : array, shape (n,)
+        Row weights; 0 drops a row.
+    fixed : bool array, shape (n,)
+        Unknowns that are eliminated (hard constraints).
+    fixval : array, shape (n, d)
+        Their values (read only where ``fixed``).
+    cidx : int array, shape (p,)
+        Indices of soft constraints, sorted ascending.
+    cval : array, shape (p, d)
+        Their targets.
+    cw : float
+        Weight ``ω`` of every soft constraint row.
+    out : array, shape (n, d)
+        Receives the solution.
+
+    Returns
+    -------
+    int
+        0 on success, :data:`SINGULAR` if some unknown is not determined.
+    """
+    n = di.shape[0]
+    d = rhs.shape[1]
+    R = np.zeros((n, 3))
+    z = np.zeros((n, d))
+    has = np.zeros(n, dtype=np.bool_)
+    b = np.empty(d)
+    p = cidx.shape[0]
+    kc = 0
+    scale = 0.0
+    for i in range(n):
+        w = row_w[i]
+        if w != 0.0:
+            c_lo = w * lo[i] if i > 0 else 0.0
+            c_di = w * di[i]
+            c_up = w * up[i] if i < n - 1 else 0.0
+            for k in range(d):
+                b[k] = w * rhs[i, k]
+            # Eliminated unknowns move to the right-hand side.
+            if c_lo != 0.0 and fixed[i - 1]:
+                for k in range(d):
+                    b[k] -= c_lo * fixval[i - 1, k]
+                c_lo = 0.0
+            if fixed[i]:
+                for k in range(d):
+                    b[k] -= c_di * fixval[i, k]
+                c_di = 0.0
+            if c_up != 0.0 and fixed[i + 1]:
+                for k in range(d):
+                    b[k] -= c_up * fixval[i + 1, k]
+                c_up = 0.0
+            scale = max(scale, abs(c_lo), abs(c_di), abs(c_up))
+            if i == 0:
+                _push_row(R, z, has, 0, c_di, c_up, 0.0, b, n)
+            else:
+                _push_row(R, z, has, i - 1, c_lo, c_di, c_up, b, n)
+        # Soft rows whose column has been reached (leading columns stay sorted).
+        while kc < p and cidx[kc] <= i:
+            for k in range(d):
+                b[k] = cw * cval[kc, k]
+            scale = max(scale, cw)
+            _push_row(R, z, has, cidx[kc], cw, 0.0, 0.0, b, n)
+            kc += 1
+    tol = 1e-13 * scale
+    for j in range(n - 1, -1, -1):
+        if fixed[j]:
+            for k in range(d):
+                out[j, k] = fixval[j, k]
+            continue
+        if not has[j] or abs(R[j, 0]) <= tol:
+            return SINGULAR
+        for k in range(d):
+            acc = z[j, k]
+            if j + 1 < n:
+                acc -= R[j, 1] * out[j + 1, k]
+            if j + 2 < n:
+                acc -= R[j, 2] * out[j + 2, k]
+            out[j, k] = acc / R[j, 0]
+    return 0

@@ -1,0 +1,289 @@
+"""Rotation kernels: Arun's fit, minimal rotations between tangents, SLERP.
+
+All kernels are compiled with numba and work for ``d = 2`` and ``d = 3`` (rotations are
+``array, shape (d, d)``). Conventions:
+
+* :func:`arun` returns the proper rotation ``R`` minimising ``Σ_j w_j ‖R a_j − b_j‖²``
+  given the covariance ``H = Σ_j w_j a_j b_jᵀ`` (Arun, Huang & Blostein 1987, with the
+  determinant correction that excludes reflections).
+* :func:`minimal_rotation` is the rotation of smallest angle taking unit vector ``a`` to
+  unit vector ``b`` (it turns only the plane spanned by ``a`` and ``b``).
+* :func:`slerp` interpolates along the geodesic of SO(d): ``R0 exp(τ log(R0ᵀ R1))``. A
+  linear blend of two rotation matrices is not a rotation, hence this.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+__all__ = ["arun", "arun_batch", "minimal_rotation", "slerp"]
+
+#: Ratio σ₂/σ₁ of the covariance below which a 3-D fit is rank 1 (twist undetermined).
+RANK1_TOL = 1e-6
+
+
+@njit(cache=True)
+def _sym_eig3(A, V, lam):
+    """Eigen-decomposition of a symmetric 3×3 ``A`` by cyclic Jacobi; sorted descending."""
+    a = A.copy()
+    for i in range(3):
+        for j in range(3):
+            V[i, j] = 1.0 if i == j else 0.0
+    for _ in range(50):
+        off = a[0, 1] ** 2 + a[0, 2] ** 2 + a[1, 2] ** 2
+        if off <= 1e-30 * (a[0, 0] ** 2 + a[1, 1] ** 2 + a[2, 2] ** 2) or off == 0.0:
+            break
+        for p in range(2):
+            for q in range(p + 1, 3):
+                apq = a[p, q]
+                if apq == 0.0:
+                    continue
+                theta = (a[q, q] - a[p, p]) / (2.0 * apq)
+                t = (1.0 if theta >= 0 else -1.0) / (abs(theta) + math.sqrt(theta * theta + 1.0))
+                c = 1.0 / math.sqrt(t * t + 1.0)
+                s = t * c
+                for k in range(3):
+                    akp = a[k, p]
+                    akq = a[k, q]
+                    a[k, p] = c * akp - s * akq
+                    a[k, q] = s * akp + c * akq
+                for k in range(3):
+                    apk = a[p, k]
+                    aqk = a[q, k]
+                    a[p, k] = c * apk - s * aqk
+                    a[q, k] = s * apk + c * aqk
+                for k in range(3):
+                    vkp = V[k, p]
+                    vkq = V[k, q]
+                    V[k, p] = c * vkp - s * vkq
+                    V[k, q] = s * vkp + c * vkq
+    for i in range(3):
+        lam[i] = a[i, i]
+    # Sort descending (3 elements: insertion sort on columns).
+    for i in range(1, 3):
+        j = i
+        while j > 0 and lam[j] > lam[j - 1]:
+            lam[j], lam[j - 1] = lam[j - 1], lam[j]
+            for k in range(3):
+                V[k, j], V[k, j - 1] = V[k, j - 1], V[k, j]
+            j -= 1
+
+
+@njit(cache=True)
+def arun(H, R):
+    """Proper rotation ``R`` (written in place) maximising ``tr(R H)``.
+
+    Parameters
+    ----------
+    H : array, shape (d, d)
+        Covariance ``Σ_j w_j a_j b_jᵀ`` of source vectors ``a_j`` and targets ``b_j``.
+    R : array, shape (d, d)
+        Output.
+
+    Returns
+    -------
+    float
+        A conditioning measure: ``σ₂/σ₁`` of ``H`` in 3-D (below :data:`RANK1_TOL` the fit
+        cannot determine the twist about the single spanned direction), ``1`` or ``0`` in 2-D
+        (0 when ``H`` is zero).
+    """
+    d = H.shape[0]
+    if d == 2:
+        y = H[0, 1] - H[1, 0]
+        x = H[0, 0] + H[1, 1]
+        if x == 0.0 and y == 0.0:
+            R[0, 0] = 1.0
+            R[0, 1] = 0.0
+            R[1, 0] = 0.0
+            R[1, 1] = 1.0
+            return 0.0
+        th = math.atan2(y, x)
+        c = math.cos(th)
+        s = math.sin(th)
+        R[0, 0] = c
+        R[0, 1] = -s
+        R[1, 0] = s
+        R[1, 1] = c
+        return 1.0
+    # 3-D: H = U Σ Vᵀ from the eigen-decomposition of HᵀH; R = V diag(1, 1, det V) Uᵀ with
+    # u₃ = u₁ × u₂ so that det U = +1 (this also covers rank-2 H, the 1-ring of a path).
+    HtH = H.T @ H
+    V = np.empty((3, 3))
+    lam = np.empty(3)
+    _sym_eig3(HtH, V, lam)
+    s1 = math.sqrt(max(lam[0], 0.0))
+    s2 = math.sqrt(max(lam[1], 0.0))
+    if s1 == 0.0:
+        for i in range(3):
+            for j in range(3):
+                R[i, j] = 1.0 if i == j else 0.0
+        return 0.0
+    U = np.empty((3, 3))
+    for i in range(3):
+        U[i, 0] = H[i, 0] * V[0, 0] + H[i, 1] * V[1, 0] + H[i, 2] * V[2, 0]
+    nrm = math.sqrt(U[0, 0] ** 2 + U[1, 0] ** 2 + U[2, 0] ** 2)
+    for i in range(3):
+        U[i, 0] /= nrm
+    for i in range(3):
+        U[i, 1] = H[i, 0] * V[0, 1] + H[i, 1] * V[1, 1] + H[i, 2] * V[2, 1]
+    # Re-orthogonalise u₂ against u₁ (it may be tiny when H is nearly rank 1).
+    dot = U[0, 0] * U[0, 1] + U[1, 0] * U[1, 1] + U[2, 0] * U[2, 1]
+    for i in range(3):
+        U[i, 1] -= dot * U[i, 0]
+    nrm = math.sqrt(U[0, 1] ** 2 + U[1, 1] ** 2 + U[2, 1] ** 2)
+    if nrm <= 1e-300:
+        # Rank 1: any unit vector ⊥ u₁ will do; the caller is told through the ratio 0.
+        k = 0 if abs(U[0, 0]) < 0.9 else 1
+        e = np.zeros(3)
+        e[k] = 1.0
+        dot = U[0, 0] * e[0] + U[1, 0] * e[1] + U[2, 0] * e[2]
+        for i in range(3):
+            U[i, 1] = e[i] - dot * U[i, 0]
+        nrm = math.sqrt(U[0, 1] ** 2 + U[1, 1] ** 2 + U[2, 1] ** 2)
+        s2 = 0.0
+    for i in range(3):
+        U[i, 1] /= nrm
+    U[0, 2] = U[1, 0] * U[2, 1] - U[2, 0] * U[1, 1]
+    U[1, 2] = U[2, 0] * U[0, 1] - U[0, 0] * U[2, 1]
+    U[2, 2] = U[0, 0] * U[1, 1] - U[1, 0] * U[0, 1]
+    detv = (
+        V[0, 0] * (V[1, 1] * V[2, 2] - V[1, 2] * V[2, 1])
+        - V[0, 1] * (V[1, 0] * V[2, 2] - V[1, 2] * V[2, 0])
+        + V[0, 2] * (V[1, 0] * V[2, 1] - V[1, 1] * V[2, 0])
+    )
+    sgn = 1.0 if detv >= 0 else -1.0
+    for i in range(3):
+        for j in range(3):
+            R[i, j] = V[i, 0] * U[j, 0] + V[i, 1] * U[j, 1] + sgn * V[i, 2] * U[j, 2]
+    return s2 / s1
+
+
+@njit(cache=True)
+def arun_batch(H, R, cond):
+    """:func:`arun` for a stack ``H``, shape (m, d, d); writes ``R`` and ``cond`` (m,)."""
+    for k in range(H.shape[0]):
+        cond[k] = arun(H[k], R[k])
+
+
+@njit(cache=True)
+def minimal_rotation(a, b, R):
+    """Smallest rotation taking unit vector ``a`` to unit vector ``b`` (written into ``R``).
+
+    ``R = I − (a + b)(a + b)ᵀ/(1 + a·b) + 2 b aᵀ`` — the product of two reflections, valid
+    in any dimension. For ``b ≈ −a`` the half-turn about an axis ⊥ ``a`` is returned.
+    """
+    d = a.shape[0]
+    c = 0.0
+    for i in range(d):
+        c += a[i] * b[i]
+    if c > -1.0 + 1e-12:
+        f = 1.0 / (1.0 + c)
+        for i in range(d):
+            for j in range(d):
+                R[i, j] = (1.0 if i == j else 0.0) - f * (a[i] + b[i]) * (a[j] + b[j]) + 2.0 * b[i] * a[j]
+        return
+    if d == 2:
+        R[0, 0] = -1.0
+        R[0, 1] = 0.0
+        R[1, 0] = 0.0
+        R[1, 1] = -1.0
+        return
+    # Half turn about a unit u ⊥ a: R = 2uuᵀ − I.
+    k = 0
+    for i in range(d):
+        if abs(a[i]) < abs(a[k]):
+            k = i
+    u = np.zeros(d)
+    u[k] = 1.0
+    for i in range(d):
+        u[i] -= a[k] * a[i]
+    nrm = math.sqrt((u * u).sum())
+    for i in range(d):
+        u[i] /= nrm
+    for i in range(d):
+        for j in range(d):
+            R[i, j] = 2.0 * u[i] * u[j] - (1.0 if i == j else 0.0)
+
+
+@njit(cache=True)
+def log_rotation(Rr, axis):
+    """Axis (written into ``axis``, unit) and angle ∈ [0, π] of a rotation ``Rr``.
+
+    In 2-D ``axis`` is unused and the signed angle is returned.
+    """
+    d = Rr.shape[0]
+    if d == 2:
+        return math.atan2(Rr[1, 0], Rr[0, 0])
+    tr = Rr[0, 0] + Rr[1, 1] + Rr[2, 2]
+    c = min(1.0, max(-1.0, 0.5 * (tr - 1.0)))
+    x = Rr[2, 1] - Rr[1, 2]
+    y = Rr[0, 2] - Rr[2, 0]
+    z = Rr[1, 0] - Rr[0, 1]
+    s2 = math.sqrt(x * x + y * y + z * z)  # = 2 sin θ
+    th = math.atan2(0.5 * s2, c)
+    if th < 1e-12:
+        axis[0] = 1.0
+        axis[1] = 0.0
+        axis[2] = 0.0
+        return 0.0
+    if th < math.pi - 1e-6:
+        axis[0] = x / s2
+        axis[1] = y / s2
+        axis[2] = z / s2
+        return th
+    # Near a half turn the skew part vanishes: axis from R + I = 2 a aᵀ (+ O(π − θ)).
+    k = 0
+    for i in range(3):
+        if Rr[i, i] > Rr[k, k]:
+            k = i
+    nrm = 0.0
+    for i in range(3):
+        axis[i] = Rr[i, k] + (1.0 if i == k else 0.0)
+        nrm += axis[i] ** 2
+    nrm = math.sqrt(nrm)
+    sg = 1.0
+    if x * axis[0] + y * axis[1] + z * axis[2] < 0:
+        sg = -1.0
+    for i in range(3):
+        axis[i] *= sg / nrm
+    return th
+
+
+@njit(cache=True, inline="always")
+def exp_rotation(axis, th, out):
+    """Rotation of angle ``th`` about unit ``axis`` (Rodrigues); 2-D: angle ``th``."""
+    d = out.shape[0]
+    c = math.cos(th)
+    s = math.sin(th)
+    if d == 2:
+        out[0, 0] = c
+        out[0, 1] = -s
+        out[1, 0] = s
+        out[1, 1] = c
+        return
+    x, y, z = axis[0], axis[1], axis[2]
+    t = 1.0 - c
+    out[0, 0] = c + t * x * x
+    out[0, 1] = t * x * y - s * z
+    out[0, 2] = t * x * z + s * y
+    out[1, 0] = t * x * y + s * z
+    out[1, 1] = c + t * y * y
+    out[1, 2] = t * y * z - s * x
+    out[2, 0] = t * x * z - s * y
+    out[2, 1] = t * y * z + s * x
+    out[2, 2] = c + t * z * z
+
+
+@njit(cache=True)
+def slerp(R0, R1, tau, out):
+    """Geodesic interpolation ``R0 exp(τ log(R0ᵀ R1))`` written into ``out``."""
+    d = R0.shape[0]
+    Rr = R0.T @ R1
+    axis = np.zeros(3)
+    th = log_rotation(Rr, axis)
+    E = np.empty((d, d))
+    exp_rotation(axis, tau * th, E)
+    out[:, :] = R0 @ E

@@ -1,0 +1,414 @@
+"""Compiled (numba) kernels for serial kinematic chains.
+
+Pinocchio is the reference for kinematics; these kernels re-implement forward kinematics,
+the frame Jacobian and the position Hessian for the one serial chain from the world to the
+end-effector frame, so that the per-sample inner loops of path tracking and distance checks
+run without Python call overhead (REFERENCE.md §2b: at these sizes call overhead, not
+arithmetic, is the cost). Tests check every kernel against Pinocchio.
+
+Chain description (built by :mod:`wamopt.robot.model` from a Pinocchio model):
+
+- ``Rj, pj`` : ``(k, 3, 3), (k, 3)`` placement of chain joint ``j`` in its parent joint
+- ``axis``   : ``(k, 3)`` unit joint axis in the joint frame
+- ``kind``   : ``(k,)`` 0 = revolute, 1 = prismatic
+- ``qi``     : ``(k,)`` index of the joint's coordinate in ``q``
+- ``Re, pe`` : ``(3, 3), (3,)`` placement of the end-effector frame in the last chain joint
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+REVOLUTE = 0
+PRISMATIC = 1
+
+
+@njit(cache=True, fastmath=False)
+def _axis_rotation(axis, angle, out):
+    """Rodrigues: rotation by ``angle`` about the unit ``axis``, written into ``out`` (3, 3)."""
+    x, y, z = axis[0], axis[1], axis[2]
+    c = math.cos(angle)
+    s = math.sin(angle)
+    t = 1.0 - c
+    out[0, 0] = c + t * x * x
+    out[0, 1] = t * x * y - s * z
+    out[0, 2] = t * x * z + s * y
+    out[1, 0] = t * x * y + s * z
+    out[1, 1] = c + t * y * y
+    out[1, 2] = t * y * z - s * x
+    out[2, 0] = t * x * z - s * y
+    out[2, 1] = t * y * z + s * x
+    out[2, 2] = c + t * z * z
+
+
+@njit(cache=True)
+def chain_frames(q, Rj, pj, axis, kind, qi, Re, pe, R_out, p_out):
+    """World poses of every chain joint (after its motion) and of the end-effector.
+
+    ``R_out (k+1, 3, 3)``, ``p_out (k+1, 3)``: entry ``j < k`` is chain joint ``j``, entry
+    ``k`` the end-effector frame. A revolute joint's rotation does not move its origin or
+    axis, so ``p_out[j]`` and ``R_out[j] @ axis[j]`` are the joint's origin and world axis.
+    """
+    k = Rj.shape[0]
+    R = np.eye(3)
+    p = np.zeros(3)
+    Rm = np.empty((3, 3))
+    Rn = np.empty((3, 3))
+    for j in range(k):
+        # pose = pose * placement_j
+        for a in range(3):
+            s = p[a]
+            for b in range(3):
+                s += R[a, b] * pj[j, b]
+            p_out[j, a] = s
+        for a in range(3):
+            for b in range(3):
+                s = 0.0
+                for c in range(3):
+                    s += R[a, c] * Rj[j, c, b]
+                Rn[a, b] = s
+        # pose = pose * motion_j(q)
+        if kind[j] == REVOLUTE:
+            _axis_rotation(axis[j], q[qi[j]], Rm)
+            for a in range(3):
+                for b in range(3):
+                    s = 0.0
+                    for c in range(3):
+                        s += Rn[a, c] * Rm[c, b]
+                    R[a, b] = s
+        else:
+            d = q[qi[j]]
+            for a in range(3):
+                s = 0.0
+                for c in range(3):
+                    s += Rn[a, c] * axis[j, c]
+                p_out[j, a] += s * d
+            for a in range(3):
+                for b in range(3):
+                    R[a, b] = Rn[a, b]
+        for a in range(3):
+            p[a] = p_out[j, a]
+            for b in range(3):
+                R_out[j, a, b] = R[a, b]
+    for a in range(3):
+        s = p[a]
+        for b in range(3):
+            s += R[a, b] * pe[b]
+        p_out[k, a] = s
+        for b in range(3):
+            s = 0.0
+            for c in range(3):
+                s += R[a, c] * Re[c, b]
+            R_out[k, a, b] = s
+
+
+@njit(cache=True)
+def chain_jacobian(R_f, p_f, axis, kind, qi, J):
+    """Frame Jacobian ``J (6, dof)`` (LOCAL_WORLD_ALIGNED: linear rows 0..2, angular 3..5).
+
+    ``R_f, p_f`` come from :func:`chain_frames`. Columns of joints off the chain stay 0.
+    """
+    k = axis.shape[0]
+    J[:, :] = 0.0
+    pe0, pe1, pe2 = p_f[k, 0], p_f[k, 1], p_f[k, 2]
+    for j in range(k):
+        z0 = R_f[j, 0, 0] * axis[j, 0] + R_f[j, 0, 1] * axis[j, 1] + R_f[j, 0, 2] * axis[j, 2]
+        z1 = R_f[j, 1, 0] * axis[j, 0] + R_f[j, 1, 1] * axis[j, 1] + R_f[j, 1, 2] * axis[j, 2]
+        z2 = R_f[j, 2, 0] * axis[j, 0] + R_f[j, 2, 1] * axis[j, 1] + R_f[j, 2, 2] * axis[j, 2]
+        c = qi[j]
+        if kind[j] == REVOLUTE:
+            r0 = pe0 - p_f[j, 0]
+            r1 = pe1 - p_f[j, 1]
+            r2 = pe2 - p_f[j, 2]
+            J[0, c] += z1 * r2 - z2 * r1
+            J[1, c] += z2 * r0 - z0 * r2
+            J[2, c] += z0 * r1 - z1 * r0
+            J[3, c] += z0
+            J[4, c] += z1
+            J[5, c] += z2
+        else:
+            J[0, c] += z0
+            J[1, c] += z1
+            J[2, c] += z2
+
+
+@njit(cache=True)
+def chain_position_hessian(R_f, p_f, axis, kind, qi, J, H):
+    """Second derivatives of the end-effector position, ``H (3, dof, dof)``.
+
+    For chain joints ``a <= b``: ``∂J_b/∂q_a = z_a × J_b`` if ``a`` is revolute (it rotates
+    everything after it, and ``J_b`` rotates with it), 0 if ``a`` is prismatic (a translation
+    changes neither ``z_b`` nor ``p − p_b``). ``H`` is symmetric. ``J`` from
+    :func:`chain_jacobian`.
+    """
+    k = axis.shape[0]
+    H[:, :, :] = 0.0
+    for a in range(k):
+        if kind[a] != REVOLUTE:
+            continue
+        z0 = R_f[a, 0, 0] * axis[a, 0] + R_f[a, 0, 1] * axis[a, 1] + R_f[a, 0, 2] * axis[a, 2]
+        z1 = R_f[a, 1, 0] * axis[a, 0] + R_f[a, 1, 1] * axis[a, 1] + R_f[a, 1, 2] * axis[a, 2]
+        z2 = R_f[a, 2, 0] * axis[a, 0] + R_f[a, 2, 1] * axis[a, 1] + R_f[a, 2, 2] * axis[a, 2]
+        ca = qi[a]
+        for b in range(a, k):
+            cb = qi[b]
+            j0, j1, j2 = J[0, cb], J[1, cb], J[2, cb]
+            h0 = z1 * j2 - z2 * j1
+            h1 = z2 * j0 - z0 * j2
+            h2 = z0 * j1 - z1 * j0
+            H[0, ca, cb] += h0
+            H[1, ca, cb] += h1
+            H[2, ca, cb] += h2
+            if cb != ca:
+                H[0, cb, ca] += h0
+                H[1, cb, ca] += h1
+                H[2, cb, ca] += h2
+
+
+@njit(cache=True)
+def batch_positions(Q, Rj, pj, axis, kind, qi, Re, pe, out):
+    """End-effector positions ``out (n, 3)`` for joint trajectory ``Q (n, dof)``."""
+    k = Rj.shape[0]
+    R_f = np.empty((k + 1, 3, 3))
+    p_f = np.empty((k + 1, 3))
+    for i in range(Q.shape[0]):
+        chain_frames(Q[i], Rj, pj, axis, kind, qi, Re, pe, R_f, p_f)
+        out[i, 0] = p_f[k, 0]
+        out[i, 1] = p_f[k, 1]
+        out[i, 2] = p_f[k, 2]
+
+
+@njit(cache=True)
+def _log3(R, out):
+    """Rotation vector of ``R`` (axis × angle), written into ``out (3,)``."""
+    tr = R[0, 0] + R[1, 1] + R[2, 2]
+    c = 0.5 * (tr - 1.0)
+    c = min(1.0, max(-1.0, c))
+    th = math.acos(c)
+    v0 = R[2, 1] - R[1, 2]
+    v1 = R[0, 2] - R[2, 0]
+    v2 = R[1, 0] - R[0, 1]
+    if th < 1e-6:
+        f = 0.5 + th * th / 12.0  # th / (2 sin th) to second order
+        out[0] = f * v0
+        out[1] = f * v1
+        out[2] = f * v2
+    elif th > math.pi - 1e-4:
+        # near pi: axis from the largest diagonal entry of (R + I) / 2 = a aᵀ
+        i = 0
+        if R[1, 1] > R[i, i]:
+            i = 1
+        if R[2, 2] > R[i, i]:
+            i = 2
+        a = np.empty(3)
+        a[i] = math.sqrt(max(0.0, 0.5 * (R[i, i] + 1.0)))
+        for m in range(3):
+            if m != i:
+                a[m] = 0.5 * (R[m, i] + R[i, m]) / (2.0 * a[i])
+        nrm = math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
+        sgn = 1.0
+        if a[0] * v0 + a[1] * v1 + a[2] * v2 < 0.0:
+            sgn = -1.0
+        for m in range(3):
+            out[m] = sgn * th * a[m] / nrm
+    else:
+        f = th / (2.0 * math.sin(th))
+        out[0] = f * v0
+        out[1] = f * v1
+        out[2] = f * v2
+
+
+@njit(cache=True)
+def _cholesky_solve(A, r, m, y):
+    """Solve the SPD system ``A[:m, :m] y = r[:m]`` in place of a small dense Cholesky."""
+    L = np.zeros((m, m))
+    for i in range(m):
+        for j in range(i + 1):
+            s = A[i, j]
+            for t in range(j):
+                s -= L[i, t] * L[j, t]
+            if i == j:
+                if s <= 0.0:
+                    return False
+                L[i, i] = math.sqrt(s)
+            else:
+                L[i, j] = s / L[j, j]
+    for i in range(m):
+        s = r[i]
+        for t in range(i):
+            s -= L[i, t] * y[t]
+        y[i] = s / L[i, i]
+    for i in range(m - 1, -1, -1):
+        s = y[i]
+        for t in range(i + 1, m):
+            s -= L[t, i] * y[t]
+        y[i] = s / L[i, i]
+    return True
+
+
+@njit(cache=True)
+def track_kernel(
+    X,
+    Rt,
+    use_rot,
+    w_rot,
+    q0,
+    lower,
+    upper,
+    Rj,
+    pj,
+    axis,
+    kind,
+    qi,
+    Re,
+    pe,
+    tol,
+    rot_tol,
+    step_tol,
+    max_iter,
+    max_iter_first,
+    damping,
+    max_step,
+    Q_out,
+    perr_out,
+    rerr_out,
+    iters_out,
+    active_out,
+):
+    """Solve ``q_i = argmin ‖q − q_{i−1}‖²  s.t.  fk(q) = x_i,  lower ≤ q ≤ upper`` for every i.
+
+    Each sample starts at the anchor ``q_{i−1}`` (``q0`` for ``i = 0``) and iterates the
+    anchored, damped Gauss–Newton step of the constrained least-norm problem::
+
+        q⁺ = q_a + J_Fᵀ (J_F J_Fᵀ + μ I)⁻¹ (e + J_F (q − q_a)),   μ = λ² min(1, ‖e‖/λ)
+
+    where ``e = x − fk(q)``, ``J_F`` is the Jacobian with the columns of joints held at a
+    limit zeroed (those joints are the active set, fixed at their bound) and ``λ = damping``.
+    Because ``μ → 0`` with the residual, the fixed point is the exact KKT point
+    ``fk(q) = x``, ``(q − q_a)_F ∈ range(J_Fᵀ)``, not a damping-biased one. Iteration stops
+    when the residual is below tolerance and the step below ``step_tol`` (stationarity), or
+    when the step stalls, or after ``max_iter`` iterations.
+
+    Outputs per sample: ``Q_out (n, dof)``, position error ``perr_out (n,)`` [m], rotation
+    error ``rerr_out (n,)`` [rad], ``iters_out (n,)``, ``active_out (n, dof)`` (bool).
+    """
+    n = X.shape[0]
+    dof = q0.shape[0]
+    k = Rj.shape[0]
+    m = 6 if use_rot else 3
+    R_f = np.empty((k + 1, 3, 3))
+    p_f = np.empty((k + 1, 3))
+    J = np.empty((6, dof))
+    e = np.empty(6)
+    r = np.empty(6)
+    y = np.empty(6)
+    A = np.empty((6, 6))
+    w = np.empty(3)
+    Rerr = np.empty((3, 3))
+    qa = q0.copy()
+    q = q0.copy()
+    qn = np.empty(dof)
+    dq = np.empty(dof)
+    free = np.empty(dof, dtype=np.bool_)
+    lam2 = damping * damping
+    for i in range(n):
+        for c in range(dof):
+            q[c] = qa[c]
+            free[c] = True
+        limit = max_iter_first if i == 0 else max_iter
+        it = 0
+        while True:
+            chain_frames(q, Rj, pj, axis, kind, qi, Re, pe, R_f, p_f)
+            for a in range(3):
+                e[a] = X[i, a] - p_f[k, a]
+            en = math.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
+            rn = 0.0
+            if use_rot:
+                # world-frame orientation error: log(R_target R(q)ᵀ)
+                for a in range(3):
+                    for b in range(3):
+                        s = 0.0
+                        for c in range(3):
+                            s += Rt[i, a, c] * R_f[k, b, c]
+                        Rerr[a, b] = s
+                _log3(Rerr, w)
+                rn = math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
+                for a in range(3):
+                    e[3 + a] = w_rot * w[a]
+            if it >= limit:
+                break
+            it += 1
+            chain_jacobian(R_f, p_f, axis, kind, qi, J)
+            if use_rot:
+                for a in range(3, 6):
+                    for c in range(dof):
+                        J[a, c] *= w_rot
+            for c in range(dof):
+                if not free[c]:
+                    for a in range(m):
+                        J[a, c] = 0.0
+            etot = 0.0
+            for a in range(m):
+                etot += e[a] * e[a]
+            etot = math.sqrt(etot)
+            mu = lam2 * min(1.0, etot / damping)
+            if mu < 1e-14:
+                mu = 1e-14
+            for a in range(m):
+                s = e[a]
+                for c in range(dof):
+                    s += J[a, c] * (q[c] - qa[c])
+                r[a] = s
+                for b in range(a + 1):
+                    s = 0.0
+                    for c in range(dof):
+                        s += J[a, c] * J[b, c]
+                    A[a, b] = s
+                    A[b, a] = s
+                A[a, a] += mu
+            if not _cholesky_solve(A, r, m, y):
+                break
+            step2 = 0.0
+            stepmax = 0.0
+            for c in range(dof):
+                if free[c]:
+                    s = qa[c]
+                    for a in range(m):
+                        s += J[a, c] * y[a]
+                    dq[c] = s - q[c]
+                else:
+                    dq[c] = 0.0
+                step2 += dq[c] * dq[c]
+                stepmax = max(stepmax, abs(dq[c]))
+            step = math.sqrt(step2)
+            if en <= tol and rn <= rot_tol and stepmax <= step_tol:
+                break  # KKT point to tolerance
+            scale = 1.0
+            if step > max_step:
+                scale = max_step / step
+            hit = False
+            for c in range(dof):
+                qn[c] = q[c] + scale * dq[c]
+                if free[c]:
+                    if qn[c] < lower[c]:
+                        qn[c] = lower[c]
+                        free[c] = False
+                        hit = True
+                    elif qn[c] > upper[c]:
+                        qn[c] = upper[c]
+                        free[c] = False
+                        hit = True
+            if stepmax <= step_tol and not hit:
+                break  # stalled: the residual cannot be reduced further
+            for c in range(dof):
+                q[c] = qn[c]
+        for c in range(dof):
+            Q_out[i, c] = q[c]
+            qa[c] = q[c]
+            active_out[i, c] = not free[c]
+        perr_out[i] = en
+        rerr_out[i] = rn
+        iters_out[i] = it
