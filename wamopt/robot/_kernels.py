@@ -286,11 +286,15 @@ def track_kernel(
         q⁺ = q_a + J_Fᵀ (J_F J_Fᵀ + μ I)⁻¹ (e + J_F (q − q_a)),   μ = λ² min(1, ‖e‖/λ)
 
     where ``e = x − fk(q)``, ``J_F`` is the Jacobian with the columns of joints held at a
-    limit zeroed (those joints are the active set, fixed at their bound) and ``λ = damping``.
+    limit zeroed (those joints are the active set, fixed at their bound; it is rebuilt every
+    iteration from the step direction, so joints can leave a limit) and ``λ = damping``.
     Because ``μ → 0`` with the residual, the fixed point is the exact KKT point
     ``fk(q) = x``, ``(q − q_a)_F ∈ range(J_Fᵀ)``, not a damping-biased one. Iteration stops
     when the residual is below tolerance and the step below ``step_tol`` (stationarity), or
-    when the step stalls, or after ``max_iter`` iterations.
+    when the step stalls, or after ``max_iter`` iterations. A sample that misses its target
+    is not used as the next anchor: the next sample starts from the last one that met its
+    target (or from the first sample's result), so one unreachable sample does not drag the
+    rest of the trajectory along.
 
     Outputs per sample: ``Q_out (n, dof)``, position error ``perr_out (n,)`` [m], rotation
     error ``rerr_out (n,)`` [rad], ``iters_out (n,)``, ``active_out (n, dof)`` (bool).
@@ -346,10 +350,6 @@ def track_kernel(
                 for a in range(3, 6):
                     for c in range(dof):
                         J[a, c] *= w_rot
-            for c in range(dof):
-                if not free[c]:
-                    for a in range(m):
-                        J[a, c] = 0.0
             etot = 0.0
             for a in range(m):
                 etot += e[a] * e[a]
@@ -357,58 +357,86 @@ def track_kernel(
             mu = lam2 * min(1.0, etot / damping)
             if mu < 1e-14:
                 mu = 1e-14
-            for a in range(m):
-                s = e[a]
-                for c in range(dof):
-                    s += J[a, c] * (q[c] - qa[c])
-                r[a] = s
-                for b in range(a + 1):
-                    s = 0.0
+            # Active set, rebuilt every iteration (so a joint can leave its limit again): a
+            # joint whose step would cross a limit is moved onto it and held there, the
+            # linearised residual is updated for that move, and the step is recomputed.
+            for c in range(dof):
+                qn[c] = q[c]
+                free[c] = True
+            ok = True
+            for _ in range(dof + 1):
+                for a in range(m):
+                    s = e[a]
                     for c in range(dof):
-                        s += J[a, c] * J[b, c]
-                    A[a, b] = s
-                    A[b, a] = s
-                A[a, a] += mu
-            if not _cholesky_solve(A, r, m, y):
+                        if free[c]:
+                            s += J[a, c] * (qn[c] - qa[c])
+                    r[a] = s
+                    for b in range(a + 1):
+                        s = 0.0
+                        for c in range(dof):
+                            if free[c]:
+                                s += J[a, c] * J[b, c]
+                        A[a, b] = s
+                        A[b, a] = s
+                    A[a, a] += mu
+                if not _cholesky_solve(A, r, m, y):
+                    ok = False
+                    break
+                step2 = 0.0
+                for c in range(dof):
+                    if free[c]:
+                        s = qa[c]
+                        for a in range(m):
+                            s += J[a, c] * y[a]
+                        dq[c] = s - qn[c]
+                    else:
+                        dq[c] = 0.0
+                    step2 += dq[c] * dq[c]
+                step = math.sqrt(step2)
+                scale = 1.0
+                if step > max_step:
+                    scale = max_step / step
+                crossed = False
+                for c in range(dof):
+                    if free[c]:
+                        t = qn[c] + scale * dq[c]
+                        b = 0.0
+                        if t < lower[c]:
+                            b = lower[c]
+                        elif t > upper[c]:
+                            b = upper[c]
+                        else:
+                            continue
+                        for a in range(m):
+                            e[a] -= J[a, c] * (b - qn[c])
+                        qn[c] = b
+                        free[c] = False
+                        crossed = True
+                if not crossed:
+                    break
+            if not ok:
                 break
-            step2 = 0.0
             stepmax = 0.0
             for c in range(dof):
-                if free[c]:
-                    s = qa[c]
-                    for a in range(m):
-                        s += J[a, c] * y[a]
-                    dq[c] = s - q[c]
-                else:
-                    dq[c] = 0.0
-                step2 += dq[c] * dq[c]
-                stepmax = max(stepmax, abs(dq[c]))
-            step = math.sqrt(step2)
+                d = qn[c] + scale * dq[c] - q[c]
+                stepmax = max(stepmax, abs(d))
+                dq[c] = d
             if en <= tol and rn <= rot_tol and stepmax <= step_tol:
                 break  # KKT point to tolerance
-            scale = 1.0
-            if step > max_step:
-                scale = max_step / step
-            hit = False
-            for c in range(dof):
-                qn[c] = q[c] + scale * dq[c]
-                if free[c]:
-                    if qn[c] < lower[c]:
-                        qn[c] = lower[c]
-                        free[c] = False
-                        hit = True
-                    elif qn[c] > upper[c]:
-                        qn[c] = upper[c]
-                        free[c] = False
-                        hit = True
-            if stepmax <= step_tol and not hit:
+            if stepmax <= step_tol:
                 break  # stalled: the residual cannot be reduced further
             for c in range(dof):
-                q[c] = qn[c]
+                q[c] = q[c] + dq[c]
+                if q[c] < lower[c]:
+                    q[c] = lower[c]
+                elif q[c] > upper[c]:
+                    q[c] = upper[c]
+        met = en <= tol and rn <= rot_tol
         for c in range(dof):
             Q_out[i, c] = q[c]
-            qa[c] = q[c]
-            active_out[i, c] = not free[c]
+            if met or i == 0:
+                qa[c] = q[c]  # anchor the next sample on the last solution that met its target
+            active_out[i, c] = (not free[c]) and (q[c] <= lower[c] or q[c] >= upper[c])
         perr_out[i] = en
         rerr_out[i] = rn
         iters_out[i] = it

@@ -1,0 +1,314 @@
+"""Path tracking by damped inverse kinematics with minimal joint motion.
+
+The IK solution tracked here is defined exactly, so that its derivatives
+(:mod:`wamopt.robot.sensitivity`) are exact to first order:
+
+.. math::
+
+    q_i = \\arg\\min_q \\tfrac12 \\|q - q_{i-1}\\|^2 \\quad \\text{s.t.}\\quad
+          fk(q) = x_i, \\quad l \\le q \\le u,
+
+with :math:`q_{-1} = q_0` (the start configuration). For the redundant WAM4 (4 joints,
+3-D position) the free joint motion is therefore as small as possible from one sample to the
+next. Position-only tracking is the default, as in the paper; with ``orientations`` the
+constraint becomes the full 6-D pose (position and a world-frame rotation error
+``log(R_i R(q)ᵀ)`` weighted by ``IKOptions.orientation_weight``).
+
+Each sample is solved by an anchored, damped Gauss–Newton iteration warm-started at
+:math:`q_{i-1}`; joints that reach a limit are clamped there and held (the active set), so
+joint limits are never violated. See :func:`wamopt.robot._kernels.track_kernel`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from wamopt._validate import as_int, as_points, as_positive, as_vector
+from wamopt.errors import InputError, NonFiniteError, ShapeError, UnreachableError
+from wamopt.robot import _kernels as K
+from wamopt.robot.model import RobotModel
+
+__all__ = ["IKOptions", "TrackingFailure", "TrackingResult", "as_times", "track_path"]
+
+
+@dataclass(frozen=True)
+class IKOptions:
+    """Settings of :func:`track_path` (validated on construction).
+
+    Attributes
+    ----------
+    tol : float
+        Position tolerance per sample [m]; a sample whose error stays above it is a failure.
+    rot_tol : float
+        Orientation tolerance [rad] (6-D tracking only).
+    step_tol : float
+        Stationarity tolerance: iteration stops once a full step changes no joint by more
+        than this [rad], i.e. the solution is the constrained minimiser to this accuracy.
+    max_iter : int
+        Iteration limit per sample.
+    max_iter_first : int
+        Iteration limit for the first sample (it may start far from ``q0``'s target).
+    damping : float
+        Damping length λ [m]: the damping ``μ = λ² min(1, ‖e‖/λ)`` vanishes with the residual
+        ``e``, so it regularises far-away and near-singular steps without biasing the solution.
+    max_step : float
+        Largest joint step per iteration (Euclidean norm) [rad].
+    orientation_weight : float
+        Weight [m/rad] of rotation errors against position errors in 6-D tracking.
+    raise_on_failure : bool
+        Raise :class:`~wamopt.errors.UnreachableError` instead of reporting failures in the
+        result.
+    """
+
+    tol: float = 1e-9
+    rot_tol: float = 1e-9
+    step_tol: float = 1e-10
+    max_iter: int = 100
+    max_iter_first: int = 2000
+    damping: float = 1e-2
+    max_step: float = 0.5
+    orientation_weight: float = 1.0
+    raise_on_failure: bool = False
+
+    def __post_init__(self) -> None:
+        for name in ("tol", "rot_tol", "step_tol", "damping", "max_step", "orientation_weight"):
+            object.__setattr__(self, name, as_positive(getattr(self, name), name))
+        object.__setattr__(self, "max_iter", as_int(self.max_iter, "max_iter", lo=1))
+        object.__setattr__(
+            self, "max_iter_first", as_int(self.max_iter_first, "max_iter_first", lo=1)
+        )
+        if not isinstance(self.raise_on_failure, bool):
+            raise InputError("raise_on_failure", "a bool", self.raise_on_failure)
+
+
+@dataclass(frozen=True)
+class TrackingFailure:
+    """A path sample the IK could not meet: its index, residual [m] (and [rad]), and the
+    joints that were held at a limit when the solver stopped."""
+
+    index: int
+    residual: float
+    rotation_residual: float = 0.0
+    joints_at_limit: tuple[str, ...] = ()
+
+    def __str__(self) -> str:
+        s = f"sample {self.index}: residual {self.residual:.3e} m"
+        if self.rotation_residual:
+            s += f", {self.rotation_residual:.3e} rad"
+        if self.joints_at_limit:
+            s += " (at limit: " + ", ".join(self.joints_at_limit) + ")"
+        return s
+
+
+@dataclass(frozen=True, eq=False)
+class TrackingResult:
+    """Output of :func:`track_path`.
+
+    Attributes
+    ----------
+    q : array, shape (n, dof)
+        Joint trajectory [rad] (always within the joint limits).
+    path : array, shape (n, 3)
+        The tracked end-effector path [m].
+    times : array, shape (n,)
+        Sample times [s].
+    position_error : array, shape (n,)
+        ``‖fk(q_i) − x_i‖`` [m].
+    orientation_error : array, shape (n,) or None
+        Rotation error [rad] for 6-D tracking, ``None`` for position-only tracking.
+    iterations : array, shape (n,)
+        Solver iterations per sample.
+    at_limit : array, shape (n, dof), bool
+        Joints held at a limit in the solution (the active set).
+    q_start : array, shape (dof,)
+        The start configuration ``q_{-1}``.
+    failures : tuple of TrackingFailure
+        Samples not met to tolerance (empty on success).
+    orientations : array, shape (n, 3, 3) or None
+        Target rotations for 6-D tracking.
+    options : IKOptions
+    """
+
+    q: np.ndarray
+    path: np.ndarray
+    times: np.ndarray
+    position_error: np.ndarray
+    orientation_error: np.ndarray | None
+    iterations: np.ndarray
+    at_limit: np.ndarray
+    q_start: np.ndarray
+    failures: tuple[TrackingFailure, ...]
+    orientations: np.ndarray | None = None
+    options: IKOptions = field(default_factory=IKOptions)
+
+    @property
+    def success(self) -> bool:
+        """True if every sample was met to tolerance."""
+        return not self.failures
+
+    @property
+    def max_error(self) -> float:
+        """Largest position error [m]."""
+        return float(self.position_error.max())
+
+    def raise_for_failures(self) -> None:
+        """Raise :class:`~wamopt.errors.UnreachableError` for the first failure, if any."""
+        if self.failures:
+            f = self.failures[0]
+            raise UnreachableError(
+                f.index, f.residual, [(g.index, g.residual) for g in self.failures]
+            )
+
+    def __repr__(self) -> str:
+        status = "ok" if self.success else f"{len(self.failures)} failures"
+        return f"TrackingResult(n={self.q.shape[0]}, dof={self.q.shape[1]}, {status})"
+
+
+def as_times(times: Any, n: int, argument: str = "times") -> np.ndarray:
+    """Sample times, ``array, shape (n,)`` [s], finite and strictly increasing."""
+    t = as_vector(times, argument, n)
+    steps = np.diff(t)
+    bad = np.flatnonzero(steps <= 0)
+    if bad.size:
+        i = int(bad[0]) + 1
+        raise InputError(
+            argument,
+            "strictly increasing times",
+            float(t[i]),
+            index=i,
+            detail=f"{argument}[{i - 1}] = {t[i - 1]!r}",
+        )
+    return t
+
+
+def _as_rotations(value: Any, n: int) -> np.ndarray:
+    try:
+        R = np.array(value, dtype=np.float64, copy=True, order="C")
+    except (TypeError, ValueError):
+        raise ShapeError(
+            "orientations", "an array of shape (n, 3, 3)", type(value).__name__
+        ) from None
+    if R.shape != (n, 3, 3):
+        raise ShapeError("orientations", f"an array of shape ({n}, 3, 3)", f"shape {R.shape}")
+    finite = np.isfinite(R).all(axis=(1, 2))
+    if not finite.all():
+        i = int(np.flatnonzero(~finite)[0])
+        raise NonFiniteError("orientations", "finite values", index=i)
+    err = np.abs(np.einsum("nij,nkj->nik", R, R) - np.eye(3)).max(axis=(1, 2))
+    det = np.linalg.det(R)
+    bad = np.flatnonzero((err > 1e-6) | (det < 0))
+    if bad.size:
+        i = int(bad[0])
+        raise InputError("orientations", "rotation matrices (RᵀR = I, det R = +1)", index=i)
+    return R
+
+
+def track_path(
+    robot: RobotModel,
+    path: Any,
+    times: Any,
+    *,
+    q0: Any = None,
+    orientations: Any = None,
+    options: IKOptions | None = None,
+) -> TrackingResult:
+    """Track an end-effector path with damped IK, sample by sample.
+
+    Parameters
+    ----------
+    robot : RobotModel
+    path : array_like, shape (n, 3)
+        End-effector positions [m] in the world (base) frame.
+    times : array_like, shape (n,)
+        Sample times [s], strictly increasing (used by the cost and kept in the result).
+    q0 : array_like, shape (dof,), optional
+        Start configuration ``q_{-1}``, within the joint limits; the first sample is the
+        configuration closest to it that meets ``path[0]``. Default ``robot.q_home``.
+    orientations : array_like, shape (n, 3, 3), optional
+        Target end-effector rotations (world frame); switches to 6-D pose tracking.
+    options : IKOptions, optional
+
+    Returns
+    -------
+    TrackingResult
+        Joint trajectory ``q (n, dof)``, per-sample errors, and ``failures`` listing every
+        sample (index, residual) not met to ``options.tol`` — check ``result.success``, or
+        set ``options.raise_on_failure``.
+
+    Raises
+    ------
+    InputError
+        Bad ``path`` / ``times`` / ``q0`` / ``orientations`` (the message names the argument).
+    UnreachableError
+        Only with ``options.raise_on_failure``.
+    """
+    options = IKOptions() if options is None else options
+    if not isinstance(options, IKOptions):
+        raise InputError("options", "an IKOptions instance", type(options).__name__)
+    X = as_points(path, "path", min_points=1, dims=(3,))
+    n = X.shape[0]
+    t = as_times(times, n)
+    q_start = robot.check_configuration(robot.q_home if q0 is None else q0, "q0")
+    use_rot = orientations is not None
+    Rt = _as_rotations(orientations, n) if use_rot else np.zeros((1, 3, 3))
+
+    dof = robot.dof
+    Q = np.empty((n, dof))
+    perr = np.empty(n)
+    rerr = np.empty(n)
+    iters = np.empty(n, dtype=np.int64)
+    active = np.empty((n, dof), dtype=np.bool_)
+    K.track_kernel(
+        X,
+        Rt,
+        use_rot,
+        options.orientation_weight,
+        q_start,
+        np.ascontiguousarray(robot.lower),
+        np.ascontiguousarray(robot.upper),
+        *robot.chain.args,
+        options.tol,
+        options.rot_tol,
+        options.step_tol,
+        options.max_iter,
+        options.max_iter_first,
+        options.damping,
+        options.max_step,
+        Q,
+        perr,
+        rerr,
+        iters,
+        active,
+    )
+    failed = perr > options.tol
+    if use_rot:
+        failed |= rerr > options.rot_tol
+    names = robot.joint_names
+    failures = tuple(
+        TrackingFailure(
+            index=int(i),
+            residual=float(perr[i]),
+            rotation_residual=float(rerr[i]) if use_rot else 0.0,
+            joints_at_limit=tuple(names[j] for j in np.flatnonzero(active[i])),
+        )
+        for i in np.flatnonzero(failed)
+    )
+    result = TrackingResult(
+        q=Q,
+        path=X,
+        times=t,
+        position_error=perr,
+        orientation_error=rerr if use_rot else None,
+        iterations=iters,
+        at_limit=active,
+        q_start=q_start,
+        failures=failures,
+        orientations=Rt if use_rot else None,
+        options=options,
+    )
+    if options.raise_on_failure:
+        result.raise_for_failures()
+    return result
