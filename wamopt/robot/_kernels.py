@@ -440,3 +440,18 @@ def track_kernel(
         perr_out[i] = en
         rerr_out[i] = rn
         iters_out[i] = it
+
+
+@njit(cache=True)
+def batch_kinematics(Q, Rj, pj, axis, kind, qi, Re, pe, P_out, J_out, H_out):
+    """Positions ``P_out (n, 3)``, Jacobians ``J_out (n, 6, dof)`` and position Hessians
+    ``H_out (n, 3, dof, dof)`` along a joint trajectory ``Q (n, dof)``."""
+    k = Rj.shape[0]
+    R_f = np.empty((k + 1, 3, 3))
+    p_f = np.empty((k + 1, 3))
+    for i in range(Q.shape[0]):
+        chain_frames(Q[i], Rj, pj, axis, kind, qi, Re, pe, R_f, p_f)
+        chain_jacobian(R_f, p_f, axis, kind, qi, J_out[i])
+        chain_position_hessian(R_f, p_f, axis, kind, qi, J_out[i], H_out[i])
+        for a in range(3):
+            P_out[i, a] = p_f[k, a]

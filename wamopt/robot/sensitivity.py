@@ -1,0 +1,196 @@
+"""Sensitivity of the tracked joint trajectory to the end-effector path, and the gradient of
+the joint-velocity cost (Eq. 19) with respect to the path.
+
+Definition (position-only tracking, :mod:`wamopt.robot.ik`): with ``q_{-1} = q_start``,
+
+    q_i = argmin_q ½‖q − q_{i−1}‖²  s.t.  fk(q) = x_i,  l ≤ q ≤ u.
+
+Let ``F`` be the joints not held at a limit at sample ``i`` (the active set ``A`` is fixed
+at its bounds, so ``dq_A = 0``). The KKT conditions of the equality-constrained problem on
+``F`` are
+
+    (q − q_{i−1})_F = J_Fᵀ ν,     fk(q) = x_i,
+
+with ``J_F = ∂fk/∂q_F`` (3 × |F|) and multiplier ``ν`` (3,). Differentiating both (implicit
+function theorem) gives, exactly to first order,
+
+    [ I − H_ν   −J_Fᵀ ] [ dq_F ]   [ dq_{i−1,F} ]
+    [ J_F        0    ] [ dν   ] = [ dx_i        ],     H_ν = Σ_k ν_k ∂²fk_k/∂q_F².
+
+Solving this for unit right-hand sides gives ``A_i = ∂q_i/∂x_i`` (dof × 3) and
+``B_i = ∂q_i/∂q_{i−1}`` (dof × dof); the whole trajectory then obeys the recursion
+
+    dq_i = A_i dx_i + B_i dq_{i−1},
+
+i.e. ``∂q_i/∂x_k = B_i B_{i−1} ⋯ B_{k+1} A_k`` for ``k ≤ i`` and 0 for ``k > i`` (the chain
+through ``q_{i−1}`` is included). Nothing is neglected; the result is exact to first order
+provided (a) each sample was solved to tolerance (``TrackingResult.success``), (b) the active
+set is locally constant (no joint exactly *at* the switching point of a limit) and (c)
+``J_F`` has full row rank (no kinematic singularity). The curvature term ``H_ν`` is often
+small (``ν`` scales with the joint step) but not negligible for accurate gradients; pass
+``curvature=False`` to drop it (the Gauss–Newton approximation) — the tests quantify how
+far that is from the exact value.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from wamopt.errors import RobotError, ShapeError, SolverError
+from wamopt.robot import _kernels as K
+from wamopt.robot.cost import joint_velocity_cost_and_gradient
+from wamopt.robot.ik import TrackingResult
+from wamopt.robot.model import RobotModel
+
+__all__ = ["PathSensitivity", "joint_velocity_cost_path_gradient", "path_sensitivity"]
+
+
+@dataclass(frozen=True, eq=False)
+class PathSensitivity:
+    """Linearisation of path tracking: ``dq_i = A_i dx_i + B_i dq_{i−1}``.
+
+    Attributes
+    ----------
+    A : array, shape (n, dof, 3)
+        ``∂q_i/∂x_i`` [rad/m].
+    B : array, shape (n, dof, dof)
+        ``∂q_i/∂q_{i−1}`` (``B[0]`` is ``∂q_0/∂q_start``).
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+
+    @property
+    def n(self) -> int:
+        return self.A.shape[0]
+
+    @property
+    def dof(self) -> int:
+        return self.A.shape[1]
+
+    def jvp(self, dX: np.ndarray) -> np.ndarray:
+        """Joint-trajectory change ``dQ (n, dof)`` [rad] for a path change ``dX (n, 3)`` [m]."""
+        dX = np.asarray(dX, dtype=np.float64)
+        if dX.shape != (self.n, 3):
+            raise ShapeError("dX", f"an array of shape ({self.n}, 3)", f"shape {dX.shape}")
+        dQ = np.empty((self.n, self.dof))
+        prev = np.zeros(self.dof)
+        for i in range(self.n):
+            prev = self.A[i] @ dX[i] + self.B[i] @ prev
+            dQ[i] = prev
+        return dQ
+
+    def vjp(self, gQ: np.ndarray) -> np.ndarray:
+        """Pull a gradient ``gQ = ∂c/∂Q (n, dof)`` back to the path: ``∂c/∂X (n, 3)``.
+
+        Adjoint recursion ``λ_i = gQ_i + B_{i+1}ᵀ λ_{i+1}``, ``∂c/∂x_i = A_iᵀ λ_i``; O(n).
+        """
+        gQ = np.asarray(gQ, dtype=np.float64)
+        if gQ.shape != (self.n, self.dof):
+            raise ShapeError("gQ", f"an array of shape ({self.n}, {self.dof})", f"shape {gQ.shape}")
+        gX = np.empty((self.n, 3))
+        lam = np.zeros(self.dof)
+        for i in range(self.n - 1, -1, -1):
+            lam = gQ[i] + (self.B[i + 1].T @ lam if i + 1 < self.n else 0.0)
+            gX[i] = self.A[i].T @ lam
+        return gX
+
+    def jacobian(self) -> np.ndarray:
+        """The full sensitivity ``∂q_i/∂x_k``, ``array, shape (n, dof, n, 3)`` (block lower
+        triangular in ``i, k``). Dense, O(n²) memory: meant for tests and small ``n``."""
+        n, dof = self.n, self.dof
+        out = np.zeros((n, dof, n, 3))
+        row = np.zeros((dof, n, 3))
+        for i in range(n):
+            row = np.einsum("ab,bkc->akc", self.B[i], row)
+            row[:, i, :] = self.A[i]
+            out[i] = row
+        return out
+
+
+def path_sensitivity(
+    robot: RobotModel, result: TrackingResult, *, curvature: bool = True
+) -> PathSensitivity:
+    """The exact first-order sensitivity of ``track_path``'s joint trajectory to its path.
+
+    Parameters
+    ----------
+    robot : RobotModel
+        The robot the path was tracked with.
+    result : TrackingResult
+        A successful position-only tracking result.
+    curvature : bool
+        Include the constraint-curvature term ``H_ν`` (exact). ``False`` drops it
+        (Gauss–Newton approximation; see the module docstring).
+
+    Raises
+    ------
+    RobotError
+        The result has failures, is a 6-D tracking result, or does not fit ``robot``.
+    SolverError
+        A KKT system is singular (kinematic singularity at some sample).
+    """
+    if not isinstance(result, TrackingResult):
+        raise RobotError(f"result: expected a TrackingResult, got {type(result).__name__}")
+    if result.q.shape[1] != robot.dof:
+        raise RobotError(f"result has {result.q.shape[1]} joints, robot {robot.name} {robot.dof}")
+    if not result.success:
+        raise RobotError(
+            "sensitivity is undefined where tracking failed: "
+            + "; ".join(str(f) for f in result.failures[:3])
+        )
+    if result.orientations is not None:
+        raise RobotError("path sensitivity is implemented for position-only tracking only")
+    Q = result.q
+    n, dof = Q.shape
+    P = np.empty((n, 3))
+    J6 = np.empty((n, 6, dof))
+    H = np.empty((n, 3, dof, dof))
+    K.batch_kinematics(Q, *robot.chain.args, P, J6, H)
+    free = ~result.at_limit  # (n, dof)
+    J = J6[:, :3, :] * free[:, None, :]  # J_F, active columns zeroed
+    d = Q - np.vstack([result.q_start[None, :], Q[:-1]])
+    d = d * free
+    # multiplier from (q − q_{i−1})_F = J_Fᵀ ν (least squares; exact at a KKT point)
+    JJt = J @ np.swapaxes(J, 1, 2)
+    try:
+        nu = np.linalg.solve(JJt, np.einsum("nkj,nj->nk", J, d)[..., None])[..., 0]
+    except np.linalg.LinAlgError:
+        raise SolverError("singular Jacobian along the path (kinematic singularity)") from None
+    m = dof + 3
+    M = np.zeros((n, m, m))
+    eye = np.broadcast_to(np.eye(dof), (n, dof, dof))
+    fmask = free[:, :, None] & free[:, None, :]
+    Hnu = np.einsum("nk,nkab->nab", nu, H) if curvature else np.zeros((n, dof, dof))
+    M[:, :dof, :dof] = np.where(fmask, eye - Hnu, eye)  # active rows: dq_j = 0
+    M[:, :dof, dof:] = -np.swapaxes(J, 1, 2)
+    M[:, dof:, :dof] = J
+    rhs = np.zeros((n, m, 3 + dof))
+    rhs[:, dof:, :3] = np.eye(3)
+    rhs[:, :dof, 3:] = eye * fmask
+    try:
+        sol = np.linalg.solve(M, rhs)
+    except np.linalg.LinAlgError:
+        raise SolverError("singular KKT system along the path (kinematic singularity)") from None
+    A = np.ascontiguousarray(sol[:, :dof, :3])
+    B = np.ascontiguousarray(sol[:, :dof, 3:])
+    return PathSensitivity(A=A, B=B)
+
+
+def joint_velocity_cost_path_gradient(
+    robot: RobotModel, result: TrackingResult, *, curvature: bool = True
+) -> tuple[float, np.ndarray]:
+    """The paper's cost ``c_τ`` (Eq. 19) of a tracked path and its gradient w.r.t. the path.
+
+    Returns
+    -------
+    cost : float
+        ``Σ_i Σ_j θ̇_ij²`` [rad²/s²] of ``result.q`` over ``result.times``.
+    grad : array, shape (n, 3)
+        ``∂c_τ/∂x_i`` [rad²/(s² m)], through the tracking sensitivity (adjoint, O(n)).
+    """
+    cost, gQ = joint_velocity_cost_and_gradient(result.q, result.times)
+    sens = path_sensitivity(robot, result, curvature=curvature)
+    return cost, sens.vjp(gQ)
