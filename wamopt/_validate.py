@@ -21,6 +21,7 @@ from wamopt.errors import (
 
 __all__ = [
     "as_constraints",
+    "as_indices",
     "as_int",
     "as_points",
     "as_positive",
@@ -79,6 +80,31 @@ def as_vector(value: Any, argument: str, n: int | None = None) -> np.ndarray:
     return arr
 
 
+def as_indices(indices: Any, n: int, *, min_count: int = 0, argument: str = "indices") -> np.ndarray:
+    """Sample indices in ``[0, n)``, ``array of int64, shape (p,)`` (order and repeats kept)."""
+    try:
+        raw = np.array(indices, copy=True)
+    except (TypeError, ValueError):
+        raise ShapeError(argument, "an integer array of shape (p,)", type(indices).__name__) from None
+    if raw.ndim == 0:
+        raw = raw.reshape(1)
+    if raw.ndim != 1:
+        raise ShapeError(argument, "an integer array of shape (p,)", f"shape {raw.shape}")
+    if raw.size and not (
+        np.issubdtype(raw.dtype, np.integer)
+        or (np.issubdtype(raw.dtype, np.floating) and np.all(np.mod(raw, 1) == 0))
+    ):
+        raise InputError(argument, "integers", raw.tolist()[:5])
+    idx = raw.astype(np.int64)
+    if idx.size < min_count:
+        raise ShapeError(argument, f"at least {min_count} constrained index", f"{idx.size}")
+    bad = np.flatnonzero((idx < 0) | (idx >= n))
+    if bad.size:
+        k = int(bad[0])
+        raise InputError(argument, f"indices in [0, {n - 1}]", int(idx[k]), index=k)
+    return idx
+
+
 def as_constraints(
     indices: Any, positions: Any, n: int, d: int, *, min_count: int = 1
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -98,26 +124,7 @@ def as_constraints(
         Duplicated indices with identical positions are merged; duplicates with different
         positions raise :class:`ConstraintConflictError`.
     """
-    try:
-        raw = np.array(indices, copy=True)
-    except (TypeError, ValueError):
-        raise ShapeError("indices", "an integer array of shape (p,)", type(indices).__name__) from None
-    if raw.ndim == 0:
-        raw = raw.reshape(1)
-    if raw.ndim != 1:
-        raise ShapeError("indices", "an integer array of shape (p,)", f"shape {raw.shape}")
-    if raw.size and not (
-        np.issubdtype(raw.dtype, np.integer)
-        or (np.issubdtype(raw.dtype, np.floating) and np.all(np.mod(raw, 1) == 0))
-    ):
-        raise InputError("indices", "integers", raw.tolist()[:5])
-    idx = raw.astype(np.int64)
-    if idx.size < min_count:
-        raise ShapeError("indices", f"at least {min_count} constrained index", f"{idx.size}")
-    bad = np.flatnonzero((idx < 0) | (idx >= n))
-    if bad.size:
-        k = int(bad[0])
-        raise InputError("indices", f"indices in [0, {n - 1}]", int(idx[k]), index=k)
+    idx = as_indices(indices, n, min_count=min_count)
     pos = _as_float_array(positions, "positions")
     if pos.ndim == 1 and d == 1 and pos.shape[0] == idx.size:
         pos = pos.reshape(-1, 1)

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from wamopt.deformation.rotations import arun
+from wamopt.deformation.rotations import arun, arun_work
 
 __all__ = ["ring_energy", "ring_rotations"]
 
@@ -33,6 +33,7 @@ def ring_rotations(A, B, w, R, cond):
     """
     n, d = A.shape
     H = np.empty((d, d))
+    work, lam = arun_work()
     for i in range(n):
         H[:, :] = 0.0
         for j in (i - 1, i + 1):
@@ -43,7 +44,7 @@ def ring_rotations(A, B, w, R, cond):
                 ar = A[j, r] - A[i, r]
                 for c in range(d):
                     H[r, c] += wij * ar * (B[j, c] - B[i, c])
-        cond[i] = arun(H, R[i])
+        cond[i] = arun(H, R[i], work, lam)
 
 
 @njit(cache=True)

@@ -19,16 +19,18 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["arun", "arun_batch", "minimal_rotation", "slerp"]
+__all__ = ["arun", "arun_batch", "arun_work", "minimal_rotation", "slerp"]
 
 #: Ratio σ₂/σ₁ of the covariance below which a 3-D fit is rank 1 (twist undetermined).
 RANK1_TOL = 1e-6
 
 
-@njit(cache=True)
-def _sym_eig3(A, V, lam):
-    """Eigen-decomposition of a symmetric 3×3 ``A`` by cyclic Jacobi; sorted descending."""
-    a = A.copy()
+@njit(cache=True, inline="always")
+def _sym_eig3(a, V, lam):
+    """Eigen-decomposition of a symmetric 3×3 ``a`` (overwritten) by cyclic Jacobi.
+
+    Writes eigenvectors (columns of ``V``) and eigenvalues ``lam``, sorted descending.
+    """
     for i in range(3):
         for j in range(3):
             V[i, j] = 1.0 if i == j else 0.0
@@ -62,7 +64,6 @@ def _sym_eig3(A, V, lam):
                     V[k, q] = s * vkp + c * vkq
     for i in range(3):
         lam[i] = a[i, i]
-    # Sort descending (3 elements: insertion sort on columns).
     for i in range(1, 3):
         j = i
         while j > 0 and lam[j] > lam[j - 1]:
@@ -73,7 +74,13 @@ def _sym_eig3(A, V, lam):
 
 
 @njit(cache=True)
-def arun(H, R):
+def arun_work():
+    """Scratch space for :func:`arun` (allocate once per batch, not per fit)."""
+    return np.empty((3, 3, 3)), np.empty(3)
+
+
+@njit(cache=True)
+def arun(H, R, work, lam):
     """Proper rotation ``R`` (written in place) maximising ``tr(R H)``.
 
     Parameters
@@ -82,6 +89,8 @@ def arun(H, R):
         Covariance ``Σ_j w_j a_j b_jᵀ`` of source vectors ``a_j`` and targets ``b_j``.
     R : array, shape (d, d)
         Output.
+    work, lam : arrays
+        Scratch from :func:`arun_work`.
 
     Returns
     -------
@@ -110,10 +119,13 @@ def arun(H, R):
         return 1.0
     # 3-D: H = U Σ Vᵀ from the eigen-decomposition of HᵀH; R = V diag(1, 1, det V) Uᵀ with
     # u₃ = u₁ × u₂ so that det U = +1 (this also covers rank-2 H, the 1-ring of a path).
-    HtH = H.T @ H
-    V = np.empty((3, 3))
-    lam = np.empty(3)
-    _sym_eig3(HtH, V, lam)
+    A = work[0]
+    V = work[1]
+    U = work[2]
+    for i in range(3):
+        for j in range(3):
+            A[i, j] = H[0, i] * H[0, j] + H[1, i] * H[1, j] + H[2, i] * H[2, j]
+    _sym_eig3(A, V, lam)
     s1 = math.sqrt(max(lam[0], 0.0))
     s2 = math.sqrt(max(lam[1], 0.0))
     if s1 == 0.0:
@@ -121,7 +133,6 @@ def arun(H, R):
             for j in range(3):
                 R[i, j] = 1.0 if i == j else 0.0
         return 0.0
-    U = np.empty((3, 3))
     for i in range(3):
         U[i, 0] = H[i, 0] * V[0, 0] + H[i, 1] * V[1, 0] + H[i, 2] * V[2, 0]
     nrm = math.sqrt(U[0, 0] ** 2 + U[1, 0] ** 2 + U[2, 0] ** 2)
@@ -137,11 +148,9 @@ def arun(H, R):
     if nrm <= 1e-300:
         # Rank 1: any unit vector ⊥ u₁ will do; the caller is told through the ratio 0.
         k = 0 if abs(U[0, 0]) < 0.9 else 1
-        e = np.zeros(3)
-        e[k] = 1.0
-        dot = U[0, 0] * e[0] + U[1, 0] * e[1] + U[2, 0] * e[2]
+        dot = U[k, 0]
         for i in range(3):
-            U[i, 1] = e[i] - dot * U[i, 0]
+            U[i, 1] = (1.0 if i == k else 0.0) - dot * U[i, 0]
         nrm = math.sqrt(U[0, 1] ** 2 + U[1, 1] ** 2 + U[2, 1] ** 2)
         s2 = 0.0
     for i in range(3):
@@ -161,11 +170,36 @@ def arun(H, R):
     return s2 / s1
 
 
+@njit(cache=True, inline="always")
+def matmul_into(A, B, out):
+    """``out = A @ B`` for small square matrices, without BLAS or allocation."""
+    d = A.shape[0]
+    for i in range(d):
+        for j in range(d):
+            acc = 0.0
+            for k in range(d):
+                acc += A[i, k] * B[k, j]
+            out[i, j] = acc
+
+
+@njit(cache=True, inline="always")
+def tmatmul_into(A, B, out):
+    """``out = Aᵀ @ B`` for small square matrices."""
+    d = A.shape[0]
+    for i in range(d):
+        for j in range(d):
+            acc = 0.0
+            for k in range(d):
+                acc += A[k, i] * B[k, j]
+            out[i, j] = acc
+
+
 @njit(cache=True)
 def arun_batch(H, R, cond):
     """:func:`arun` for a stack ``H``, shape (m, d, d); writes ``R`` and ``cond`` (m,)."""
+    work, lam = arun_work()
     for k in range(H.shape[0]):
-        cond[k] = arun(H[k], R[k])
+        cond[k] = arun(H[k], R[k], work, lam)
 
 
 @njit(cache=True)
@@ -281,9 +315,10 @@ def exp_rotation(axis, th, out):
 def slerp(R0, R1, tau, out):
     """Geodesic interpolation ``R0 exp(τ log(R0ᵀ R1))`` written into ``out``."""
     d = R0.shape[0]
-    Rr = R0.T @ R1
+    Rr = np.empty((d, d))
+    tmatmul_into(R0, R1, Rr)
     axis = np.zeros(3)
     th = log_rotation(Rr, axis)
     E = np.empty((d, d))
     exp_rotation(axis, tau * th, E)
-    out[:, :] = R0 @ E
+    matmul_into(R0, E, out)

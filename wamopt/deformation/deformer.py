@@ -1,0 +1,297 @@
+"""Reusable deformers: precompute once per path and constraint indices, deform many times.
+
+The real-time use of the method: an optimiser or an interactive user moves the same
+constrained samples again and again. :class:`Deformer` computes everything that depends
+only on the path, the constrained indices and the options once (Laplacians, downsampling,
+segment parameters, the coarse structure) and :meth:`Deformer.deform` only runs the parts
+that depend on the constraint positions.
+
+Methods are chosen by name (``method=``): ``"lte"`` (Eq. (5)), ``"arap"`` (the
+Sorkine–Alexa baseline) and ``"multires"`` (§3.3–3.5); each has a frozen options class.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from wamopt._validate import as_constraints, as_indices, as_int, as_points, as_positive
+from wamopt.deformation.arap import arap_kernel
+from wamopt.deformation.downsample import DOWNSAMPLERS, support_indices
+from wamopt.deformation.laplacian import WEIGHTS, apply_bands, edge_weights, laplacian_bands
+from wamopt.deformation.lte import solve_lte
+from wamopt.deformation.multires import ADAPTIONS, SCALINGS, MultiresPlan
+from wamopt.errors import InputError, SolverError
+from wamopt.registry import Registry
+
+__all__ = [
+    "METHODS",
+    "ArapOptions",
+    "Deformer",
+    "LteOptions",
+    "MultiresOptions",
+    "auto_n_support",
+    "multires",
+]
+
+#: Default adaption iterations per adaption variant. The Laplacian-coordinate iterations
+#: are a fixed-point iteration whose gain grows with the path's total turning between
+#: constraints: on the 3-turn helix benchmark E2 is lowest after one iteration and grows
+#: with every further one, so one is the measured best. ARAP's local/global rounds only
+#: ever lower its energy.
+DEFAULT_ITERATIONS = {"tangent": 1, "arun": 1, "arap": 30}
+
+
+def auto_n_support(n: int, n_required: int) -> int:
+    """Default number of support points for ``n`` samples.
+
+    One support point per 10 samples, at least 8 and at most 64 (the coarse cost grows with
+    it, the reconstruction interpolates rotations between support points, so it must
+    resolve the path's bends, not its sampling), never fewer than the required points and
+    never more than ``n``.
+    """
+    return min(n, max(n_required, min(64, max(8, n // 10))))
+
+
+@dataclass(frozen=True)
+class LteOptions:
+    """Options of ``method="lte"``: constraint weight ``omega`` (``inf`` = hard), ``weights``."""
+
+    omega: float = math.inf
+    weights: str = "uniform"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "omega", as_positive(self.omega, "omega", allow_inf=True))
+        WEIGHTS.check(self.weights)
+
+
+@dataclass(frozen=True)
+class ArapOptions:
+    """Options of ``method="arap"``: local/global ``iterations`` (≥ 0) and ``weights``."""
+
+    iterations: int = 10
+    weights: str = "uniform"
+
+    def __post_init__(self) -> None:
+        as_int(self.iterations, "iterations", lo=0)
+        WEIGHTS.check(self.weights)
+
+
+@dataclass(frozen=True)
+class MultiresOptions:
+    """Options of ``method="multires"`` (see :mod:`wamopt.deformation.multires`).
+
+    Attributes
+    ----------
+    n_support : int or None
+        Number of support points in ``[2, n]``; ``None`` = :func:`auto_n_support`.
+    downsample : {"every", "sma", "fft"}
+        Downsampling method (§3.3).
+    adaption : {"tangent", "arun", "arap"}
+        Adaption variant (§3.4). Default "arap": it measures best (lowest E2).
+    iterations : int or None
+        Adaption iterations (≥ 1); ``None`` = 1 for "tangent"/"arun", 30 for "arap"
+        (see ``DEFAULT_ITERATIONS``).
+    scaling : {"none", "reconstruction", "both"}
+        Scaling variant (Fig. 3).
+    omega : float
+        Constraint weight, ``inf`` (default) = hard constraints.
+    weights : {"uniform", "scale"}
+        Umbrella weights of the fine Laplacian used in the reconstruction.
+    """
+
+    n_support: int | None = None
+    downsample: str = "sma"
+    adaption: str = "arap"
+    iterations: int | None = None
+    scaling: str = "reconstruction"
+    omega: float = math.inf
+    weights: str = "uniform"
+
+    def __post_init__(self) -> None:
+        if self.n_support is not None:
+            as_int(self.n_support, "n_support", lo=2)
+        DOWNSAMPLERS.check(self.downsample)
+        ADAPTIONS.check(self.adaption)
+        if self.iterations is not None:
+            as_int(self.iterations, "iterations", lo=1)
+        SCALINGS.check(self.scaling)
+        object.__setattr__(self, "omega", as_positive(self.omega, "omega", allow_inf=True))
+        WEIGHTS.check(self.weights)
+        if self.scaling == "both" and self.adaption == "arap":
+            raise InputError(
+                "scaling",
+                '"none" or "reconstruction" with adaption="arap" (ARAP keeps edge lengths itself)',
+                self.scaling,
+            )
+
+
+class _LtePlan:
+    def __init__(self, P: np.ndarray, idx: np.ndarray, opt: LteOptions) -> None:
+        self.bands = laplacian_bands(P, opt.weights)
+        self.delta = apply_bands(*self.bands, P)
+        self.idx = idx
+        self.omega = opt.omega
+
+    def deform(self, pos: np.ndarray) -> np.ndarray:
+        return solve_lte(self.bands, self.delta, self.idx, pos, self.omega)
+
+
+class _ArapPlan:
+    def __init__(self, P: np.ndarray, idx: np.ndarray, opt: ArapOptions) -> None:
+        n, d = P.shape
+        self.P = P
+        self.idx = idx
+        self.iterations = opt.iterations
+        self.w = edge_weights(P, opt.weights)
+        self.fixed = np.zeros(n, dtype=np.bool_)
+        self.fixed[idx] = True
+        self.soft_w2 = np.zeros(n)
+        self.soft_val = np.zeros((n, d))
+
+    def deform(self, pos: np.ndarray) -> np.ndarray:
+        n, d = self.P.shape
+        fixval = np.zeros((n, d))
+        fixval[self.idx] = pos
+        X = np.empty((n, d))
+        R = np.empty((n, d, d))
+        rc = arap_kernel(
+            self.P, self.w, self.fixed, fixval, self.soft_w2, self.soft_val, self.iterations, X, R
+        )
+        if rc != 0:  # pragma: no cover - at least one constraint is enforced
+            raise SolverError("the ARAP system is singular")
+        return X
+
+
+def _multires_plan(P: np.ndarray, idx: np.ndarray, opt: MultiresOptions) -> MultiresPlan:
+    n = P.shape[0]
+    n_required = np.union1d([0, n - 1], idx).size
+    if opt.n_support is None:
+        m = auto_n_support(n, n_required)
+    else:
+        m = as_int(opt.n_support, "n_support", lo=2, hi=n)
+    S = support_indices(P, m, opt.downsample, idx)
+    iterations = opt.iterations or DEFAULT_ITERATIONS[opt.adaption]
+    return MultiresPlan(
+        P,
+        idx,
+        S,
+        adaption=opt.adaption,
+        scaling=opt.scaling,
+        weights=opt.weights,
+        iterations=iterations,
+        omega=opt.omega,
+        bands=laplacian_bands(P, opt.weights),
+    )
+
+
+#: Deformation methods by name → (options class, plan builder, dimensions supported).
+METHODS: Registry = Registry("method")
+METHODS.register("lte")((LteOptions, _LtePlan, None))
+METHODS.register("arap")((ArapOptions, _ArapPlan, (2, 3)))
+METHODS.register("multires")((MultiresOptions, _multires_plan, (2, 3)))
+
+
+def _make_options(method: str, cls: type, options: dict[str, Any]) -> Any:
+    valid = [f.name for f in dataclasses.fields(cls)]
+    for key in options:
+        if key not in valid:
+            close = difflib.get_close_matches(key, valid, n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            raise InputError(
+                key,
+                f"an option of method {method!r} (" + ", ".join(valid) + ")",
+                detail=f"unknown option{hint}",
+            )
+    return cls(**options)
+
+
+class Deformer:
+    """A deformation of one path with a fixed set of constrained samples.
+
+    Parameters
+    ----------
+    P : array_like, shape (n, d)
+        Original path [m], ``n ≥ 3`` (``d`` in {2, 3} for "arap" and "multires").
+    indices : array_like of int, shape (p,)
+        Constrained samples, ``p ≥ 1`` (repeats allowed if their positions agree).
+    method : {"lte", "arap", "multires"}
+        Deformation method.
+    **options
+        The method's options (:class:`LteOptions`, :class:`ArapOptions`,
+        :class:`MultiresOptions`).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = np.linspace(0, 2 * np.pi, 200)
+    >>> P = np.c_[t, np.sin(t), 0 * t]
+    >>> d = Deformer(P, [0, 100, 199])
+    >>> X = d.deform(P[[0, 100, 199]] + [0, 0, 0.2])
+    >>> bool(np.allclose(X[100], P[100] + [0, 0, 0.2]))
+    True
+    """
+
+    def __init__(self, P: Any, indices: Any, *, method: str = "multires", **options: Any) -> None:
+        cls, build, dims = METHODS.get(method)
+        self.options = _make_options(method, cls, options)
+        self.method = method
+        self._P = as_points(P, dims=dims)
+        n, d = self._P.shape
+        self._raw_indices = as_indices(indices, n, min_count=1)
+        self.indices = np.unique(self._raw_indices)
+        self._plan = build(self._P, self.indices, self.options)
+
+    @property
+    def path(self) -> np.ndarray:
+        """The original path, ``array, shape (n, d)`` [m] (a copy)."""
+        return self._P.copy()
+
+    @property
+    def support_indices(self) -> np.ndarray | None:
+        """Support sample indices (multires only), ``array of int64, shape (m,)``."""
+        S = getattr(self._plan, "S", None)
+        return None if S is None else S.copy()
+
+    @property
+    def plan(self) -> Any:
+        """The method's precomputed plan (for the optimiser and diagnostics)."""
+        return self._plan
+
+    def deform(self, positions: Any) -> np.ndarray:
+        """The deformed path for new constraint positions.
+
+        Parameters
+        ----------
+        positions : array_like, shape (p, d)
+            Positions [m] of the constrained samples, in the order of ``indices``.
+
+        Returns
+        -------
+        array, shape (n, d)
+            The deformed path [m].
+        """
+        n, d = self._P.shape
+        _, pos = as_constraints(self._raw_indices, positions, n, d)
+        return self._plan.deform(pos)
+
+
+def multires(P: Any, indices: Any, positions: Any, **options: Any) -> np.ndarray:
+    """Multiresolution Laplacian trajectory editing (§3.3–3.5) in one call.
+
+    ``multires(P, indices, positions, **options)`` equals
+    ``Deformer(P, indices, method="multires", **options).deform(positions)``; see
+    :class:`MultiresOptions` for the options (``n_support``, ``downsample``, ``adaption``,
+    ``iterations``, ``scaling``, ``omega``, ``weights``).
+
+    Returns
+    -------
+    array, shape (n, d)
+        The deformed path [m].
+    """
+    return Deformer(P, indices, method="multires", **options).deform(positions)

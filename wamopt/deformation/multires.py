@@ -1,0 +1,544 @@
+"""Multiresolution Laplacian trajectory editing, §3.3–3.5 of the paper.
+
+Notation (the paper's; see also :mod:`wamopt.deformation`):
+
+* ``P`` (n, d) original path, ``P'`` (m, d) its support sampling points ``P[S]``;
+* ``L'``, ``Δ' = L'P'`` (Eq. (9)): the scale-dependent Laplacian of the support points and
+  their Laplacian coordinates; ``T'`` tangents (Eqs. (11)–(12)), ``e'`` edge lengths (Eq. (13));
+* the adaption (§3.4) returns ``P̂`` (retargeted support points), ``T̂``, the rotations
+  ``R̂_k`` (m, d, d) and the stretch ``ŝ_k = ê_k / e'_k`` of every coarse edge;
+* the reconstruction (§3.5) fills in the samples between support points: per segment an
+  LTE solve whose Laplacian coordinates are rotated by ``R̂`` interpolated along the segment
+  (SLERP), with the two end points and their neighbours fixed by the C¹ boundary
+  constraints of Eqs. (14)–(18).
+
+Adaption variants (``adaption=``):
+
+* ``"tangent"`` — the paper's Table 1: alternate the LTE solve of the support points with
+  rotating each ``δ'_k`` by the minimal rotation between ``t'_k`` and ``t̂_k``;
+* ``"arun"`` — the journal's variant: the same iteration, but each rotation is Arun's fit of
+  the support point's 1-ring (fixes the twist a tangent cannot see, REFERENCE.md §2b);
+* ``"arap"`` — ARAP on the support points (local Arun fits / global solve). Laplacian
+  coordinates do not control edge lengths, so the two LTE iterations settle with
+  compressed coarse edges; ARAP keeps them, at a cost that is independent of ``n``.
+
+Where a 1-ring cannot fix a rotation (3-D end points, collinear neighbours) the rotation is
+the nearest well-determined neighbour's, corrected by the minimal rotation that takes the
+rotated tangent onto ``t̂_k`` (REFERENCE.md §2b).
+
+Scaling (``scaling=``, the paper's Fig. 3): ``"none"``; ``"reconstruction"`` (Scaling1: the
+segment's Laplacian coordinates are scaled by ``ŝ_k`` and the tangential part of the C¹
+handles by the mean stretch of the two edges at the support point, Eq. (18));
+``"both"`` (Scaling2: the support points' Laplacian coordinates are also scaled during the
+adaption — only meaningful for the two Laplacian-coordinate adaptions).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from wamopt.deformation.arap import arap_kernel
+from wamopt.deformation.banded import SINGULAR, banded_lstsq
+from wamopt.deformation.geometry import arc_length, edge_lengths, tangents
+from wamopt.deformation.laplacian import apply_bands, bands_from_edge_weights
+from wamopt.deformation.rings import ring_rotations
+from wamopt.deformation.rotations import (
+    RANK1_TOL,
+    exp_rotation,
+    log_rotation,
+    matmul_into,
+    minimal_rotation,
+    tmatmul_into,
+)
+from wamopt.errors import InputError, SolverError
+from wamopt.registry import Registry
+
+__all__ = ["ADAPTIONS", "SCALINGS", "MultiresPlan"]
+
+#: Adaption variants by name → kernel code.
+ADAPTIONS: Registry[int] = Registry("adaption")
+ADAPTIONS.register("tangent")(0)
+ADAPTIONS.register("arun")(1)
+ADAPTIONS.register("arap")(2)
+
+#: Scaling variants by name → (scale in reconstruction, scale in adaption).
+SCALINGS: Registry[tuple[bool, bool]] = Registry("scaling")
+SCALINGS.register("none")((False, False))
+SCALINGS.register("reconstruction")((True, False))
+SCALINGS.register("both")((True, True))
+
+_NO_IDX = np.zeros(0, dtype=np.int64)
+
+
+@njit(cache=True)
+def _fix_degenerate(R, cond, Tc, That):
+    """Replace rotations whose 1-ring fit is rank-deficient (see module docstring)."""
+    m, d = Tc.shape
+    good = np.empty(m, dtype=np.bool_)
+    for k in range(m):
+        good[k] = cond[k] >= RANK1_TOL
+    src = R.copy()
+    v = np.empty(d)
+    M = np.empty((d, d))
+    for k in range(m):
+        if good[k]:
+            continue
+        j = -1
+        for off in range(1, m):
+            if k - off >= 0 and good[k - off]:
+                j = k - off
+                break
+            if k + off < m and good[k + off]:
+                j = k + off
+                break
+        if j < 0:
+            minimal_rotation(Tc[k], That[k], R[k])
+            continue
+        nrm = 0.0
+        for r in range(d):
+            acc = 0.0
+            for c in range(d):
+                acc += src[j, r, c] * Tc[k, c]
+            v[r] = acc
+            nrm += acc * acc
+        nrm = math.sqrt(nrm)
+        for r in range(d):
+            v[r] /= nrm
+        minimal_rotation(v, That[k], M)
+        matmul_into(M, src[j], R[k])
+
+
+@njit(cache=True)
+def _align_unit_edges(Rhat, Phat, P, S):
+    """Make ``R̂_k`` honour a coarse edge that is a single fine edge (C¹ at support ``k``).
+
+    Where the neighbouring support point is the adjacent sample, no handle of Eq. (18) is
+    free on that side: the fine edge is the coarse edge ``p̂_{k±1} − p̂_k`` itself. The C¹
+    handle on the other side uses ``R̂_k``, so ``R̂_k`` must map the original edge onto it;
+    the minimal correction does that (left edge first, as both sides cannot be honoured).
+    """
+    m, d = Phat.shape
+    u = np.empty(d)
+    v = np.empty(d)
+    M = np.empty((d, d))
+    tmp = np.empty((d, d))
+    for k in range(m):
+        if k > 0 and S[k] - S[k - 1] == 1:
+            j = k - 1
+        elif k < m - 1 and S[k + 1] - S[k] == 1:
+            j = k + 1
+        else:
+            continue
+        nu = 0.0
+        nv = 0.0
+        for r in range(d):
+            acc = 0.0
+            for c in range(d):
+                acc += Rhat[k, r, c] * (P[S[j], c] - P[S[k], c])
+            u[r] = acc
+            v[r] = Phat[j, r] - Phat[k, r]
+            nu += u[r] * u[r]
+            nv += v[r] * v[r]
+        if nu == 0.0 or nv == 0.0:
+            continue
+        nu = math.sqrt(nu)
+        nv = math.sqrt(nv)
+        for r in range(d):
+            u[r] /= nu
+            v[r] /= nv
+        minimal_rotation(u, v, M)
+        matmul_into(M, Rhat[k], tmp)
+        Rhat[k, :, :] = tmp
+
+
+@njit(cache=True)
+def _stretch(Phat, ec, shat):
+    eh = edge_lengths(Phat)
+    for k in range(ec.shape[0]):
+        shat[k] = eh[k] / ec[k]
+
+
+@njit(cache=True, inline="always")
+def _mean_stretch(shat, k):
+    """Mean stretch of the (one or two) coarse edges at support point ``k``."""
+    m1 = shat.shape[0]
+    if k == 0:
+        return shat[0]
+    if k == m1:
+        return shat[m1 - 1]
+    return 0.5 * (shat[k - 1] + shat[k])
+
+
+@njit(cache=True)
+def adapt(
+    Pc,
+    wc,
+    lo,
+    di,
+    up,
+    delta_c,
+    Tc,
+    ec,
+    fixed,
+    fixval,
+    cidx,
+    cval,
+    cw,
+    variant,
+    iterations,
+    scale_adaption,
+    Phat,
+    Rhat,
+    shat,
+    That,
+):
+    """Trajectory adaption of §3.4 (Table 1) on the support points.
+
+    Inputs are the support points ``Pc`` (m, d), their edge weights ``wc`` (m − 1,),
+    Laplacian bands ``lo, di, up`` and coordinates ``delta_c`` (Eq. (9)), tangents ``Tc``,
+    edge lengths ``ec`` and the constraints (hard: ``fixed``/``fixval``; soft: ``cidx``,
+    ``cval`` with weight ``cw``). Writes ``P̂``, ``R̂``, ``ŝ`` and ``T̂``. Returns 0 or
+    :data:`~wamopt.deformation.banded.SINGULAR`.
+    """
+    m, d = Pc.shape
+    cond = np.empty(m)
+    if variant == 2:
+        soft_w2 = np.zeros(m)
+        soft_val = np.zeros((m, d))
+        for k in range(cidx.shape[0]):
+            soft_w2[cidx[k]] = cw * cw
+            for c in range(d):
+                soft_val[cidx[k], c] = cval[k, c]
+        rc = arap_kernel(Pc, wc, fixed, fixval, soft_w2, soft_val, iterations, Phat, Rhat)
+        if rc != 0:
+            return SINGULAR
+        tangents(Phat, That)
+        ring_rotations(Pc, Phat, wc, Rhat, cond)
+        _fix_degenerate(Rhat, cond, Tc, That)
+        _stretch(Phat, ec, shat)
+        return 0
+    delta_hat = delta_c.copy()
+    ones = np.ones(m)
+    for _ in range(iterations):
+        rc = banded_lstsq(lo, di, up, delta_hat, ones, fixed, fixval, cidx, cval, cw, Phat)
+        if rc != 0:
+            return rc
+        tangents(Phat, That)
+        _stretch(Phat, ec, shat)
+        if variant == 0:
+            for k in range(m):
+                minimal_rotation(Tc[k], That[k], Rhat[k])
+        else:
+            ring_rotations(Pc, Phat, wc, Rhat, cond)
+            _fix_degenerate(Rhat, cond, Tc, That)
+        for k in range(m):
+            f = _mean_stretch(shat, k) if scale_adaption else 1.0
+            for r in range(d):
+                acc = 0.0
+                for c in range(d):
+                    acc += Rhat[k, r, c] * delta_c[k, c]
+                delta_hat[k, r] = f * acc
+    return 0
+
+
+@njit(cache=True, inline="always")
+def _handle(R, e, t, sbar, base, out):
+    """C¹ boundary point of Eqs. (14)–(18): ``p̂_k + σ⊥ + s̄ σ∥`` with ``σ = R̂_k e``."""
+    d = e.shape[0]
+    par = 0.0
+    for r in range(d):
+        acc = 0.0
+        for c in range(d):
+            acc += R[r, c] * e[c]
+        out[r] = acc
+        par += acc * t[r]
+    for r in range(d):
+        out[r] = base[r] + out[r] + (sbar - 1.0) * par * t[r]
+
+
+@njit(cache=True)
+def _segment_closed_form(X, Ds, a, b):
+    """Uniform-weight segment solve in closed form (exactly Eq. (5) on the segment).
+
+    With uniform weights row ``i`` of ``L`` is ``−h_i/2`` for the second difference
+    ``h_i = x_{i−1} − 2x_i + x_{i+1}``, so the segment problem is ``min ‖h + 2Δ‖²`` subject to
+    the two linear conditions that the fixed ends impose on ``h`` (total turn of the first
+    difference and total displacement). Its solution is ``h = −2Δ + λ₁ 1 + λ₂ (c − c̄)``,
+    ``c_i = b − i``, with ``λ`` in closed form; cumulative sums give ``x``. O(ℓ), no
+    factorisation, and accurate for any segment length (REFERENCE.md §2b).
+    """
+    d = X.shape[1]
+    ell = b - a
+    N = ell - 1
+    C1 = 0.5 * N * (N + 1)
+    cbar = 0.5 * (N + 1)
+    var = N * (N * N - 1) / 12.0
+    for c in range(d):
+        ga = X[a + 1, c] - X[a, c]
+        gb = X[b, c] - X[b - 1, c]
+        alpha = gb - ga
+        beta = (X[b, c] - X[a, c]) - ell * ga
+        sd = 0.0
+        scd = 0.0
+        for i in range(a + 1, b):
+            sd += Ds[i, c]
+            scd += (b - i) * Ds[i, c]
+        lam1 = (alpha + 2.0 * sd) / N
+        lam2 = (beta + 2.0 * scd - lam1 * C1) / var
+        g = ga
+        x = X[a + 1, c]
+        for i in range(a + 1, b - 2):
+            g += -2.0 * Ds[i, c] + lam1 + lam2 * ((b - i) - cbar)
+            x += g
+            X[i + 1, c] = x
+
+
+@njit(cache=True)
+def reconstruct(
+    P, S, delta, tau, Phat, Rhat, shat, That, scale, uniform, lo, di, up, X
+):
+    """Trajectory reconstruction of §3.5, writing the full path into ``X`` (n, d).
+
+    ``delta`` (n, d) are the fine Laplacian coordinates ``Δ = L P``; ``tau`` (n,) the
+    arc-length fraction of every sample within its segment; ``lo, di, up`` the fine
+    Laplacian bands (used when ``uniform`` is false). Returns 0 or ``SINGULAR``.
+    """
+    n, d = P.shape
+    m = S.shape[0]
+    Ds = np.zeros((n, d))
+    e = np.empty(d)
+    cp = np.empty(d)
+    cm = np.empty(d)
+    axis = np.zeros(3)
+    E = np.empty((d, d))
+    Rr = np.empty((d, d))
+    v = np.empty(d)
+    for k in range(m - 1):
+        a = S[k]
+        b = S[k + 1]
+        for c in range(d):
+            X[a, c] = Phat[k, c]
+            X[b, c] = Phat[k + 1, c]
+        ell = b - a
+        if ell == 1:
+            continue
+        sa = _mean_stretch(shat, k) if scale else 1.0
+        sb = _mean_stretch(shat, k + 1) if scale else 1.0
+        for c in range(d):
+            e[c] = P[a + 1, c] - P[a, c]
+        _handle(Rhat[k], e, That[k], sa, Phat[k], cp)
+        for c in range(d):
+            e[c] = P[b - 1, c] - P[b, c]
+        _handle(Rhat[k + 1], e, That[k + 1], sb, Phat[k + 1], cm)
+        if ell == 2:
+            for c in range(d):
+                X[a + 1, c] = 0.5 * (cp[c] + cm[c])
+            continue
+        for c in range(d):
+            X[a + 1, c] = cp[c]
+            X[b - 1, c] = cm[c]
+        if ell == 3:
+            continue
+        # Rotated (and stretched) Laplacian coordinates, rotations SLERPed along the segment.
+        tmatmul_into(Rhat[k], Rhat[k + 1], Rr)
+        th = log_rotation(Rr, axis)
+        f = shat[k] if scale else 1.0
+        for i in range(a + 1, b):
+            exp_rotation(axis, tau[i] * th, E)
+            for r in range(d):
+                acc = 0.0
+                for c in range(d):
+                    acc += E[r, c] * delta[i, c]
+                v[r] = acc
+            for r in range(d):
+                acc = 0.0
+                for c in range(d):
+                    acc += Rhat[k, r, c] * v[c]
+                Ds[i, r] = f * acc
+        if uniform:
+            _segment_closed_form(X, Ds, a, b)
+        else:
+            ns = ell + 1
+            fixed = np.zeros(ns, dtype=np.bool_)
+            fixed[0] = True
+            fixed[1] = True
+            fixed[ns - 2] = True
+            fixed[ns - 1] = True
+            row_w = np.ones(ns)
+            row_w[0] = 0.0
+            row_w[ns - 1] = 0.0
+            out = np.empty((ns, d))
+            rc = banded_lstsq(
+                lo[a : b + 1],
+                di[a : b + 1],
+                up[a : b + 1],
+                Ds[a : b + 1],
+                row_w,
+                fixed,
+                X[a : b + 1],
+                _NO_IDX,
+                Ds[:0],
+                1.0,
+                out,
+            )
+            if rc != 0:
+                return rc
+            for i in range(a + 2, b - 1):
+                for c in range(d):
+                    X[i, c] = out[i - a, c]
+    return 0
+
+
+@njit(cache=True)
+def _segment_tau(P, S):
+    """Arc-length fraction of every sample within its segment (0 at support points)."""
+    s = arc_length(P)
+    tau = np.zeros(P.shape[0])
+    for k in range(S.shape[0] - 1):
+        a = S[k]
+        b = S[k + 1]
+        span = s[b] - s[a]
+        for i in range(a + 1, b):
+            tau[i] = (s[i] - s[a]) / span if span > 0 else (i - a) / (b - a)
+    return tau
+
+
+class MultiresPlan:
+    """Everything of the multiresolution method that depends only on the path, the
+    constraint indices and the options; :meth:`deform` does the rest.
+
+    Parameters
+    ----------
+    P : array, shape (n, d)
+        Validated path [m], ``d`` in {2, 3}.
+    idx : array of int64, shape (p,)
+        Validated constraint indices (sorted, unique).
+    S : array of int64, shape (m,)
+        Support indices (contain 0, n − 1 and ``idx``).
+    adaption, scaling, weights : str
+        Variant names (validated by the caller).
+    iterations : int
+        Adaption iterations.
+    omega : float
+        Constraint weight (``inf`` = hard).
+    bands : tuple of arrays
+        The fine Laplacian bands for ``weights``.
+    """
+
+    def __init__(
+        self,
+        P: np.ndarray,
+        idx: np.ndarray,
+        S: np.ndarray,
+        *,
+        adaption: str,
+        scaling: str,
+        weights: str,
+        iterations: int,
+        omega: float,
+        bands: tuple[np.ndarray, np.ndarray, np.ndarray],
+    ) -> None:
+        self.P = P
+        self.S = S
+        n, d = P.shape
+        m = S.shape[0]
+        self.variant = ADAPTIONS.get(adaption)
+        self.scale_recon, self.scale_adapt = SCALINGS.get(scaling)
+        if self.scale_adapt and self.variant == ADAPTIONS.get("arap"):
+            raise InputError(
+                "scaling",
+                '"none" or "reconstruction" with adaption="arap" (ARAP keeps edge lengths itself)',
+                scaling,
+            )
+        self.iterations = iterations
+        self.omega = omega
+        self.uniform = weights == "uniform"
+        self.bands = bands
+        self.delta = apply_bands(*bands, P)
+        self.tau = _segment_tau(P, S)
+        # Coarse level: scale-dependent weights as in Eq. (9).
+        Pc = np.ascontiguousarray(P[S])
+        ec = edge_lengths(Pc)
+        tiny = np.flatnonzero(ec <= 1e-12 * max(1.0, float(np.abs(P).max())))
+        if tiny.size:
+            k = int(tiny[0])
+            raise InputError(
+                "n_support",
+                "support points at distinct positions",
+                f"samples {int(S[k])} and {int(S[k + 1])} coincide",
+            )
+        self.Pc = Pc
+        self.ec = ec
+        self.wc = 1.0 / ec
+        self.cbands = bands_from_edge_weights(self.wc)
+        self.delta_c = apply_bands(*self.cbands, Pc)
+        self.Tc = np.empty_like(Pc)
+        tangents(Pc, self.Tc)
+        self.cpos = np.searchsorted(S, idx).astype(np.int64)
+        self.fixed = np.zeros(m, dtype=np.bool_)
+        if math.isinf(omega):
+            self.fixed[self.cpos] = True
+        self._out_shape = (n, d)
+
+    def adapt(self, pos: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Run the adaption for constraint positions ``pos`` (p, d): ``P̂, R̂, ŝ, T̂``."""
+        m, d = self.Pc.shape
+        Phat = np.empty((m, d))
+        Rhat = np.empty((m, d, d))
+        shat = np.ones(m - 1)
+        That = np.empty((m, d))
+        fixval = np.zeros((m, d))
+        if math.isinf(self.omega):
+            fixval[self.cpos] = pos
+            cidx, cval, cw = _NO_IDX, pos[:0], 1.0
+        else:
+            cidx, cval, cw = self.cpos, pos, self.omega
+        rc = adapt(
+            self.Pc,
+            self.wc,
+            *self.cbands,
+            self.delta_c,
+            self.Tc,
+            self.ec,
+            self.fixed,
+            fixval,
+            cidx,
+            cval,
+            cw,
+            self.variant,
+            self.iterations,
+            self.scale_adapt,
+            Phat,
+            Rhat,
+            shat,
+            That,
+        )
+        if rc != 0:
+            raise SolverError("the support-point system is singular")
+        _align_unit_edges(Rhat, Phat, self.P, self.S)
+        return Phat, Rhat, shat, That
+
+    def deform(self, pos: np.ndarray) -> np.ndarray:
+        """The deformed path, ``array, shape (n, d)`` [m], for validated ``pos`` (p, d)."""
+        Phat, Rhat, shat, That = self.adapt(pos)
+        X = np.empty(self._out_shape)
+        rc = reconstruct(
+            self.P,
+            self.S,
+            self.delta,
+            self.tau,
+            Phat,
+            Rhat,
+            shat,
+            That,
+            self.scale_recon,
+            self.uniform,
+            *self.bands,
+            X,
+        )
+        if rc != 0:  # pragma: no cover - segments with fixed ends are never singular
+            raise SolverError("a reconstruction segment is singular")
+        return X
