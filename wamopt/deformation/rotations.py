@@ -155,6 +155,14 @@ def arun(H, R, work, lam):
         s2 = 0.0
     for i in range(3):
         U[i, 1] /= nrm
+    # Second Gram–Schmidt pass ("twice is enough"): when H v₂ is nearly parallel to u₁ the
+    # first pass leaves a vector dominated by rounding, and only a second one makes it ⊥ u₁.
+    dot = U[0, 0] * U[0, 1] + U[1, 0] * U[1, 1] + U[2, 0] * U[2, 1]
+    for i in range(3):
+        U[i, 1] -= dot * U[i, 0]
+    nrm = math.sqrt(U[0, 1] ** 2 + U[1, 1] ** 2 + U[2, 1] ** 2)
+    for i in range(3):
+        U[i, 1] /= nrm
     U[0, 2] = U[1, 0] * U[2, 1] - U[2, 0] * U[1, 1]
     U[1, 2] = U[2, 0] * U[0, 1] - U[0, 0] * U[2, 1]
     U[2, 2] = U[0, 0] * U[1, 1] - U[1, 0] * U[0, 1]
