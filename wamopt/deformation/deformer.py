@@ -98,7 +98,9 @@ class MultiresOptions:
         Adaption iterations (≥ 1); ``None`` = 1 for "tangent"/"arun", 30 for "arap"
         (see ``DEFAULT_ITERATIONS``).
     scaling : {"none", "reconstruction", "both"}
-        Scaling variant (Fig. 3).
+        Scaling variant (Fig. 3). Default "none": with ARAP adaption the coarse edges
+        barely stretch, and Scaling1 measured a slightly higher E2 (2.38e-4 vs 2.34e-4 on
+        the helix benchmark) and a 0.4 % sharper turn at support points.
     omega : float
         Constraint weight, ``inf`` (default) = hard constraints.
     weights : {"uniform", "scale"}
@@ -109,7 +111,7 @@ class MultiresOptions:
     downsample: str = "sma"
     adaption: str = "arap"
     iterations: int | None = None
-    scaling: str = "reconstruction"
+    scaling: str = "none"
     omega: float = math.inf
     weights: str = "uniform"
 
