@@ -80,3 +80,12 @@ def test_bad_input():
         joint_velocity_cost(np.zeros(5), t)
     with pytest.raises(ShapeError, match="times"):
         velocity_operator([0.0])
+
+
+def test_operator_matches_matrix_free_application():
+    rng = np.random.default_rng(14)
+    Q, t = random_traj(rng, n=25, dof=3)
+    D = velocity_operator(t).toarray()
+    np.testing.assert_allclose(D @ Q, joint_velocities(Q, t), atol=1e-10)
+    _, g = joint_velocity_cost_and_gradient(Q, t)
+    np.testing.assert_allclose(g, 2 * D.T @ (D @ Q), rtol=1e-10, atol=1e-8)

@@ -171,9 +171,10 @@ class CollisionChecker:
         self._gdata = pin.GeometryData(robot.collision_model)
         self._pdata = robot.model.createData()
         self._gids = [robot.collision_model.getGeometryId(g.name) for g in self._geoms]
-        if self._backend == "closed_form":
+        self._on_chain = all(g.joint == 0 or g.joint in robot.chain.joint_ids for g in self._geoms)
+        if self._on_chain:
             self._setup_closed_form()
-        else:
+        if self._backend == "fcl":
             self._setup_fcl()
 
     # --- public ---------------------------------------------------------------------------------
@@ -282,6 +283,13 @@ class CollisionChecker:
         n, m, G = Q.shape[0], len(self._obstacles), len(self._geoms)
         L = len(self._link_names)
         per_geom = np.full((n, G, m), np.inf)
+        if self._on_chain:
+            # all geometry hangs on the end-effector chain: place it with the batched kernel
+            Rw = np.empty((n, G, 3, 3))
+            pw = np.empty((n, G, 3))
+            _geometry_poses_kernel(
+                Q, *self._robot.chain.args, self._g_chain, self._g_R, self._g_p, Rw, pw
+            )
         request, signed = self._request, self._signed_request
         index = self._geom_index
 
@@ -295,8 +303,12 @@ class CollisionChecker:
             return d, res
 
         for i in range(n):
-            for k, T in enumerate(self._geometry_poses(Q[i])):
-                self._objects[k].setTransform(fcl.Transform(T[:3, :3], T[:3, 3]))
+            if self._on_chain:
+                for k in range(G):
+                    self._objects[k].setTransform(fcl.Transform(Rw[i, k], pw[i, k]))
+            else:
+                for k, T in enumerate(self._geometry_poses(Q[i])):
+                    self._objects[k].setTransform(fcl.Transform(T[:3, :3], T[:3, 3]))
             self._manager.update()  # the objects moved: refit the broad-phase tree
             for j, obj in enumerate(self._obstacle_objects):
                 row = per_geom[i, :, j]
@@ -437,6 +449,34 @@ def _sphere_signed_distance(kind, par, R, p, c, r):
     ay = max(qy, 0.0)
     az = max(qz, 0.0)
     return math.sqrt(ax * ax + ay * ay + az * az) + min(max(qx, max(qy, qz)), 0.0) - r
+
+
+@njit(cache=True)
+def _geometry_poses_kernel(Q, Rj, pj, axis, kind, qi, Re, pe, g_chain, g_R, g_p, R_out, p_out):
+    """World poses ``R_out (n, G, 3, 3)``, ``p_out (n, G, 3)`` of the collision geometries."""
+    k = Rj.shape[0]
+    G = g_chain.shape[0]
+    R_f = np.empty((k + 1, 3, 3))
+    p_f = np.empty((k + 1, 3))
+    for i in range(Q.shape[0]):
+        K.chain_frames(Q[i], Rj, pj, axis, kind, qi, Re, pe, R_f, p_f)
+        for g in range(G):
+            c = g_chain[g]
+            for a in range(3):
+                if c < 0:
+                    p_out[i, g, a] = g_p[g, a]
+                    for b in range(3):
+                        R_out[i, g, a, b] = g_R[g, a, b]
+                else:
+                    s = p_f[c, a]
+                    for t in range(3):
+                        s += R_f[c, a, t] * g_p[g, t]
+                    p_out[i, g, a] = s
+                    for b in range(3):
+                        s = 0.0
+                        for t in range(3):
+                            s += R_f[c, a, t] * g_R[g, t, b]
+                        R_out[i, g, a, b] = s
 
 
 @njit(cache=True)

@@ -37,6 +37,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from wamopt.errors import RobotError, ShapeError, SolverError
 from wamopt.robot import _kernels as K
@@ -76,10 +77,7 @@ class PathSensitivity:
         if dX.shape != (self.n, 3):
             raise ShapeError("dX", f"an array of shape ({self.n}, 3)", f"shape {dX.shape}")
         dQ = np.empty((self.n, self.dof))
-        prev = np.zeros(self.dof)
-        for i in range(self.n):
-            prev = self.A[i] @ dX[i] + self.B[i] @ prev
-            dQ[i] = prev
+        _jvp_kernel(self.A, self.B, np.ascontiguousarray(dX), dQ)
         return dQ
 
     def vjp(self, gQ: np.ndarray) -> np.ndarray:
@@ -91,10 +89,7 @@ class PathSensitivity:
         if gQ.shape != (self.n, self.dof):
             raise ShapeError("gQ", f"an array of shape ({self.n}, {self.dof})", f"shape {gQ.shape}")
         gX = np.empty((self.n, 3))
-        lam = np.zeros(self.dof)
-        for i in range(self.n - 1, -1, -1):
-            lam = gQ[i] + (self.B[i + 1].T @ lam if i + 1 < self.n else 0.0)
-            gX[i] = self.A[i].T @ lam
+        _vjp_kernel(self.A, self.B, np.ascontiguousarray(gQ), gX)
         return gX
 
     def jacobian(self) -> np.ndarray:
@@ -108,6 +103,45 @@ class PathSensitivity:
             row[:, i, :] = self.A[i]
             out[i] = row
         return out
+
+
+@njit(cache=True)
+def _jvp_kernel(A, B, dX, dQ):
+    n, dof = A.shape[0], A.shape[1]
+    prev = np.zeros(dof)
+    cur = np.empty(dof)
+    for i in range(n):
+        for a in range(dof):
+            s = 0.0
+            for c in range(3):
+                s += A[i, a, c] * dX[i, c]
+            for b in range(dof):
+                s += B[i, a, b] * prev[b]
+            cur[a] = s
+        for a in range(dof):
+            prev[a] = cur[a]
+            dQ[i, a] = cur[a]
+
+
+@njit(cache=True)
+def _vjp_kernel(A, B, gQ, gX):
+    n, dof = A.shape[0], A.shape[1]
+    lam = np.zeros(dof)
+    nxt = np.empty(dof)
+    for i in range(n - 1, -1, -1):
+        for a in range(dof):
+            s = gQ[i, a]
+            if i + 1 < n:
+                for b in range(dof):
+                    s += B[i + 1, b, a] * lam[b]
+            nxt[a] = s
+        for a in range(dof):
+            lam[a] = nxt[a]
+        for c in range(3):
+            s = 0.0
+            for a in range(dof):
+                s += A[i, a, c] * lam[a]
+            gX[i, c] = s
 
 
 def path_sensitivity(
