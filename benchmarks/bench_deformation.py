@@ -1,0 +1,155 @@
+"""Deformation benchmark: the data of the paper's Fig. 4, plus the real-time Deformer case.
+
+Times ``lte``, ``multires`` (one shot, default options) and ``arap`` (10 iterations) on the
+helix spatial-comparison problem for n = 10² … 10⁶, interleaving the methods within every
+repeat so that machine noise hits all of them alike, and prints medians and the speed-up of
+multires over ARAP. Then ``Deformer.deform`` at n = 300 and a breakdown of where one-shot
+multires spends its time at n = 10⁴. Output is also written (atomically) to
+``results/bench_deformation.txt``.
+
+Run: ``python benchmarks/bench_deformation.py [--quick]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from wamopt import Deformer, arap, lte, multires
+from wamopt.deformation.deformer import _multires_plan
+
+ROOT = Path(__file__).resolve().parents[1]
+TARGETS_MS = {1_000: 1.0, 10_000: 3.0, 100_000: 30.0}
+
+
+def problem(n: int):
+    t = np.linspace(0.0, 6 * np.pi, n)
+    P = np.c_[np.cos(t), np.sin(t), 0.3 * t]
+    Q = Rotation.from_rotvec([np.pi / 3, 0.0, 0.0]).as_matrix()
+    idx = np.array([0, 1, n - 2, n - 1])
+    pos = P[idx].copy()
+    pos[2:] = (P[[n - 2, n - 1]] - P[n // 2]) @ Q.T + P[n // 2]
+    return P, idx, pos
+
+
+def timed(fn) -> float:
+    t0 = time.perf_counter()
+    fn()
+    return time.perf_counter() - t0
+
+
+def interleaved(fns: dict, budget_s: float, max_repeats: int) -> dict:
+    """Median seconds per function, repeats interleaved across the functions."""
+    for fn in fns.values():
+        fn()  # warm-up (JIT compilation, caches)
+    samples = {k: [] for k in fns}
+    start = time.perf_counter()
+    for r in range(max_repeats):
+        for k, fn in fns.items():
+            samples[k].append(timed(fn))
+        if r >= 2 and time.perf_counter() - start > budget_s:
+            break
+    return {k: statistics.median(v) for k, v in samples.items()}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="n up to 10^5, short budgets")
+    args = ap.parse_args()
+    sizes = [100, 300, 1_000, 3_000, 10_000, 30_000, 100_000, 300_000, 1_000_000]
+    if args.quick:
+        sizes = [100, 1_000, 10_000, 100_000]
+    lines = [
+        f"wamopt deformation benchmark — {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())} — "
+        f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+        f"python {platform.python_version()}",
+        "problem: 3-turn helix, far half rotated 60° by 4 constraints; medians of interleaved "
+        "repeats",
+        "",
+        f"{'n':>9} {'lte [ms]':>10} {'multires [ms]':>14} {'arap10 [ms]':>12} "
+        f"{'arap/multires':>14} {'target':>8}",
+    ]
+    print("\n".join(lines), flush=True)
+    for n in sizes:
+        P, idx, pos = problem(n)
+        fns = {
+            "lte": lambda P=P, idx=idx, pos=pos: lte(P, idx, pos),
+            "multires": lambda P=P, idx=idx, pos=pos: multires(P, idx, pos),
+            "arap": lambda P=P, idx=idx, pos=pos: arap(P, idx, pos, iterations=10),
+        }
+        med = interleaved(fns, budget_s=3.0 if n <= 100_000 else 10.0, max_repeats=51)
+        target = TARGETS_MS.get(n)
+        tgt = "" if target is None else (
+            f"≤{target:g} " + ("ok" if 1e3 * med["multires"] <= target else "MISS")
+        )
+        row = (
+            f"{n:>9} {1e3 * med['lte']:>10.3f} {1e3 * med['multires']:>14.3f} "
+            f"{1e3 * med['arap']:>12.2f} {med['arap'] / med['multires']:>13.1f}x {tgt:>8}"
+        )
+        lines.append(row)
+        print(row, flush=True)
+
+    # Real-time case: a reused Deformer, n = 300.
+    P, idx, pos = problem(300)
+    d = Deformer(P, idx)
+    rng = np.random.default_rng(0)
+    moves = [pos + rng.normal(scale=0.01, size=pos.shape) for _ in range(16)]
+    k = iter(range(10**9))
+    med = interleaved(
+        {
+            "deform": lambda: d.deform(moves[next(k) % 16]),
+            "one-shot": lambda: multires(P, idx, pos),
+        },
+        budget_s=2.0,
+        max_repeats=2001,
+    )
+    lines += [
+        "",
+        f"Deformer.deform, n = 300: {1e3 * med['deform']:.3f} ms (target ≤ 0.25 ms: "
+        f"{'ok' if med['deform'] <= 2.5e-4 else 'MISS'}); one-shot multires "
+        f"{1e3 * med['one-shot']:.3f} ms",
+    ]
+    print(lines[-1], flush=True)
+
+    # Where the time goes, n = 10⁴ (one-shot = validation + plan + adaption + reconstruction).
+    P, idx, pos = problem(10_000)
+    d = Deformer(P, idx)
+    plan = d.plan
+    from wamopt.deformation.deformer import MultiresOptions
+
+    opts = MultiresOptions()
+    med = interleaved(
+        {
+            "plan (downsampling, Laplacians, segment τ)": lambda: _multires_plan(P, idx, opts),
+            "adaption (coarse ARAP, m support points)": lambda: plan.adapt(pos),
+            "reconstruction (all n samples)": lambda: plan.deform(pos),
+        },
+        budget_s=2.0,
+        max_repeats=201,
+    )
+    adapt_s = med["adaption (coarse ARAP, m support points)"]
+    med["reconstruction (all n samples)"] -= adapt_s  # deform = adapt + reconstruct
+    lines += ["", f"where one-shot multires spends its time at n = 10^4 (m = {plan.S.size}):"]
+    lines += [f"  {k:<45} {1e3 * v:8.3f} ms" for k, v in med.items()]
+    print("\n".join(lines[-4:]), flush=True)
+
+    out = ROOT / "results" / ("bench_deformation_quick.txt" if args.quick else "bench_deformation.txt")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.NamedTemporaryFile("w", dir=out.parent, delete=False, suffix=".tmp") as fh:
+        fh.write("\n".join(lines) + "\n")
+    os.replace(fh.name, out)
+    print(f"\nwritten to {out.relative_to(ROOT)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
