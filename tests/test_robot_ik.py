@@ -46,6 +46,7 @@ def test_tracks_sinusoid(robots, name):
     res = track_path(robot, P, t)
     assert isinstance(res, TrackingResult)
     assert res.success and res.failures == ()
+    assert res.converged is not None and res.converged.all()
     assert res.q.shape == (N, robot.dof)
     assert res.position_error.shape == (N,)
     # every sample met to 1e-6 m, checked independently with Pinocchio's FK
@@ -222,5 +223,31 @@ def test_bad_q0_orientations_and_options(robots):
         IKOptions(max_iter=0)
     with pytest.raises(InputError, match="damping"):
         IKOptions(damping=float("nan"))
+    with pytest.raises(InputError, match="restarts"):
+        IKOptions(restarts=-1)
+    with pytest.raises(InputError, match="raise_on_failure"):
+        IKOptions(raise_on_failure="yes")
     with pytest.raises(InputError, match="options"):
         track_path(robot, P, t, options={"tol": 1e-9})
+
+
+def test_first_sample_reached_from_far_or_singular_start(robots):
+    """From the stretched (singular) zero pose or random starts the first sample is met."""
+    rng = np.random.default_rng(6)
+    for name in ("wam4", "panda", "ur5"):
+        robot = robots[name]
+        P, t = sinusoid(robot, 5)
+        lo, hi = np.maximum(robot.lower, -np.pi), np.minimum(robot.upper, np.pi)
+        starts = [np.clip(np.zeros(robot.dof), robot.lower, robot.upper)]
+        starts += list(rng.uniform(lo, hi, size=(8, robot.dof)))
+        for q0 in starts:
+            res = track_path(robot, P[:1], t[:1], q0=q0)
+            assert res.success, (name, q0, res.failures)
+            assert np.linalg.norm(robot.fk(res.q[0]) - P[0]) < 1e-6
+            assert np.all(res.q >= robot.lower) and np.all(res.q <= robot.upper)
+    # deterministic: the same call gives the same answer
+    wam = robots["wam4"]
+    P, t = sinusoid(wam, 5)
+    a = track_path(wam, P, t, q0=[1.9, 0.17, -1.12, 0.79])
+    b = track_path(wam, P, t, q0=[1.9, 0.17, -1.12, 0.79])
+    np.testing.assert_array_equal(a.q, b.q)

@@ -173,3 +173,10 @@ def test_sensitivity_refuses_failed_or_6d_results(robots):
         path_sensitivity(robot, track_path(robot, P, t, orientations=R))
     with pytest.raises(RobotError, match="joints"):
         path_sensitivity(robots["panda"], res)
+    # a sample stopped at the iteration limit is within tol of its target but not a KKT
+    # point, so the sensitivity formula does not apply
+    P2, t2 = path_for(robot, 200)
+    short = track_path(robot, P2, t2, options=IKOptions(max_iter=1, tol=1e-4))
+    assert short.success and not short.converged.all()
+    with pytest.raises(RobotError, match="stationarity"):
+        path_sensitivity(robot, short)

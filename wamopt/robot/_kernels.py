@@ -256,6 +256,8 @@ def track_kernel(
     use_rot,
     w_rot,
     q0,
+    q_init,
+    first_mode,
     lower,
     upper,
     Rj,
@@ -280,21 +282,27 @@ def track_kernel(
 ):
     """Solve ``q_i = argmin ‖q − q_{i−1}‖²  s.t.  fk(q) = x_i,  lower ≤ q ≤ upper`` for every i.
 
-    Each sample starts at the anchor ``q_{i−1}`` (``q0`` for ``i = 0``) and iterates the
-    anchored, damped Gauss–Newton step of the constrained least-norm problem::
+    Each sample starts at the anchor ``q_{i−1}`` (at ``q_init`` for ``i = 0``, whose anchor is
+    ``q0``) and iterates the anchored, damped Gauss–Newton step of the constrained
+    least-norm problem::
 
-        q⁺ = q_a + J_Fᵀ (J_F J_Fᵀ + μ I)⁻¹ (e + J_F (q − q_a)),   μ = λ² min(1, ‖e‖/λ)
+        q⁺ = q_a + J_Fᵀ [(J_F J_Fᵀ + μ I)⁻¹ e + (J_F J_Fᵀ + μ₀ I)⁻¹ J_F (q − q_a)],
+        μ = λ² min(1, ‖e‖/λ),  μ₀ = 1e-12 m²
 
     where ``e = x − fk(q)``, ``J_F`` is the Jacobian with the columns of joints held at a
     limit zeroed (those joints are the active set, fixed at their bound; it is rebuilt every
     iteration from the step direction, so joints can leave a limit) and ``λ = damping``.
-    Because ``μ → 0`` with the residual, the fixed point is the exact KKT point
-    ``fk(q) = x``, ``(q − q_a)_F ∈ range(J_Fᵀ)``, not a damping-biased one. Iteration stops
+    Only the target term is damped, and ``μ → 0`` with the residual, so the fixed point is
+    the exact KKT point ``fk(q) = x``, ``(q − q_a)_F ∈ range(J_Fᵀ)`` (up to ``μ₀``, i.e.
+    ~1e-12 m), not a damping-biased one. Iteration stops
     when the residual is below tolerance and the step below ``step_tol`` (stationarity), or
     when the step stalls, or after ``max_iter`` iterations. A sample that misses its target
     is not used as the next anchor: the next sample starts from the last one that met its
     target (or from the first sample's result), so one unreachable sample does not drag the
     rest of the trajectory along.
+
+    ``first_mode``: 0 = phases 1 and 2 for the first sample; 1 = phase 1 only (any
+    solution reachable from ``q_init``); 2 = take ``q_init`` as the first sample as is.
 
     Outputs per sample: ``Q_out (n, dof)``, position error ``perr_out (n,)`` [m], rotation
     error ``rerr_out (n,)`` [rad], ``iters_out (n,)``, ``active_out (n, dof)`` (bool).
@@ -309,7 +317,10 @@ def track_kernel(
     e = np.empty(6)
     r = np.empty(6)
     y = np.empty(6)
+    r0 = np.empty(6)
+    y0 = np.empty(6)
     A = np.empty((6, 6))
+    A0 = np.empty((6, 6))
     w = np.empty(3)
     Rerr = np.empty((3, 3))
     qa = q0.copy()
@@ -318,11 +329,21 @@ def track_kernel(
     dq = np.empty(dof)
     free = np.empty(dof, dtype=np.bool_)
     lam2 = damping * damping
+    anc = np.empty(dof)
     for i in range(n):
         for c in range(dof):
-            q[c] = qa[c]
+            q[c] = q_init[c] if i == 0 else qa[c]
             free[c] = True
         limit = max_iter_first if i == 0 else max_iter
+        if i == 0 and first_mode == 2:
+            # the first sample was solved outside (q_init): only evaluate it
+            limit = 0
+            for c in range(dof):
+                free[c] = lower[c] < q[c] < upper[c]
+        # First sample: reach the target with plain damped least squares first (phase 1,
+        # anchored at the current iterate), then move along the solution set to the point
+        # closest to q0 (phase 2, anchored at q0). The start may be far from the target.
+        phase1 = i == 0
         it = 0
         while True:
             chain_frames(q, Rj, pj, axis, kind, qi, Re, pe, R_f, p_f)
@@ -363,14 +384,21 @@ def track_kernel(
             for c in range(dof):
                 qn[c] = q[c]
                 free[c] = True
+                anc[c] = q[c] if phase1 else qa[c]
             ok = True
             for _ in range(dof + 1):
+                # y1 = (J_F J_Fᵀ + μ I)⁻¹ e          (damped: pull towards the target)
+                # y0 = (J_F J_Fᵀ + μ₀ I)⁻¹ J_F (q − q_a)  (near-exact: remove the row-space
+                #      part of the offset from the anchor, keep the null-space pull)
+                # Damping only the target term keeps the fixed point unbiased even when the
+                # anchor is far (a damped anchor term would settle at ‖e‖ ~ μ‖q − q_a‖).
                 for a in range(m):
-                    s = e[a]
+                    r[a] = e[a]
+                    s = 0.0
                     for c in range(dof):
                         if free[c]:
-                            s += J[a, c] * (qn[c] - qa[c])
-                    r[a] = s
+                            s += J[a, c] * (qn[c] - anc[c])
+                    r0[a] = s
                     for b in range(a + 1):
                         s = 0.0
                         for c in range(dof):
@@ -378,16 +406,22 @@ def track_kernel(
                                 s += J[a, c] * J[b, c]
                         A[a, b] = s
                         A[b, a] = s
+                        A0[a, b] = s
+                        A0[b, a] = s
                     A[a, a] += mu
+                    A0[a, a] += 1e-12
                 if not _cholesky_solve(A, r, m, y):
+                    ok = False
+                    break
+                if not _cholesky_solve(A0, r0, m, y0):
                     ok = False
                     break
                 step2 = 0.0
                 for c in range(dof):
                     if free[c]:
-                        s = qa[c]
+                        s = anc[c]
                         for a in range(m):
-                            s += J[a, c] * y[a]
+                            s += J[a, c] * (y[a] + y0[a])
                         dq[c] = s - qn[c]
                     else:
                         dq[c] = 0.0
@@ -421,16 +455,47 @@ def track_kernel(
                 d = qn[c] + scale * dq[c] - q[c]
                 stepmax = max(stepmax, abs(d))
                 dq[c] = d
-            if en <= tol and rn <= rot_tol and stepmax <= step_tol:
+            if phase1:
+                if (en <= 1e-6 and rn <= 1e-6) or stepmax <= step_tol:
+                    if first_mode == 1 and ((en <= tol and rn <= rot_tol) or stepmax <= step_tol):
+                        break  # phase 1 only: any solution reached from q_init
+                    if first_mode != 1:
+                        phase1 = False
+                        continue
+            elif en <= tol and rn <= rot_tol and stepmax <= step_tol:
                 break  # KKT point to tolerance
             if stepmax <= step_tol:
                 break  # stalled: the residual cannot be reduced further
+            if not phase1:
+                # Globalisation of the anchored step: a long pull towards a far anchor can
+                # leave the solution set (and run into limits); halve the step until the
+                # residual stays within max(2‖e‖, 1e-4). Near the solution the full step is
+                # always accepted, so the fixed point is unchanged.
+                bound = max(2.0 * etot, 1e-4)
+                for _ in range(30):
+                    for c in range(dof):
+                        qn[c] = min(upper[c], max(lower[c], q[c] + dq[c]))
+                    chain_frames(qn, Rj, pj, axis, kind, qi, Re, pe, R_f, p_f)
+                    et = 0.0
+                    for a in range(3):
+                        d = X[i, a] - p_f[k, a]
+                        et += d * d
+                    if use_rot:
+                        for a in range(3):
+                            for b in range(3):
+                                s = 0.0
+                                for c in range(3):
+                                    s += Rt[i, a, c] * R_f[k, b, c]
+                                Rerr[a, b] = s
+                        _log3(Rerr, w)
+                        for a in range(3):
+                            et += (w_rot * w[a]) ** 2
+                    if math.sqrt(et) <= bound:
+                        break
+                    for c in range(dof):
+                        dq[c] *= 0.5
             for c in range(dof):
-                q[c] = q[c] + dq[c]
-                if q[c] < lower[c]:
-                    q[c] = lower[c]
-                elif q[c] > upper[c]:
-                    q[c] = upper[c]
+                q[c] = min(upper[c], max(lower[c], q[c] + dq[c]))
         met = en <= tol and rn <= rot_tol
         for c in range(dof):
             Q_out[i, c] = q[c]

@@ -58,6 +58,15 @@ class IKOptions:
         Largest joint step per iteration (Euclidean norm) [rad].
     orientation_weight : float
         Weight [m/rad] of rotation errors against position errors in 6-D tracking.
+    restarts : int
+        If the first sample cannot be solved from ``q0`` (a local IK method can stall at a
+        joint limit, or fail to converge when ``q0`` is far from the target), solutions are
+        searched from ``q_home``, the middle of the limits and this many random
+        configurations (seeded by ``seed``), and the nearest ones polished with SLSQP to the
+        minimiser of ``‖q − q0‖``; the closest result is taken. Later samples are
+        warm-started and never restarted.
+    seed : int
+        Seed of the restart configurations (results are deterministic).
     raise_on_failure : bool
         Raise :class:`~wamopt.errors.UnreachableError` instead of reporting failures in the
         result.
@@ -71,6 +80,8 @@ class IKOptions:
     damping: float = 1e-2
     max_step: float = 0.5
     orientation_weight: float = 1.0
+    restarts: int = 32
+    seed: int = 0
     raise_on_failure: bool = False
 
     def __post_init__(self) -> None:
@@ -80,6 +91,8 @@ class IKOptions:
         object.__setattr__(
             self, "max_iter_first", as_int(self.max_iter_first, "max_iter_first", lo=1)
         )
+        object.__setattr__(self, "restarts", as_int(self.restarts, "restarts", lo=0))
+        object.__setattr__(self, "seed", as_int(self.seed, "seed", lo=0))
         if not isinstance(self.raise_on_failure, bool):
             raise InputError("raise_on_failure", "a bool", self.raise_on_failure)
 
@@ -123,6 +136,9 @@ class TrackingResult:
         Solver iterations per sample.
     at_limit : array, shape (n, dof), bool
         Joints held at a limit in the solution (the active set).
+    converged : array, shape (n,), bool
+        The sample's solution is the constrained minimiser (KKT point) to ``step_tol``, not
+        only within ``tol`` of the target; the sensitivities require it.
     q_start : array, shape (dof,)
         The start configuration ``q_{-1}``.
     failures : tuple of TrackingFailure
@@ -141,6 +157,7 @@ class TrackingResult:
     at_limit: np.ndarray
     q_start: np.ndarray
     failures: tuple[TrackingFailure, ...]
+    converged: np.ndarray | None = None
     orientations: np.ndarray | None = None
     options: IKOptions = field(default_factory=IKOptions)
 
@@ -206,6 +223,67 @@ def _as_rotations(value: Any, n: int) -> np.ndarray:
     return R
 
 
+def _first_sample_fallback(robot, x0, R0, q_start, options, solve_phase1, met):
+    """A KKT point of ``min ½‖q − q0‖²  s.t.  fk(q) = x0, l ≤ q ≤ u`` from multi-start DLS
+    plus SLSQP polishing, or ``None``. Used only when the warm-start iteration fails."""
+    from scipy.optimize import minimize
+
+    seeds = [q_start, *_restart_configurations(robot, options)]
+    feasible = []
+    for cand in seeds:
+        Qc, pc, rc, _, _ = solve_phase1(cand)
+        if met(pc, rc)[0]:
+            feasible.append(Qc[0].copy())
+    feasible.sort(key=lambda q: float(np.linalg.norm(q - q_start)))
+
+    def cons(q: np.ndarray) -> np.ndarray:
+        T = robot.fk_pose(q)
+        c = T[:3, 3] - x0
+        if R0 is not None:
+            import pinocchio as pin
+
+            c = np.concatenate([c, options.orientation_weight * pin.log3(R0 @ T[:3, :3].T)])
+        return c
+
+    def cons_jac(q: np.ndarray) -> np.ndarray:
+        J = robot.jacobian(q)
+        if R0 is None:
+            return J[:3]
+        return np.vstack([J[:3], -options.orientation_weight * J[3:]])
+
+    best = None
+    bounds = list(zip(robot.lower, robot.upper, strict=True))
+    for q_seed in feasible[:5]:
+        sol = minimize(
+            lambda q: 0.5 * float(np.sum((q - q_start) ** 2)),
+            q_seed,
+            jac=lambda q: q - q_start,
+            bounds=bounds,
+            constraints=[{"type": "eq", "fun": cons, "jac": cons_jac}],
+            method="SLSQP",
+            options={"ftol": 1e-15, "maxiter": 500},
+        )
+        q = np.clip(sol.x, robot.lower, robot.upper)
+        res = cons(q)
+        ok = np.linalg.norm(res[:3]) <= options.tol
+        if R0 is not None:
+            ok = ok and np.linalg.norm(res[3:]) / options.orientation_weight <= options.rot_tol
+        if ok:
+            d = float(np.linalg.norm(q - q_start))
+            if best is None or d < best[0]:
+                best = (d, q)
+    return None if best is None else np.ascontiguousarray(best[1])
+
+
+def _restart_configurations(robot: RobotModel, options: IKOptions) -> list[np.ndarray]:
+    lo = np.maximum(robot.lower, -np.pi)
+    hi = np.minimum(robot.upper, np.pi)
+    rng = np.random.default_rng(options.seed)
+    cands = [np.array(robot.q_home), 0.5 * (lo + hi)]
+    cands += list(rng.uniform(lo, hi, size=(options.restarts, robot.dof)))
+    return [np.ascontiguousarray(c) for c in cands]
+
+
 def track_path(
     robot: RobotModel,
     path: Any,
@@ -226,7 +304,8 @@ def track_path(
         Sample times [s], strictly increasing (used by the cost and kept in the result).
     q0 : array_like, shape (dof,), optional
         Start configuration ``q_{-1}``, within the joint limits; the first sample is the
-        configuration closest to it that meets ``path[0]``. Default ``robot.q_home``.
+        configuration closest to it (locally; see ``IKOptions.restarts``) that meets
+        ``path[0]``. Default ``robot.q_home``.
     orientations : array_like, shape (n, 3, 3), optional
         Target end-effector rotations (world frame); switches to 6-D pose tracking.
     options : IKOptions, optional
@@ -255,37 +334,65 @@ def track_path(
     use_rot = orientations is not None
     Rt = _as_rotations(orientations, n) if use_rot else np.zeros((1, 3, 3))
 
-    dof = robot.dof
-    Q = np.empty((n, dof))
-    perr = np.empty(n)
-    rerr = np.empty(n)
-    iters = np.empty(n, dtype=np.int64)
-    active = np.empty((n, dof), dtype=np.bool_)
-    K.track_kernel(
-        X,
-        Rt,
-        use_rot,
-        options.orientation_weight,
-        q_start,
-        np.ascontiguousarray(robot.lower),
-        np.ascontiguousarray(robot.upper),
-        *robot.chain.args,
-        options.tol,
-        options.rot_tol,
-        options.step_tol,
-        options.max_iter,
-        options.max_iter_first,
-        options.damping,
-        options.max_step,
-        Q,
-        perr,
-        rerr,
-        iters,
-        active,
-    )
-    failed = perr > options.tol
-    if use_rot:
-        failed |= rerr > options.rot_tol
+    def run(
+        X_run: np.ndarray, R_run: np.ndarray, q_init: np.ndarray, mode: int
+    ) -> tuple[np.ndarray, ...]:
+        m = X_run.shape[0]
+        Q = np.empty((m, robot.dof))
+        perr = np.empty(m)
+        rerr = np.empty(m)
+        iters = np.empty(m, dtype=np.int64)
+        active = np.empty((m, robot.dof), dtype=np.bool_)
+        K.track_kernel(
+            X_run,
+            R_run,
+            use_rot,
+            options.orientation_weight,
+            q_start,
+            np.ascontiguousarray(q_init, dtype=np.float64),
+            mode,
+            np.ascontiguousarray(robot.lower),
+            np.ascontiguousarray(robot.upper),
+            *robot.chain.args,
+            options.tol,
+            options.rot_tol,
+            options.step_tol,
+            options.max_iter,
+            options.max_iter_first,
+            options.damping,
+            options.max_step,
+            Q,
+            perr,
+            rerr,
+            iters,
+            active,
+        )
+        return Q, perr, rerr, iters, active
+
+    def met(perr: np.ndarray, rerr: np.ndarray) -> np.ndarray:
+        ok = perr <= options.tol
+        return ok & (rerr <= options.rot_tol) if use_rot else ok
+
+    q_init, mode = q_start, 0
+    first = run(X[:1], Rt[:1], q_start, 0)
+    first_ok = bool(met(first[1], first[2])[0]) and first[3][0] < options.max_iter_first
+    if not first_ok:
+        # The warm-start iteration does not reach a KKT point from q0 (far start, a limit
+        # trap, or strong curvature). Find solutions of fk(q) = x_0 from several starts by
+        # damped least squares, then polish the nearest ones to argmin ‖q − q0‖ with SLSQP.
+        R0 = Rt[0] if use_rot else None
+        found = _first_sample_fallback(
+            robot, X[0], R0, q_start, options, lambda c: run(X[:1], Rt[:1], c, 1), met
+        )
+        if found is not None:
+            q_init, mode = found, 2
+    Q, perr, rerr, iters, active = run(X, Rt, q_init, mode)
+    limits = np.full(n, options.max_iter)
+    limits[0] = options.max_iter_first
+    converged = iters < limits
+    if mode == 2:
+        converged[0] = True
+    failed = ~met(perr, rerr)
     names = robot.joint_names
     failures = tuple(
         TrackingFailure(
@@ -306,6 +413,7 @@ def track_path(
         at_limit=active,
         q_start=q_start,
         failures=failures,
+        converged=converged,
         orientations=Rt if use_rot else None,
         options=options,
     )

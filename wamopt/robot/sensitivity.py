@@ -175,6 +175,12 @@ def path_sensitivity(
             "sensitivity is undefined where tracking failed: "
             + "; ".join(str(f) for f in result.failures[:3])
         )
+    if result.converged is not None and not result.converged.all():
+        bad = np.flatnonzero(~result.converged)
+        raise RobotError(
+            f"sensitivity needs every sample solved to stationarity (KKT); samples "
+            f"{bad[:5].tolist()} stopped at the iteration limit (raise IKOptions.max_iter)"
+        )
     if result.orientations is not None:
         raise RobotError("path sensitivity is implemented for position-only tracking only")
     Q = result.q
