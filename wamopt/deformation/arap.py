@@ -75,11 +75,12 @@ def arap_factor(w, fixed, soft_w2):
 
 
 @njit(cache=True)
-def arap_kernel(P, w, fixed, fixval, soft_w2, soft_val, iterations, X, R):
+def arap_kernel(P, w, fixed, fixval, soft_w2, soft_val, iterations, X, R, warm=False):
     """Run ARAP; writes the result into ``X`` (n, d) and the last rotations into ``R``.
 
-    ``soft_val`` (n, d) holds soft targets where ``soft_w2 > 0``. Returns 0, or -1 if the
-    system is singular (no constraint).
+    ``soft_val`` (n, d) holds soft targets where ``soft_w2 > 0``. With ``warm`` the initial
+    ``X`` is taken as given (the first round starts with a local step) instead of the
+    membrane solve with ``R = I``. Returns 0, or -1 if the system is singular.
     """
     n, d = P.shape
     D, Lsub, _ = arap_factor(w, fixed, soft_w2)
@@ -94,6 +95,8 @@ def arap_kernel(P, w, fixed, fixval, soft_w2, soft_val, iterations, X, R):
             for c in range(d):
                 R[i, r, c] = 1.0 if r == c else 0.0
     for it in range(iterations + 1):
+        if warm and it == 0:
+            continue
         if it > 0:
             ring_rotations(P, X, w, R, cond)
         # b_i = Σ_j w_ij (R_i + R_j)(p_i − p_j) / 2, minus couplings to fixed neighbours.

@@ -43,8 +43,9 @@ __all__ = [
 #: are a fixed-point iteration whose gain grows with the path's total turning between
 #: constraints: on the 3-turn helix benchmark E2 is lowest after one iteration and grows
 #: with every further one, so one is the measured best. ARAP's local/global rounds only
-#: ever lower its energy.
-DEFAULT_ITERATIONS = {"tangent": 1, "arun": 1, "arap": 30}
+#: ever lower its energy; warm-started from the coarse LTE solution, 10 rounds bring the
+#: full path's E2 to 0.1–0.6× that of fine ARAP with 10 iterations (n = 500 … 10⁴).
+DEFAULT_ITERATIONS = {"tangent": 1, "arun": 1, "arap": 10}
 
 
 def auto_n_support(n: int, n_required: int) -> int:
@@ -95,7 +96,7 @@ class MultiresOptions:
     adaption : {"tangent", "arun", "arap"}
         Adaption variant (§3.4). Default "arap": it measures best (lowest E2).
     iterations : int or None
-        Adaption iterations (≥ 1); ``None`` = 1 for "tangent"/"arun", 30 for "arap"
+        Adaption iterations (≥ 1); ``None`` = 1 for "tangent"/"arun", 10 for "arap"
         (see ``DEFAULT_ITERATIONS``).
     scaling : {"none", "reconstruction", "both"}
         Scaling variant (Fig. 3). Default "none": with ARAP adaption the coarse edges

@@ -176,6 +176,7 @@ def _mean_stretch(shat, k):
 def adapt(
     Pc,
     wc,
+    wa,
     lo,
     di,
     up,
@@ -190,6 +191,7 @@ def adapt(
     variant,
     iterations,
     scale_adaption,
+    warm_start,
     Phat,
     Rhat,
     shat,
@@ -197,7 +199,8 @@ def adapt(
 ):
     """Trajectory adaption of §3.4 (Table 1) on the support points.
 
-    Inputs are the support points ``Pc`` (m, d), their edge weights ``wc`` (m − 1,),
+    Inputs are the support points ``Pc`` (m, d), their edge weights ``wc`` (m − 1,) (and
+    ``wa`` for the coarse ARAP energy),
     Laplacian bands ``lo, di, up`` and coordinates ``delta_c`` (Eq. (9)), tangents ``Tc``,
     edge lengths ``ec`` and the constraints (hard: ``fixed``/``fixval``; soft: ``cidx``,
     ``cval`` with weight ``cw``). Writes ``P̂``, ``R̂``, ``ŝ`` and ``T̂``. Returns 0 or
@@ -212,11 +215,18 @@ def adapt(
             soft_w2[cidx[k]] = cw * cw
             for c in range(d):
                 soft_val[cidx[k], c] = cval[k, c]
-        rc = arap_kernel(Pc, wc, fixed, fixval, soft_w2, soft_val, iterations, Phat, Rhat)
+        # Warm start from the coarse LTE solution: it already bends the right way, where
+        # ARAP's own membrane start does not, so far fewer local/global rounds are needed.
+        rc = banded_lstsq(lo, di, up, delta_c, np.ones(m), fixed, fixval, cidx, cval, cw, Phat)
+        if rc != 0:
+            return rc
+        rc = arap_kernel(
+            Pc, wa, fixed, fixval, soft_w2, soft_val, iterations, Phat, Rhat, warm_start
+        )
         if rc != 0:
             return SINGULAR
         tangents(Phat, That)
-        ring_rotations(Pc, Phat, wc, Rhat, cond)
+        ring_rotations(Pc, Phat, wa, Rhat, cond)
         _fix_degenerate(Rhat, cond, Tc, That)
         _stretch(Phat, ec, shat)
         return 0
@@ -454,6 +464,7 @@ class MultiresPlan:
                 scaling,
             )
         self.iterations = iterations
+        self.warm_start = True
         self.omega = omega
         self.uniform = weights == "uniform"
         self.bands = bands
@@ -473,6 +484,10 @@ class MultiresPlan:
         self.Pc = Pc
         self.ec = ec
         self.wc = 1.0 / ec
+        # Coarse ARAP weighs relative edge errors (1/l²): coarse edges range from one fine
+        # edge (adjacent constrained samples) to a whole segment, and with 1/l weights the
+        # short ones — which carry the end orientations a user fixes — would not count.
+        self.wa = self.wc * self.wc
         self.cbands = bands_from_edge_weights(self.wc)
         self.delta_c = apply_bands(*self.cbands, Pc)
         self.Tc = np.empty_like(Pc)
@@ -499,6 +514,7 @@ class MultiresPlan:
         rc = adapt(
             self.Pc,
             self.wc,
+            self.wa,
             *self.cbands,
             self.delta_c,
             self.Tc,
@@ -511,6 +527,7 @@ class MultiresPlan:
             self.variant,
             self.iterations,
             self.scale_adapt,
+            self.warm_start,
             Phat,
             Rhat,
             shat,
