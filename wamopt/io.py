@@ -1,0 +1,63 @@
+"""Atomic result writing: a file is either absent or complete, never half-written.
+
+Every writer goes to a temporary file in the destination folder and renames it into place
+(``os.replace`` is atomic on POSIX within one file system).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+
+__all__ = ["write_atomic", "write_csv", "write_json", "write_text"]
+
+
+def write_atomic(path: str | os.PathLike, write: Callable[[IO[Any]], None], *, binary: bool = False) -> Path:
+    """Call ``write(fh)`` on a temporary file next to ``path``, then rename it to ``path``."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb" if binary else "w", **({} if binary else {"encoding": "utf-8"})) as fh:
+            write(fh)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def write_text(path: str | os.PathLike, text: str) -> Path:
+    """Write ``text`` atomically."""
+    return write_atomic(path, lambda fh: fh.write(text))
+
+
+def _to_jsonable(obj: Any) -> Any:
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, Path):
+        return str(obj)
+    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
+
+
+def write_json(path: str | os.PathLike, data: Any) -> Path:
+    """Write ``data`` (numpy arrays allowed) as indented JSON, atomically."""
+    return write_text(path, json.dumps(data, indent=2, default=_to_jsonable) + "\n")
+
+
+def write_csv(path: str | os.PathLike, array: np.ndarray, header: list[str]) -> Path:
+    """Write a 2-D array with a header row as CSV, atomically."""
+    array = np.asarray(array, dtype=float)
+
+    def write(fh: IO[str]) -> None:
+        np.savetxt(fh, array, delimiter=",", header=",".join(header), comments="")
+
+    return write_atomic(path, write)
