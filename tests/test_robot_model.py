@@ -181,3 +181,22 @@ def test_bad_configurations(wam):
         wam.check_configuration([0.0, 0.0, 0.0, -1.0])
     with pytest.raises(ShapeError, match="Q"):
         wam.fk_positions(np.zeros((5, 3)))
+
+
+def test_pinocchio_jacobian_matches_finite_differences(arms):
+    rng = np.random.default_rng(4)
+    h = 1e-7
+    for robot in arms:
+        q = rng.uniform(np.maximum(robot.lower, -np.pi), np.minimum(robot.upper, np.pi))
+        fd = np.column_stack(
+            [(robot.fk(q + h * e) - robot.fk(q - h * e)) / (2 * h) for e in np.eye(robot.dof)]
+        )
+        np.testing.assert_allclose(robot.position_jacobian(q), fd, atol=1e-8)
+
+
+def test_wam4_urdf_is_self_contained_and_documented():
+    text = WAM4_URDF.read_text()
+    assert "<mesh" not in text  # cylinders and spheres only
+    assert text.count("<visual>") >= 6
+    assert text.count("<collision>") == 2
+    assert "Tool length: 0.35 m" in text and "Frame conventions" in text

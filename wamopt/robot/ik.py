@@ -14,9 +14,20 @@ next. Position-only tracking is the default, as in the paper; with ``orientation
 constraint becomes the full 6-D pose (position and a world-frame rotation error
 ``log(R_i R(q)ᵀ)`` weighted by ``IKOptions.orientation_weight``).
 
-Each sample is solved by an anchored, damped Gauss–Newton iteration warm-started at
-:math:`q_{i-1}`; joints that reach a limit are clamped there and held (the active set), so
-joint limits are never violated. See :func:`wamopt.robot._kernels.track_kernel`.
+Each sample is solved by an anchored Gauss–Newton iteration warm-started at
+:math:`q_{i-1}` (compiled, :func:`wamopt.robot._kernels.track_kernel`): a damped
+least-squares step towards the target plus an undamped projection of the offset from the
+anchor, so the fixed point is the exact KKT point (the damping vanishes with the residual
+and never biases the solution). Joints that would cross a limit are clamped there and held
+(the active set, rebuilt every iteration), so joint limits are never violated.
+
+The first sample may start far from ``q0``: it is first reached by plain damped least
+squares and then moved to the point closest to ``q0``; if that fails (a joint-limit trap, or
+too much curvature for Gauss–Newton), solutions are searched from several starts and
+polished with SLSQP. All of this is local: ``q0`` selects the IK branch, and a branch that
+cannot follow the path within the joint limits yields reported failures, never a jump.
+A sample that misses its target is reported (index, residual) and is not used as the next
+warm start.
 """
 
 from __future__ import annotations
