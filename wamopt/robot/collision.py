@@ -290,6 +290,7 @@ class CollisionChecker:
             _geometry_poses_kernel(
                 Q, *self._robot.chain.args, self._g_chain, self._g_R, self._g_p, Rw, pw
             )
+            quat = _quaternions(Rw.reshape(-1, 3, 3)).reshape(n, G, 4)
         request, signed = self._request, self._signed_request
         index = self._geom_index
 
@@ -305,7 +306,9 @@ class CollisionChecker:
         for i in range(n):
             if self._on_chain:
                 for k in range(G):
-                    self._objects[k].setTransform(fcl.Transform(Rw[i, k], pw[i, k]))
+                    # quaternion + translation setters: ~2x cheaper than building a Transform
+                    self._objects[k].setQuatRotation(quat[i, k])
+                    self._objects[k].setTranslation(pw[i, k])
             else:
                 for k, T in enumerate(self._geometry_poses(Q[i])):
                     self._objects[k].setTransform(fcl.Transform(T[:3, :3], T[:3, 3]))
@@ -347,6 +350,37 @@ class CollisionChecker:
         self._g_R = self._g_R.reshape(-1, 3, 3)
         self._g_p = self._g_p.reshape(-1, 3)
         self._g_par = self._g_par.reshape(-1, 3)
+
+
+def _quaternions(R: np.ndarray) -> np.ndarray:
+    """Unit quaternions ``(w, x, y, z)`` (python-fcl's order) of rotations ``R (N, 3, 3)``.
+
+    Shepperd's method: pick the largest of ``w², x², y², z²`` for numerical stability."""
+    tr = np.trace(R, axis1=1, axis2=2)
+    d = np.stack([tr, R[:, 0, 0], R[:, 1, 1], R[:, 2, 2]], axis=1)
+    case = np.argmax(d, axis=1)
+    q = np.empty((R.shape[0], 4))
+    for c in range(4):
+        sel = case == c
+        if not sel.any():
+            continue
+        M = R[sel]
+        if c == 0:
+            s = 2.0 * np.sqrt(1.0 + tr[sel])
+            q[sel] = np.stack(
+                [0.25 * s, (M[:, 2, 1] - M[:, 1, 2]) / s, (M[:, 0, 2] - M[:, 2, 0]) / s,
+                 (M[:, 1, 0] - M[:, 0, 1]) / s], axis=1)  # fmt: skip
+        else:
+            i = c - 1
+            j, k = (i + 1) % 3, (i + 2) % 3
+            s = 2.0 * np.sqrt(np.maximum(1.0 + M[:, i, i] - M[:, j, j] - M[:, k, k], 1e-300))
+            out = np.empty((M.shape[0], 4))
+            out[:, 0] = (M[:, k, j] - M[:, j, k]) / s
+            out[:, 1 + i] = 0.25 * s
+            out[:, 1 + j] = (M[:, j, i] + M[:, i, j]) / s
+            out[:, 1 + k] = (M[:, k, i] + M[:, i, k]) / s
+            q[sel] = out
+    return q / np.linalg.norm(q, axis=1, keepdims=True)
 
 
 def _extract_geometry(
