@@ -302,3 +302,22 @@ def test_bad_input(wam):
     with pytest.raises(InputError, match="margin"):
         checker.is_collision_free(np.zeros((2, 4)), margin=-0.1)
     assert Sphere((1, 2, 3), 0.5) == Sphere(np.array([1.0, 2.0, 3.0]), 0.5)
+
+
+def test_fcl_link_objects_are_placed_by_forward_kinematics(wam):
+    import fcl
+
+    rng = np.random.default_rng(36)
+    sphere = Sphere((0.4, 0.1, 0.7), 0.05)
+    checker = CollisionChecker(wam, [sphere], backend="closed_form")
+    ball = fcl.CollisionObject(fcl.Sphere(sphere.radius), fcl.Transform(np.array(sphere.center)))
+    for _ in range(10):
+        q = rng.uniform(wam.lower, wam.upper)
+        objs = checker.fcl_link_objects(q)
+        assert len(objs) == 2
+        expected = wam_link_distances(wam, q, sphere)
+        for obj, e in zip(objs, expected, strict=True):
+            if e > 0:  # plain FCL query: exact for separated pairs
+                assert fcl.distance(obj, ball, fcl.DistanceRequest(), fcl.DistanceResult()) == (
+                    pytest.approx(e, abs=1e-9)
+                )

@@ -251,3 +251,18 @@ def test_first_sample_reached_from_far_or_singular_start(robots):
     a = track_path(wam, P, t, q0=[1.9, 0.17, -1.12, 0.79])
     b = track_path(wam, P, t, q0=[1.9, 0.17, -1.12, 0.79])
     np.testing.assert_array_equal(a.q, b.q)
+
+
+def test_six_d_first_sample_from_far_starts(robots):
+    rng = np.random.default_rng(7)
+    for name in ("panda", "ur5"):
+        robot = robots[name]
+        x = robot.fk(robot.q_home)[None]
+        R = robot.fk_pose(robot.q_home)[:3, :3][None]
+        lo, hi = np.maximum(robot.lower, -np.pi), np.minimum(robot.upper, np.pi)
+        for q0 in rng.uniform(lo, hi, size=(4, robot.dof)):
+            res = track_path(robot, x, [0.0], q0=q0, orientations=R)
+            assert res.success and res.converged.all()
+            T = robot.fk_pose(res.q[0])
+            assert np.abs(T[:3, 3] - x[0]).max() < 1e-6
+            assert np.abs(T[:3, :3] - R[0]).max() < 1e-6
