@@ -12,8 +12,9 @@ trajectory. Two interchangeable backends compute the same signed distances:
     computes penetration depth only for convex shapes.
 ``"closed_form"``
     Exact closed-form sphere–{sphere, capsule, cylinder, box} signed distances in a compiled
-    kernel, with forward kinematics from the same chain kernels — about two orders of
-    magnitude faster. Only for primitive link geometry on the end-effector chain.
+    kernel, with forward kinematics from the same chain kernels — about 30x faster than the
+    FCL backend for the WAM4 (benchmarks/bench_robot.py). Only for primitive link geometry
+    on the end-effector chain.
 
 ``backend="auto"`` (default) takes ``"closed_form"`` when the geometry allows and ``"fcl"``
 otherwise. The tests check both backends against each other and against independent
