@@ -88,8 +88,10 @@ def main() -> int:
         }
         med = interleaved(fns, budget_s=3.0 if n <= 100_000 else 10.0, max_repeats=51)
         target = TARGETS_MS.get(n)
-        tgt = "" if target is None else (
-            f"≤{target:g} " + ("ok" if 1e3 * med["multires"] <= target else "MISS")
+        tgt = (
+            ""
+            if target is None
+            else (f"≤{target:g} " + ("ok" if 1e3 * med["multires"] <= target else "MISS"))
         )
         row = (
             f"{n:>9} {1e3 * med['lte']:>10.3f} {1e3 * med['multires']:>14.3f} "
@@ -142,7 +144,11 @@ def main() -> int:
     lines += [f"  {k:<45} {1e3 * v:8.3f} ms" for k, v in med.items()]
     print("\n".join(lines[-4:]), flush=True)
 
-    out = ROOT / "results" / ("bench_deformation_quick.txt" if args.quick else "bench_deformation.txt")
+    out = (
+        ROOT
+        / "results"
+        / ("bench_deformation_quick.txt" if args.quick else "bench_deformation.txt")
+    )
     out.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.NamedTemporaryFile("w", dir=out.parent, delete=False, suffix=".tmp") as fh:
         fh.write("\n".join(lines) + "\n")

@@ -61,8 +61,11 @@ def test_repeated_index_with_same_position_is_merged():
 def test_zero_length_edges_with_scale_weights():
     Q = P.copy()
     Q[11] = Q[10]
-    for fn in (lambda: lte(Q, IDX, POS, weights="scale"), lambda: laplacian(Q, "scale"),
-               lambda: arap(Q, IDX, POS, weights="scale")):
+    for fn in (
+        lambda: lte(Q, IDX, POS, weights="scale"),
+        lambda: laplacian(Q, "scale"),
+        lambda: arap(Q, IDX, POS, weights="scale"),
+    ):
         with pytest.raises(WamoptError, match="edge 10–11") as info:
             fn()
         assert info.value.index == 10
@@ -80,8 +83,15 @@ def test_n_support_out_of_range():
     raises(WamoptError, "n_support", multires, P, IDX, POS, n_support=51)
     raises(WamoptError, "n_support", downsample, P, 1)
     raises(WamoptError, "n_support", downsample, P, 60)
-    raises(WamoptError, "n_support", multires, P, [0, 10, 20, 30, 49], P[[0, 10, 20, 30, 49]],
-           n_support=3)
+    raises(
+        WamoptError,
+        "n_support",
+        multires,
+        P,
+        [0, 10, 20, 30, 49],
+        P[[0, 10, 20, 30, 49]],
+        n_support=3,
+    )
 
 
 def test_unknown_names_list_the_valid_ones():
@@ -104,7 +114,13 @@ def test_bad_iterations():
 
 def test_similarity_shapes():
     raises(ShapeError, "P_s", similarity, P, P[:-1])
-    raises(ShapeError, "d in 2/3", similarity, np.zeros((5, 4)) + np.arange(5)[:, None], np.zeros((5, 4)))
+    raises(
+        ShapeError,
+        "d in 2/3",
+        similarity,
+        np.zeros((5, 4)) + np.arange(5)[:, None],
+        np.zeros((5, 4)),
+    )
 
 
 @pytest.mark.parametrize("fn", [lte, arap, multires])

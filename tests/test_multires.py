@@ -71,8 +71,9 @@ def test_lte_and_arap_equivariance(rng):
     Q = Rotation.random(random_state=3).as_matrix()
     t = np.array([0.3, -1.0, 2.0])
     for f in (lte, arap):
-        np.testing.assert_allclose(f(P @ Q.T + t, idx, pos @ Q.T + t), f(P, idx, pos) @ Q.T + t,
-                                   atol=1e-9)
+        np.testing.assert_allclose(
+            f(P @ Q.T + t, idx, pos @ Q.T + t), f(P, idx, pos) @ Q.T + t, atol=1e-9
+        )
 
 
 def test_deformer_equals_function_and_is_reusable(spatial_comparison, rng):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 from conftest import helix, rotate_far_half
@@ -103,8 +105,11 @@ def arap_reference(P, idx, pos, iterations):
         if it > 0:
             for i in range(n):
                 nb = [j for j in (i - 1, i + 1) if 0 <= j < n]
-                R[i] = kabsch(np.array([P[j] - P[i] for j in nb]),
-                              np.array([X[j] - X[i] for j in nb]), np.ones(len(nb)))
+                R[i] = kabsch(
+                    np.array([P[j] - P[i] for j in nb]),
+                    np.array([X[j] - X[i] for j in nb]),
+                    np.ones(len(nb)),
+                )
         b = np.zeros((n, d))
         for i in range(n - 1):
             t = 0.5 * (R[i] + R[i + 1]) @ (P[i + 1] - P[i])
@@ -121,15 +126,16 @@ def test_arap_matches_dense_reference():
     P = helix(80)
     idx, pos = rotate_far_half(P)
     for k in (0, 1, 4):
-        np.testing.assert_allclose(arap(P, idx, pos, iterations=k), arap_reference(P, idx, pos, k),
-                                   atol=1e-9)
+        np.testing.assert_allclose(
+            arap(P, idx, pos, iterations=k), arap_reference(P, idx, pos, k), atol=1e-9
+        )
 
 
 def test_arap_e2_never_increases():
     P = helix(400)
     idx, pos = rotate_far_half(P)
     energies = [similarity(P, arap(P, idx, pos, iterations=k), "E2") for k in range(12)]
-    assert all(b <= a * (1 + 1e-12) for a, b in zip(energies, energies[1:], strict=False))
+    assert all(b <= a * (1 + 1e-12) for a, b in itertools.pairwise(energies))
     assert energies[-1] < 0.5 * energies[0]
 
 

@@ -33,7 +33,9 @@ def _as_float_array(value: Any, argument: str) -> np.ndarray:
     try:
         arr = np.array(value, dtype=np.float64, copy=True, order="C")
     except (TypeError, ValueError) as exc:
-        raise ShapeError(argument, "a numeric array", type(value).__name__, detail=str(exc)) from None
+        raise ShapeError(
+            argument, "a numeric array", type(value).__name__, detail=str(exc)
+        ) from None
     return arr
 
 
@@ -80,12 +82,16 @@ def as_vector(value: Any, argument: str, n: int | None = None) -> np.ndarray:
     return arr
 
 
-def as_indices(indices: Any, n: int, *, min_count: int = 0, argument: str = "indices") -> np.ndarray:
+def as_indices(
+    indices: Any, n: int, *, min_count: int = 0, argument: str = "indices"
+) -> np.ndarray:
     """Sample indices in ``[0, n)``, ``array of int64, shape (p,)`` (order and repeats kept)."""
     try:
         raw = np.array(indices, copy=True)
     except (TypeError, ValueError):
-        raise ShapeError(argument, "an integer array of shape (p,)", type(indices).__name__) from None
+        raise ShapeError(
+            argument, "an integer array of shape (p,)", type(indices).__name__
+        ) from None
     if raw.ndim == 0:
         raw = raw.reshape(1)
     if raw.ndim != 1:

@@ -75,9 +75,7 @@ def run_demo(out: str | Path = "results/demo", n: int = 500, plot: bool = True) 
     results, times = {}, {}
     results["lte"], times["lte"] = _best_time(lambda: lte(P, idx, pos))
     results["arap"], times["arap"] = _best_time(lambda: arap(P, idx, pos, iterations=10))
-    results["multires"], times["multires"] = _best_time(
-        lambda: Deformer(P, idx).deform(pos)
-    )
+    results["multires"], times["multires"] = _best_time(lambda: Deformer(P, idx).deform(pos))
     _, times["multires (reused Deformer)"] = _best_time(lambda: deformer.deform(pos))
     length = float(np.linalg.norm(np.diff(P, axis=0), axis=1).sum())
     summary: dict[str, Any] = {

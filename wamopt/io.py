@@ -18,13 +18,17 @@ import numpy as np
 __all__ = ["write_atomic", "write_csv", "write_json", "write_text"]
 
 
-def write_atomic(path: str | os.PathLike, write: Callable[[IO[Any]], None], *, binary: bool = False) -> Path:
+def write_atomic(
+    path: str | os.PathLike, write: Callable[[IO[Any]], None], *, binary: bool = False
+) -> Path:
     """Call ``write(fh)`` on a temporary file next to ``path``, then rename it to ``path``."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
-        with os.fdopen(fd, "wb" if binary else "w", **({} if binary else {"encoding": "utf-8"})) as fh:
+        with os.fdopen(
+            fd, "wb" if binary else "w", **({} if binary else {"encoding": "utf-8"})
+        ) as fh:
             write(fh)
         os.replace(tmp, path)
     except BaseException:

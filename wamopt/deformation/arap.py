@@ -179,4 +179,3 @@ def arap(
     if rc != 0:  # pragma: no cover - guarded by as_constraints(min_count=1)
         raise SolverError("the ARAP system is singular")
     return X
-

@@ -245,7 +245,7 @@ class Deformer:
         self.options = _make_options(method, cls, options)
         self.method = method
         self._P = as_points(P, dims=dims)
-        n, d = self._P.shape
+        n = self._P.shape[0]
         self._raw_indices = as_indices(indices, n, min_count=1)
         self.indices = np.unique(self._raw_indices)
         self._plan = build(self._P, self.indices, self.options)

@@ -83,7 +83,6 @@ def _filter_fft(P: np.ndarray, n_support: int) -> np.ndarray | None:
 @njit(cache=True)
 def _select(param, dist, anchors, m):
     """Choose ``m`` sorted indices containing ``anchors`` (see module docstring)."""
-    n = param.shape[0]
     na = anchors.shape[0]
     gaps = na - 1
     extra = m - na
@@ -174,9 +173,7 @@ def support_indices(P: np.ndarray, n_support: int, method: str, keep: np.ndarray
     return _select(param, dist, anchors, n_support)
 
 
-def downsample(
-    P: Any, n_support: int, *, method: str = "sma", keep: Any = None
-) -> np.ndarray:
+def downsample(P: Any, n_support: int, *, method: str = "sma", keep: Any = None) -> np.ndarray:
     """Indices of the support sampling points of ``P`` (§3.3).
 
     Parameters

@@ -55,7 +55,9 @@ def solve_lte(
     else:
         rc = banded_lstsq(lo, di, up, delta, row_w, fixed, fixval, idx, pos, omega, out)
     if rc == SINGULAR:
-        raise SolverError("the LTE system is singular: at least one positional constraint is needed")
+        raise SolverError(
+            "the LTE system is singular: at least one positional constraint is needed"
+        )
     return out
 
 

@@ -307,9 +307,7 @@ def _segment_closed_form(X, Ds, a, b):
 
 
 @njit(cache=True)
-def reconstruct(
-    P, S, delta, tau, Phat, Rhat, shat, That, scale, uniform, lo, di, up, X
-):
+def reconstruct(P, S, delta, tau, Phat, Rhat, shat, That, scale, uniform, lo, di, up, X):
     """Trajectory reconstruction of §3.5, writing the full path into ``X`` (n, d).
 
     ``delta`` (n, d) are the fine Laplacian coordinates ``Δ = L P``; ``tau`` (n,) the

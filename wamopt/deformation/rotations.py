@@ -225,7 +225,9 @@ def minimal_rotation(a, b, R):
         f = 1.0 / (1.0 + c)
         for i in range(d):
             for j in range(d):
-                R[i, j] = (1.0 if i == j else 0.0) - f * (a[i] + b[i]) * (a[j] + b[j]) + 2.0 * b[i] * a[j]
+                R[i, j] = (
+                    (1.0 if i == j else 0.0) - f * (a[i] + b[i]) * (a[j] + b[j]) + 2.0 * b[i] * a[j]
+                )
         return
     if d == 2:
         R[0, 0] = -1.0
