@@ -59,12 +59,13 @@ def test_laplacian_matches_eq3(rng):
     np.testing.assert_allclose(laplacian_coordinates(P, "scale"), D @ P, atol=1e-14)
 
 
-@pytest.mark.parametrize("n", [5, 60, 700, 2000])
+# n = 2000 with one weight scheme only: the dense reference costs seconds per case.
+DENSE_CASES = [(n, w) for n in (5, 60, 700) for w in ("uniform", "scale")] + [(2000, "uniform")]
+
+
+@pytest.mark.parametrize(("n", "weights"), DENSE_CASES)
 @pytest.mark.parametrize("omega", [1e-1, 1.0, 1e3, 1e6, math.inf])
-@pytest.mark.parametrize("weights", ["uniform", "scale"])
 def test_lte_matches_dense_qr(rng, n, omega, weights):
-    if n == 2000 and weights == "scale":
-        pytest.skip("one n = 2000 weight scheme is enough for the dense reference's cost")
     P = helix(n) + 0.01 * rng.normal(size=(n, 3))
     p = min(5, n - 1)
     idx = np.sort(rng.choice(n, p, replace=False))
