@@ -139,3 +139,19 @@ def test_lowpass_downsampling_prefers_points_near_the_smooth_curve():
     picked_every = np.intersect1d(downsample(P, 20, method="every"), outliers).size
     assert picked_sma == 0
     assert picked_every > 0
+
+
+@pytest.mark.parametrize("weights", ["uniform", "scale"])
+def test_support_weights_are_the_exact_linear_map_for_fixed_rotations(spatial_comparison, rng,
+                                                                      weights):
+    P, idx, pos = spatial_comparison
+    plan = Deformer(P, idx, n_support=20, weights=weights).plan
+    Phat, Rhat, shat, That = plan.adapt(pos)
+    W = plan.support_weights()
+    assert W.shape == (P.shape[0], plan.S.size)
+    np.testing.assert_allclose(W.sum(axis=1), 1.0, atol=1e-12)  # translations move X rigidly
+    dP = rng.normal(scale=0.1, size=Phat.shape)
+    X0 = plan.reconstruct(Phat, Rhat, shat, That)
+    X1 = plan.reconstruct(Phat + dP, Rhat, shat, That)
+    np.testing.assert_allclose(X1 - X0, W @ dP, atol=1e-10)
+    np.testing.assert_allclose(X0, plan.deform(pos), atol=1e-12)

@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
+from numba import njit
 
 from wamopt._validate import as_points
 from wamopt.deformation.geometry import edge_lengths
@@ -54,17 +55,19 @@ def edge_weights(P: np.ndarray, weights: str, argument: str = "P") -> np.ndarray
     return 1.0 / lengths
 
 
-def bands_from_edge_weights(w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+@njit(cache=True)
+def bands_from_edge_weights(w):
     """The bands ``(lo, di, up)`` of Eq. (3) from edge weights ``w``, shape (n − 1,)."""
     n = w.shape[0] + 1
     lo = np.zeros(n)
     up = np.zeros(n)
     di = np.ones(n)
-    total = np.zeros(n)
-    total[1:] += w
-    total[:-1] += w
-    lo[1:] = -w / total[1:]
-    up[:-1] = -w / total[:-1]
+    lo[n - 1] = -1.0
+    up[0] = -1.0
+    for i in range(1, n - 1):
+        total = w[i - 1] + w[i]
+        lo[i] = -w[i - 1] / total
+        up[i] = -w[i] / total
     return lo, di, up
 
 
@@ -75,11 +78,19 @@ def laplacian_bands(
     return bands_from_edge_weights(edge_weights(P, weights))
 
 
-def apply_bands(lo: np.ndarray, di: np.ndarray, up: np.ndarray, X: np.ndarray) -> np.ndarray:
+@njit(cache=True)
+def apply_bands(lo, di, up, X):
     """``L X`` for the banded ``L``, ``X`` of shape (n, d)."""
-    out = di[:, None] * X
-    out[1:] += lo[1:, None] * X[:-1]
-    out[:-1] += up[:-1, None] * X[1:]
+    n, d = X.shape
+    out = np.empty((n, d))
+    for i in range(n):
+        for c in range(d):
+            acc = di[i] * X[i, c]
+            if i > 0:
+                acc += lo[i] * X[i - 1, c]
+            if i < n - 1:
+                acc += up[i] * X[i + 1, c]
+            out[i, c] = acc
     return out
 
 

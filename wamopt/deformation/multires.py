@@ -38,6 +38,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import scipy.sparse as sp
 from numba import njit
 
 from wamopt.deformation.arap import arap_kernel
@@ -47,7 +48,6 @@ from wamopt.deformation.laplacian import apply_bands, bands_from_edge_weights
 from wamopt.deformation.rings import ring_rotations
 from wamopt.deformation.rotations import (
     RANK1_TOL,
-    exp_rotation,
     log_rotation,
     matmul_into,
     minimal_rotation,
@@ -321,7 +321,6 @@ def reconstruct(P, S, delta, tau, Phat, Rhat, shat, That, scale, uniform, lo, di
     cp = np.empty(d)
     cm = np.empty(d)
     axis = np.zeros(3)
-    E = np.empty((d, d))
     Rr = np.empty((d, d))
     v = np.empty(d)
     for k in range(m - 1):
@@ -350,21 +349,31 @@ def reconstruct(P, S, delta, tau, Phat, Rhat, shat, That, scale, uniform, lo, di
             X[b - 1, c] = cm[c]
         if ell == 3:
             continue
-        # Rotated (and stretched) Laplacian coordinates, rotations SLERPed along the segment.
+        # Rotated (and stretched) Laplacian coordinates, rotations SLERPed along the segment:
+        # R_i δ_i = R̂_k exp(τ_i θ [a]×) δ_i, the exponential applied to δ_i by Rodrigues.
         tmatmul_into(Rhat[k], Rhat[k + 1], Rr)
         th = log_rotation(Rr, axis)
         f = shat[k] if scale else 1.0
+        Rk = Rhat[k]
         for i in range(a + 1, b):
-            exp_rotation(axis, tau[i] * th, E)
+            phi = tau[i] * th
+            cphi = math.cos(phi)
+            sphi = math.sin(phi)
+            if d == 3:
+                x0 = delta[i, 0]
+                x1 = delta[i, 1]
+                x2 = delta[i, 2]
+                ad = (axis[0] * x0 + axis[1] * x1 + axis[2] * x2) * (1.0 - cphi)
+                v[0] = x0 * cphi + (axis[1] * x2 - axis[2] * x1) * sphi + axis[0] * ad
+                v[1] = x1 * cphi + (axis[2] * x0 - axis[0] * x2) * sphi + axis[1] * ad
+                v[2] = x2 * cphi + (axis[0] * x1 - axis[1] * x0) * sphi + axis[2] * ad
+            else:
+                v[0] = cphi * delta[i, 0] - sphi * delta[i, 1]
+                v[1] = sphi * delta[i, 0] + cphi * delta[i, 1]
             for r in range(d):
                 acc = 0.0
                 for c in range(d):
-                    acc += E[r, c] * delta[i, c]
-                v[r] = acc
-            for r in range(d):
-                acc = 0.0
-                for c in range(d):
-                    acc += Rhat[k, r, c] * v[c]
+                    acc += Rk[r, c] * v[c]
                 Ds[i, r] = f * acc
         if uniform:
             _segment_closed_form(X, Ds, a, b)
@@ -398,6 +407,62 @@ def reconstruct(P, S, delta, tau, Phat, Rhat, shat, That, scale, uniform, lo, di
                 for c in range(d):
                     X[i, c] = out[i - a, c]
     return 0
+
+
+@njit(cache=True)
+def _support_weight_values(S, n, uniform, lo, di, up):
+    """Interior weights ``α_i`` of the left support point of each segment (see below)."""
+    alpha = np.zeros(n)
+    m = S.shape[0]
+    col = np.zeros((n, 1))
+    zero = np.zeros((n, 1))
+    for k in range(m - 1):
+        a = S[k]
+        b = S[k + 1]
+        ell = b - a
+        if ell == 1:
+            continue
+        if ell == 2:
+            alpha[a + 1] = 0.5
+            continue
+        alpha[a + 1] = 1.0
+        if ell == 3:
+            continue
+        col[a, 0] = 1.0
+        col[a + 1, 0] = 1.0
+        col[b - 1, 0] = 0.0
+        col[b, 0] = 0.0
+        if uniform:
+            _segment_closed_form(col, zero, a, b)
+            for i in range(a + 2, b - 1):
+                alpha[i] = col[i, 0]
+        else:
+            ns = ell + 1
+            fixed = np.zeros(ns, dtype=np.bool_)
+            fixed[0] = True
+            fixed[1] = True
+            fixed[ns - 2] = True
+            fixed[ns - 1] = True
+            row_w = np.ones(ns)
+            row_w[0] = 0.0
+            row_w[ns - 1] = 0.0
+            out = np.empty((ns, 1))
+            banded_lstsq(
+                lo[a : b + 1],
+                di[a : b + 1],
+                up[a : b + 1],
+                zero[a : b + 1],
+                row_w,
+                fixed,
+                col[a : b + 1],
+                _NO_IDX,
+                zero[:0],
+                1.0,
+                out,
+            )
+            for i in range(a + 2, b - 1):
+                alpha[i] = out[i - a, 0]
+    return alpha
 
 
 @njit(cache=True)
@@ -495,6 +560,7 @@ class MultiresPlan:
         if math.isinf(omega):
             self.fixed[self.cpos] = True
         self._out_shape = (n, d)
+        self._weights: sp.csr_array | None = None
 
     def adapt(self, pos: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Run the adaption for constraint positions ``pos`` (p, d): ``P̂, R̂, ŝ, T̂``."""
@@ -535,6 +601,58 @@ class MultiresPlan:
             raise SolverError("the support-point system is singular")
         _align_unit_edges(Rhat, Phat, self.P, self.S)
         return Phat, Rhat, shat, That
+
+    def support_weights(self) -> sp.csr_array:
+        """The linear map from support points to the path for fixed rotations.
+
+        The reconstruction (§3.5) is linear in ``P̂`` once ``R̂, ŝ, T̂`` are fixed: every
+        sample of segment ``k`` is ``X_i = α_i p̂_k + (1 − α_i) p̂_{k+1} + r_i(R̂, ŝ)``, the
+        same scalar weights in every coordinate (the C¹ handles move with their support
+        point). Returns ``W``, ``scipy.sparse.csr_array, shape (n, m)``, with
+        ``X(P̂ + dP̂) − X(P̂) = W dP̂`` exactly for fixed rotations — what an optimiser moving
+        the support points needs for its gradient (``∂c/∂P̂ = Wᵀ ∂c/∂X``).
+        """
+        if self._weights is None:
+            n = self._out_shape[0]
+            alpha = _support_weight_values(self.S, n, self.uniform, *self.bands)
+            seg = np.searchsorted(self.S, np.arange(n), side="right") - 1
+            seg = np.minimum(seg, self.S.size - 2)
+            is_support = np.zeros(n, dtype=bool)
+            is_support[self.S] = True
+            rows = np.arange(n)
+            left = np.where(is_support, 0.0, alpha)
+            left[self.S[:-1]] = 1.0
+            right = np.where(is_support, 0.0, 1.0 - alpha)
+            right[-1] = 1.0
+            data = np.concatenate([left, right])
+            r = np.concatenate([rows, rows])
+            c = np.concatenate([seg, seg + 1])
+            keep = data != 0.0
+            self._weights = sp.csr_array((data[keep], (r[keep], c[keep])), shape=(n, self.S.size))
+        return self._weights
+
+    def reconstruct(
+        self, Phat: np.ndarray, Rhat: np.ndarray, shat: np.ndarray, That: np.ndarray
+    ) -> np.ndarray:
+        """§3.5 for given adaption outputs: the full path, ``array, shape (n, d)`` [m]."""
+        X = np.empty(self._out_shape)
+        rc = reconstruct(
+            self.P,
+            self.S,
+            self.delta,
+            self.tau,
+            np.ascontiguousarray(Phat, dtype=np.float64),
+            np.ascontiguousarray(Rhat, dtype=np.float64),
+            np.ascontiguousarray(shat, dtype=np.float64),
+            np.ascontiguousarray(That, dtype=np.float64),
+            self.scale_recon,
+            self.uniform,
+            *self.bands,
+            X,
+        )
+        if rc != 0:  # pragma: no cover - segments with fixed ends are never singular
+            raise SolverError("a reconstruction segment is singular")
+        return X
 
     def deform(self, pos: np.ndarray) -> np.ndarray:
         """The deformed path, ``array, shape (n, d)`` [m], for validated ``pos`` (p, d)."""

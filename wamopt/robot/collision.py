@@ -46,6 +46,20 @@ __all__ = ["CollisionChecker", "DistanceReport", "Sphere"]
 _SPHERE, _CYLINDER, _CAPSULE, _BOX = 0, 1, 2, 3
 _BACKENDS = ("auto", "closed_form", "fcl")
 
+#: The FCL backend queries (link geometry, obstacle) pairs directly, after pruning them with
+#: bounding spheres, when there are fewer than this many geometry–obstacle pairs, and uses
+#: FCL's broad-phase manager otherwise. Measured on the WAM4 and the Panda (17 geometries),
+#: see benchmarks/bench_robot.py: the direct path is faster up to at least THRESHOLD_NOTE.
+_BROAD_PHASE_MIN_PAIRS = 10**9
+
+#: python-fcl's ``distance(o1, o2, request, result)`` runs each query on a fresh C++ result
+#: and returns that query's distance; it copies the distance, nearest points and geometries
+#: into the Python ``result`` only if they beat ``result.min_distance``. A result whose
+#: ``min_distance`` is ``-inf`` is therefore never written to — reusing it cannot leak a
+#: previous query (the REFERENCE.md pitfall concerns *reading* a reused result) — and saves
+#: the ~3 us of numpy conversions per query. Use only the return value with it.
+_NO_RESULT = fcl.DistanceResult(-math.inf)
+
 
 @dataclass(frozen=True)
 class Sphere:
@@ -114,6 +128,8 @@ class _Geometry:
     kind: int  # _SPHERE / _CYLINDER / _CAPSULE / _BOX, or -1 (mesh/other)
     params: tuple[float, float, float]
     fcl_geometry: Any
+    bounding_center: tuple[float, float, float]  # a point inside the body, own frame [m]
+    bounding_radius: float  # radius about bounding_center enclosing the body [m]
 
 
 class CollisionChecker:
@@ -262,16 +278,28 @@ class CollisionChecker:
             fcl.CollisionObject(fcl.Sphere(o.radius), fcl.Transform(np.array(o.center)))
             for o in self._obstacles
         ]
-        # Two requests (measured with python-fcl 0.7): the plain one uses FCL's closed-form
-        # sphere–primitive specialisations, exact for separated pairs, but returns -1 on
-        # contact; the signed one (needed for penetration depth) runs GJK/EPA for every
-        # pair and is only accurate to ~1e-6 (up to 5e-5 for separated sphere–cylinder).
-        # So: plain first, signed only for pairs in contact.
+        # Requests (measured with python-fcl 0.7): the plain distance query uses FCL's
+        # closed-form sphere–primitive specialisations, exact for separated pairs, but returns
+        # -1 on contact. For pairs in contact, the penetration depth of a sphere–primitive pair
+        # comes from FCL's collision query with contacts, whose sphere–{sphere, box, capsule,
+        # cylinder} specialisations are exact (~1e-16) and 3-100x cheaper than the signed
+        # distance query; that one runs GJK/EPA (accurate to ~1e-6 only, ~100 us per pair for
+        # a box) and is kept for convex meshes and as a fallback.
         solver = fcl.GJKSolverType.GST_INDEP  # same accuracy as libccd here, faster
         self._request = fcl.DistanceRequest(gjk_solver_type=solver)
         self._signed_request = fcl.DistanceRequest(
             enable_signed_distance=True, gjk_solver_type=solver
         )
+        self._contact_request = fcl.CollisionRequest(
+            num_max_contacts=1, enable_contact=True, gjk_solver_type=solver
+        )
+        self._exact_depth = [g.kind >= 0 for g in self._geoms]
+        # bounding sphere of each geometry in its own frame: centre (inside the body) + radius
+        self._bs_center = np.array([g.bounding_center for g in self._geoms]).reshape(-1, 3)
+        self._bs_radius = np.array([g.bounding_radius for g in self._geoms], dtype=np.float64)
+        self._link_geoms = [
+            np.flatnonzero(self._link_of == link) for link in range(len(self._link_names))
+        ]
 
     def _geometry_poses(self, q: np.ndarray) -> list[np.ndarray]:
         # Pinocchio places the geometry (independent of the compiled chain kernels)
@@ -280,49 +308,140 @@ class CollisionChecker:
         )
         return [self._gdata.oMg[k].homogeneous for k in self._gids]
 
+    def _fcl_poses(self, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """World poses ``R (n, G, 3, 3)``, ``p (n, G, 3)`` of the collision geometries."""
+        n, G = Q.shape[0], len(self._geoms)
+        Rw = np.empty((n, G, 3, 3))
+        pw = np.empty((n, G, 3))
+        if self._on_chain:
+            # all geometry hangs on the end-effector chain: one batched compiled FK call
+            _geometry_poses_kernel(
+                Q, *self._robot.chain.args, self._g_chain, self._g_R, self._g_p, Rw, pw
+            )
+        else:
+            for i in range(n):
+                for k, T in enumerate(self._geometry_poses(Q[i])):
+                    Rw[i, k] = T[:3, :3]
+                    pw[i, k] = T[:3, 3]
+        return Rw, pw
+
+    def _pose_setter(self, Rw: np.ndarray, pw: np.ndarray):
+        """``place(i, k)``: move FCL link object ``k`` to its pose at sample ``i``."""
+        objects = self._objects
+        if self._on_chain:
+            n, G = pw.shape[:2]
+            # quaternion (as Python floats) + translation setters: ~3x cheaper than building
+            # an fcl.Transform; the setters take any indexable for the quaternion
+            quat = _quaternions(Rw.reshape(-1, 3, 3)).reshape(n, G, 4).tolist()
+
+            def place(i: int, k: int) -> None:
+                obj = objects[k]
+                obj.setQuatRotation(quat[i][k])
+                obj.setTranslation(pw[i, k])
+
+        else:
+
+            def place(i: int, k: int) -> None:
+                objects[k].setTransform(fcl.Transform(Rw[i, k], pw[i, k]))
+
+        return place
+
+    def _contact_distance(self, k: int, link_obj: Any, obstacle_obj: Any) -> float:
+        """Signed distance (<= 0) of link geometry ``k`` and an obstacle that the plain query
+        found in contact: exact contact depth for primitives, GJK/EPA otherwise."""
+        if self._exact_depth[k]:
+            res = fcl.CollisionResult()
+            if fcl.collide(link_obj, obstacle_obj, self._contact_request, res) and res.contacts:
+                return -float(res.contacts[0].penetration_depth)
+        # touching only, or a convex mesh
+        return fcl.distance(link_obj, obstacle_obj, self._signed_request, fcl.DistanceResult())
+
+    def _pair_distance(self, k: int, link_obj: Any, obstacle_obj: Any) -> float:
+        """Signed distance between link geometry ``k`` and an obstacle at their poses."""
+        d = fcl.distance(link_obj, obstacle_obj, self._request, _NO_RESULT)
+        return d if d > 0.0 else self._contact_distance(k, link_obj, obstacle_obj)
+
     def _fcl_distances(self, Q: np.ndarray) -> np.ndarray:
         n, m, G = Q.shape[0], len(self._obstacles), len(self._geoms)
         L = len(self._link_names)
         per_geom = np.full((n, G, m), np.inf)
-        if self._on_chain:
-            # all geometry hangs on the end-effector chain: place it with the batched kernel
-            Rw = np.empty((n, G, 3, 3))
-            pw = np.empty((n, G, 3))
-            _geometry_poses_kernel(
-                Q, *self._robot.chain.args, self._g_chain, self._g_R, self._g_p, Rw, pw
-            )
-            quat = _quaternions(Rw.reshape(-1, 3, 3)).reshape(n, G, 4)
-        request, signed = self._request, self._signed_request
-        index = self._geom_index
-
-        def pair_distance(o1, o2):
-            # a fresh DistanceResult per query: a reused one keeps the smaller distance
-            res = fcl.DistanceResult()
-            d = fcl.distance(o1, o2, request, res)
-            if d <= 0.0:
-                res = fcl.DistanceResult()
-                d = fcl.distance(o1, o2, signed, res)
-            return d, res
-
-        for i in range(n):
-            if self._on_chain:
-                for k in range(G):
-                    # quaternion + translation setters: ~2x cheaper than building a Transform
-                    self._objects[k].setQuatRotation(quat[i, k])
-                    self._objects[k].setTranslation(pw[i, k])
+        if m > 0:
+            Rw, pw = self._fcl_poses(Q)
+            if G * m >= _BROAD_PHASE_MIN_PAIRS:
+                self._fcl_broad_phase(Rw, pw, per_geom)
             else:
-                for k, T in enumerate(self._geometry_poses(Q[i])):
-                    self._objects[k].setTransform(fcl.Transform(T[:3, :3], T[:3, 3]))
+                self._fcl_direct(Rw, pw, per_geom)
+        per_link = np.full((n, L, m), np.inf)
+        for g, link in enumerate(self._link_of):
+            np.minimum(per_link[:, link, :], per_geom[:, g, :], out=per_link[:, link, :])
+        return per_link
+
+    def _candidate_pairs(self, Rw: np.ndarray, pw: np.ndarray) -> np.ndarray:
+        """``need (n, G, m)``: the (sample, geometry, obstacle) pairs to query with FCL.
+
+        Bounding spheres give, per pair, ``lower = |c − b| − ρ − r <= d <= upper = |c − b| − r``
+        (``b``, ``ρ``: the geometry's bounding-sphere centre — a point inside the body — and
+        radius; ``c``, ``r``: the obstacle). A link is skipped (distance ``inf``) when the
+        smallest lower bound of its geometries exceeds the smallest upper bound over all
+        links, i.e. when it is provably farther than the closest link; inside a queried link,
+        a geometry is skipped when it is provably farther than another geometry of that link.
+        So every queried link gets its exact minimum and the closest link is always queried.
+        """
+        b = pw + np.einsum("ngab,gb->nga", Rw, self._bs_center)
+        D = np.linalg.norm(self._centers[None, None, :, :] - b[:, :, None, :], axis=3)
+        upper = D - self._radii
+        lower = upper - self._bs_radius[:, None]
+        slack = 1e-9  # [m], against rounding in the bounds
+        best = upper.min(axis=1, keepdims=True) + slack
+        need = np.zeros(D.shape, dtype=bool)
+        for idx in self._link_geoms:
+            lo, up = lower[:, idx, :], upper[:, idx, :]
+            link_needed = lo.min(axis=1, keepdims=True) <= best
+            need[:, idx, :] = link_needed & (lo <= up.min(axis=1, keepdims=True) + slack)
+        return need
+
+    def _fcl_direct(self, Rw: np.ndarray, pw: np.ndarray, per_geom: np.ndarray) -> None:
+        """Few pairs: query each candidate (link geometry, obstacle) pair directly."""
+        I, K_, J = np.nonzero(self._candidate_pairs(Rw, pw))
+        place = self._pose_setter(Rw, pw)
+        objects, obstacles = self._objects, self._obstacle_objects
+        request, no_result, distance = self._request, _NO_RESULT, fcl.distance
+        out = np.empty(I.shape[0])
+        placed = [-1] * len(objects)  # sample at which each link object was last placed
+        for t, (i, k, j) in enumerate(zip(I.tolist(), K_.tolist(), J.tolist(), strict=True)):
+            if placed[k] != i:
+                place(i, k)
+                placed[k] = i
+            d = distance(objects[k], obstacles[j], request, no_result)
+            if d <= 0.0:
+                d = self._contact_distance(k, objects[k], obstacles[j])
+            out[t] = d
+        per_geom[I, K_, J] = out
+
+    def _fcl_broad_phase(self, Rw: np.ndarray, pw: np.ndarray, per_geom: np.ndarray) -> None:
+        """Many pairs: the arm's objects in FCL's dynamic AABB tree, each obstacle queried
+        against it (the broad phase prunes links whose boxes are farther than the best)."""
+        n, G = pw.shape[:2]
+        place = self._pose_setter(Rw, pw)
+        index = self._geom_index
+        objects = self._objects
+        for i in range(n):
+            for k in range(G):
+                place(i, k)
             self._manager.update()  # the objects moved: refit the broad-phase tree
             for j, obj in enumerate(self._obstacle_objects):
                 row = per_geom[i, :, j]
                 state = [np.inf]
 
                 def callback(o1, o2, _data, row=row, state=state):
-                    d, res = pair_distance(o1, o2)
-                    k = index.get(id(res.o1), index.get(id(res.o2)))
-                    if k is not None and d < row[k]:
-                        row[k] = d
+                    # a fresh DistanceResult: its o1/o2 identify the link geometry
+                    res = fcl.DistanceResult()
+                    d = fcl.distance(o1, o2, self._request, res)
+                    link_first = id(res.o1) in index
+                    k = index[id(res.o1) if link_first else id(res.o2)]
+                    if d <= 0.0:
+                        d = self._contact_distance(k, *((o1, o2) if link_first else (o2, o1)))
+                    row[k] = min(row[k], d)
                     state[0] = min(state[0], d)
                     return False, state[0]
 
@@ -330,12 +449,8 @@ class CollisionChecker:
                 if state[0] <= 0.0:
                     # penetrating: the broad phase prunes boxes that merely overlap, which may
                     # hide a deeper penetration of another link, so evaluate every link.
-                    for k, link_obj in enumerate(self._objects):
-                        row[k] = pair_distance(link_obj, obj)[0]
-        per_link = np.full((n, L, m), np.inf)
-        for g, link in enumerate(self._link_of):
-            np.minimum(per_link[:, link, :], per_geom[:, g, :], out=per_link[:, link, :])
-        return per_link
+                    for k, link_obj in enumerate(objects):
+                        row[k] = self._pair_distance(k, link_obj, obj)
 
     # --- closed-form backend -------------------------------------------------------------------
 
@@ -408,7 +523,7 @@ def _extract_geometry(
         link = model.frames[o.parentFrame].name
         if link not in all_links:
             continue
-        kind, params, fg = _convert(o)
+        kind, params, fg, center, radius = _convert(o)
         geoms.append(
             _Geometry(
                 name=o.name,
@@ -418,27 +533,34 @@ def _extract_geometry(
                 kind=kind,
                 params=params,
                 fcl_geometry=fg,
+                bounding_center=center,
+                bounding_radius=radius,
             )
         )
     return geoms, tuple(all_links)
 
 
-def _convert(obj: Any) -> tuple[int, tuple[float, float, float], Any]:
-    """(closed-form kind, parameters, python-fcl geometry) of a Pinocchio/coal geometry."""
+def _convert(
+    obj: Any,
+) -> tuple[int, tuple[float, float, float], Any, tuple[float, float, float], float]:
+    """(closed-form kind, parameters, python-fcl geometry, bounding-sphere centre and radius
+    in the geometry's frame) of a Pinocchio/coal geometry."""
     g = obj.geometry
     t = type(g).__name__
+    origin = (0.0, 0.0, 0.0)
     if t == "Sphere":
         r = float(g.radius)
-        return _SPHERE, (r, 0.0, 0.0), fcl.Sphere(r)
+        return _SPHERE, (r, 0.0, 0.0), fcl.Sphere(r), origin, r
     if t == "Cylinder":
         r, h = float(g.radius), float(g.halfLength)
-        return _CYLINDER, (r, h, 0.0), fcl.Cylinder(r, 2 * h)
+        return _CYLINDER, (r, h, 0.0), fcl.Cylinder(r, 2 * h), origin, math.hypot(r, h)
     if t == "Capsule":
         r, h = float(g.radius), float(g.halfLength)
-        return _CAPSULE, (r, h, 0.0), fcl.Capsule(r, 2 * h)
+        return _CAPSULE, (r, h, 0.0), fcl.Capsule(r, 2 * h), origin, r + h
     if t == "Box":
         hx, hy, hz = (float(v) for v in g.halfSide)
-        return _BOX, (hx, hy, hz), fcl.Box(2 * hx, 2 * hy, 2 * hz)
+        box = fcl.Box(2 * hx, 2 * hy, 2 * hz)
+        return _BOX, (hx, hy, hz), box, origin, math.sqrt(hx * hx + hy * hy + hz * hz)
     if hasattr(g, "vertices") and hasattr(g, "num_vertices"):
         from scipy.spatial import ConvexHull
 
@@ -446,7 +568,11 @@ def _convert(obj: Any) -> tuple[int, tuple[float, float, float], Any]:
         hull = ConvexHull(v)
         remap = {int(a): i for i, a in enumerate(hull.vertices)}
         faces = np.array([[3, remap[a], remap[b], remap[c]] for a, b, c in hull.simplices])
-        return -1, (0.0, 0.0, 0.0), fcl.Convex(v[hull.vertices], len(faces), faces.ravel())
+        hv = v[hull.vertices]
+        c = hv.mean(axis=0)  # inside the convex hull
+        radius = float(np.linalg.norm(hv - c, axis=1).max()) * (1 + 1e-12) + 1e-12
+        center = (float(c[0]), float(c[1]), float(c[2]))
+        return -1, (0.0, 0.0, 0.0), fcl.Convex(hv, len(faces), faces.ravel()), center, radius
     raise RobotError(f"collision geometry {obj.name!r} has unsupported type {t}")
 
 
