@@ -142,8 +142,9 @@ def test_lowpass_downsampling_prefers_points_near_the_smooth_curve():
 
 
 @pytest.mark.parametrize("weights", ["uniform", "scale"])
-def test_support_weights_are_the_exact_linear_map_for_fixed_rotations(spatial_comparison, rng,
-                                                                      weights):
+def test_support_weights_are_the_exact_linear_map_for_fixed_rotations(
+    spatial_comparison, rng, weights
+):
     P, idx, pos = spatial_comparison
     plan = Deformer(P, idx, n_support=20, weights=weights).plan
     Phat, Rhat, shat, That = plan.adapt(pos)

@@ -19,6 +19,7 @@ and each target takes the sample of least distance ``‖p_i − p''_i‖`` insid
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -26,7 +27,6 @@ import scipy.fft
 from numba import njit
 
 from wamopt._validate import as_int, as_points
-from wamopt.deformation.geometry import arc_length, point_distances
 from wamopt.errors import InputError
 from wamopt.registry import Registry
 
@@ -39,45 +39,81 @@ WINDOW = 0.2
 
 
 @njit(cache=True)
-def _moving_average(P, k):
-    """Centred moving average of odd width ``k`` with end values repeated ('nearest')."""
+def _param_dist(P, F):
+    """Arc length along the filtered curve ``F`` and the distances ``‖p_i − f_i‖``, in one pass."""
+    n, d = P.shape
+    param = np.empty(n)
+    dist = np.empty(n)
+    param[0] = 0.0
+    for i in range(n):
+        acc = 0.0
+        seg = 0.0
+        for c in range(d):
+            t = P[i, c] - F[i, c]
+            acc += t * t
+            if i > 0:
+                u = F[i, c] - F[i - 1, c]
+                seg += u * u
+        dist[i] = math.sqrt(acc)
+        if i > 0:
+            param[i] = param[i - 1] + math.sqrt(seg)
+    return param, dist
+
+
+@njit(cache=True)
+def _sma_param_dist(P, k):
+    """:func:`_param_dist` of the moving average of width ``k``, never materialising it."""
     n, d = P.shape
     h = k // 2
-    out = np.empty((n, d))
     acc = np.zeros(d)
+    prev = np.empty(d)
+    cur = np.empty(d)
+    param = np.empty(n)
+    dist = np.empty(n)
     for j in range(-h, h + 1):
         for c in range(d):
             acc[c] += P[min(max(j, 0), n - 1), c]
-    for c in range(d):
-        out[0, c] = acc[c] / k
-    for i in range(1, n):
-        hi = min(i + h, n - 1)
-        lo = max(i - h - 1, 0)
+    for i in range(n):
+        if i > 0:
+            hi = min(i + h, n - 1)
+            lo = max(i - h - 1, 0)
+            for c in range(d):
+                acc[c] += P[hi, c] - P[lo, c]
+        r = 0.0
+        seg = 0.0
         for c in range(d):
-            acc[c] += P[hi, c] - P[lo, c]
-            out[i, c] = acc[c] / k
-    return out
+            cur[c] = acc[c] / k
+            t = P[i, c] - cur[c]
+            r += t * t
+            if i > 0:
+                u = cur[c] - prev[c]
+                seg += u * u
+            prev[c] = cur[c]
+        dist[i] = math.sqrt(r)
+        param[i] = 0.0 if i == 0 else param[i - 1] + math.sqrt(seg)
+    return param, dist
 
 
 @DOWNSAMPLERS.register("every")
-def _filter_every(P: np.ndarray, n_support: int) -> np.ndarray | None:
-    return None
+def _every(P: np.ndarray, n_support: int) -> tuple[np.ndarray, np.ndarray]:
+    n = P.shape[0]
+    return np.arange(n, dtype=np.float64), np.zeros(n)
 
 
 @DOWNSAMPLERS.register("sma")
-def _filter_sma(P: np.ndarray, n_support: int) -> np.ndarray | None:
+def _sma(P: np.ndarray, n_support: int) -> tuple[np.ndarray, np.ndarray]:
     k = max(1, P.shape[0] // max(n_support - 1, 1)) | 1  # odd width ≈ one support spacing
-    return _moving_average(P, k)
+    return _sma_param_dist(P, k)
 
 
 @DOWNSAMPLERS.register("fft")
-def _filter_fft(P: np.ndarray, n_support: int) -> np.ndarray | None:
+def _fft(P: np.ndarray, n_support: int) -> tuple[np.ndarray, np.ndarray]:
     n = P.shape[0]
     ramp = np.linspace(0.0, 1.0, n)[:, None]
     trend = P[:1] + ramp * (P[-1:] - P[:1])
     coef = scipy.fft.dct(P - trend, type=2, axis=0, norm="ortho")
     coef[max(1, n_support) :] = 0.0  # DCT index k ↔ k/2 cycles: keep n_support/2 cycles
-    return trend + scipy.fft.idct(coef, type=2, axis=0, norm="ortho")
+    return _param_dist(P, trend + scipy.fft.idct(coef, type=2, axis=0, norm="ortho"))
 
 
 @njit(cache=True)
@@ -163,13 +199,7 @@ def support_indices(P: np.ndarray, n_support: int, method: str, keep: np.ndarray
             f"at least {anchors.size} (both end points and every kept index)",
             n_support,
         )
-    filtered = fn(P, n_support)
-    if filtered is None:
-        param = np.arange(n, dtype=np.float64)
-        dist = np.zeros(n)
-    else:
-        param = arc_length(filtered)
-        dist = point_distances(P, filtered)
+    param, dist = fn(P, n_support)
     return _select(param, dist, anchors, n_support)
 
 

@@ -83,14 +83,12 @@ def apply_bands(lo, di, up, X):
     """``L X`` for the banded ``L``, ``X`` of shape (n, d)."""
     n, d = X.shape
     out = np.empty((n, d))
-    for i in range(n):
+    for c in range(d):
+        out[0, c] = di[0] * X[0, c] + up[0] * X[1, c]
+        out[n - 1, c] = lo[n - 1] * X[n - 2, c] + di[n - 1] * X[n - 1, c]
+    for i in range(1, n - 1):
         for c in range(d):
-            acc = di[i] * X[i, c]
-            if i > 0:
-                acc += lo[i] * X[i - 1, c]
-            if i < n - 1:
-                acc += up[i] * X[i + 1, c]
-            out[i, c] = acc
+            out[i, c] = lo[i] * X[i - 1, c] + di[i] * X[i, c] + up[i] * X[i + 1, c]
     return out
 
 

@@ -316,7 +316,7 @@ def reconstruct(P, S, delta, tau, Phat, Rhat, shat, That, scale, uniform, lo, di
     """
     n, d = P.shape
     m = S.shape[0]
-    Ds = np.zeros((n, d))
+    Ds = np.empty((n, d))  # rows a+1..b−1 are written before the segment reads them
     e = np.empty(d)
     cp = np.empty(d)
     cm = np.empty(d)
@@ -536,7 +536,7 @@ class MultiresPlan:
         # Coarse level: scale-dependent weights as in Eq. (9).
         Pc = np.ascontiguousarray(P[S])
         ec = edge_lengths(Pc)
-        tiny = np.flatnonzero(ec <= 1e-12 * max(1.0, float(np.abs(P).max())))
+        tiny = np.flatnonzero(ec <= 1e-12 * max(1.0, float(np.abs(Pc).max())))
         if tiny.size:
             k = int(tiny[0])
             raise InputError(
