@@ -61,6 +61,31 @@ def interleaved(fns: dict, budget_s: float, max_repeats: int) -> dict:
     return {k: statistics.median(v) for k, v in samples.items()}
 
 
+_MEM_PROBE = """
+import resource, sys
+import numpy as np
+sys.path.insert(0, {here!r})
+from bench_deformation import problem
+from wamopt import arap, lte, multires
+fn = {{"lte": lte, "multires": multires, "arap": arap}}[{method!r}]
+fn(*problem(1000))  # compile before measuring
+P, idx, pos = problem({n})
+before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+X = fn(P, idx, pos)
+after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+print((after - before) * 1024)
+"""
+
+
+def peak_memory_bytes(method: str, n: int) -> int:
+    """Peak resident-memory growth [B] of one call, measured in a fresh interpreter."""
+    import subprocess
+
+    code = _MEM_PROBE.format(here=str(Path(__file__).parent), method=method, n=n)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    return int(out.stdout.strip())
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="n up to 10^5, short budgets")
@@ -142,6 +167,18 @@ def main() -> int:
     med["reconstruction (all n samples)"] -= adapt_s  # deform = adapt + reconstruct
     lines += ["", f"where one-shot multires spends its time at n = 10^4 (m = {plan.S.size}):"]
     lines += [f"  {k:<45} {1e3 * v:8.3f} ms" for k, v in med.items()]
+    print("\n".join(lines[-4:]), flush=True)
+
+    # Memory: peak RSS growth of one call; linear in n means constant bytes per sample.
+    # (sizes large enough that the arrays, not the JIT compiler, set the peak)
+    mem_sizes = [1_000_000, 3_000_000] if not args.quick else [1_000_000, 2_000_000]
+    lines += ["", "peak memory growth of one call [bytes per sample] (fresh process each):"]
+    for method in ("lte", "multires", "arap"):
+        per = [peak_memory_bytes(method, n) / n for n in mem_sizes]
+        lines.append(
+            f"  {method:<9}"
+            + "".join(f"  n = {n:>9,}: {b:6.0f} B" for n, b in zip(mem_sizes, per, strict=True))
+        )
     print("\n".join(lines[-4:]), flush=True)
 
     out = (
