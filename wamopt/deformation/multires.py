@@ -307,6 +307,35 @@ def _segment_closed_form(X, Ds, a, b):
 
 
 @njit(cache=True)
+def _segment_banded(lo, di, up, Ds, X, a, b, out):
+    """General-weight segment solve: rows ``a+1 … b−1`` of ``L``, samples ``a, a+1, b−1, b``
+    fixed at their values in ``X``; writes the segment ``a … b`` into ``out`` (b − a + 1, d).
+    """
+    ns = b - a + 1
+    fixed = np.zeros(ns, dtype=np.bool_)
+    fixed[0] = True
+    fixed[1] = True
+    fixed[ns - 2] = True
+    fixed[ns - 1] = True
+    row_w = np.ones(ns)
+    row_w[0] = 0.0
+    row_w[ns - 1] = 0.0
+    return banded_lstsq(
+        lo[a : b + 1],
+        di[a : b + 1],
+        up[a : b + 1],
+        Ds[a : b + 1],
+        row_w,
+        fixed,
+        X[a : b + 1],
+        _NO_IDX,
+        Ds[:0],
+        1.0,
+        out,
+    )
+
+
+@njit(cache=True)
 def reconstruct(P, S, delta, tau, Phat, Rhat, shat, That, scale, uniform, lo, di, up, X):
     """Trajectory reconstruction of §3.5, writing the full path into ``X`` (n, d).
 
@@ -378,29 +407,8 @@ def reconstruct(P, S, delta, tau, Phat, Rhat, shat, That, scale, uniform, lo, di
         if uniform:
             _segment_closed_form(X, Ds, a, b)
         else:
-            ns = ell + 1
-            fixed = np.zeros(ns, dtype=np.bool_)
-            fixed[0] = True
-            fixed[1] = True
-            fixed[ns - 2] = True
-            fixed[ns - 1] = True
-            row_w = np.ones(ns)
-            row_w[0] = 0.0
-            row_w[ns - 1] = 0.0
-            out = np.empty((ns, d))
-            rc = banded_lstsq(
-                lo[a : b + 1],
-                di[a : b + 1],
-                up[a : b + 1],
-                Ds[a : b + 1],
-                row_w,
-                fixed,
-                X[a : b + 1],
-                _NO_IDX,
-                Ds[:0],
-                1.0,
-                out,
-            )
+            out = np.empty((ell + 1, d))
+            rc = _segment_banded(lo, di, up, Ds, X, a, b, out)
             if rc != 0:
                 return rc
             for i in range(a + 2, b - 1):
@@ -437,29 +445,8 @@ def _support_weight_values(S, n, uniform, lo, di, up):
             for i in range(a + 2, b - 1):
                 alpha[i] = col[i, 0]
         else:
-            ns = ell + 1
-            fixed = np.zeros(ns, dtype=np.bool_)
-            fixed[0] = True
-            fixed[1] = True
-            fixed[ns - 2] = True
-            fixed[ns - 1] = True
-            row_w = np.ones(ns)
-            row_w[0] = 0.0
-            row_w[ns - 1] = 0.0
-            out = np.empty((ns, 1))
-            banded_lstsq(
-                lo[a : b + 1],
-                di[a : b + 1],
-                up[a : b + 1],
-                zero[a : b + 1],
-                row_w,
-                fixed,
-                col[a : b + 1],
-                _NO_IDX,
-                zero[:0],
-                1.0,
-                out,
-            )
+            out = np.empty((ell + 1, 1))
+            _segment_banded(lo, di, up, zero, col, a, b, out)
             for i in range(a + 2, b - 1):
                 alpha[i] = out[i - a, 0]
     return alpha

@@ -19,6 +19,8 @@ import math
 import numpy as np
 from numba import njit
 
+from wamopt.so3 import rodrigues_into
+
 __all__ = ["arun", "arun_batch", "arun_work", "minimal_rotation", "slerp"]
 
 #: Ratio σ₂/σ₁ of the covariance below which a 3-D fit is rank 1 (twist undetermined).
@@ -308,17 +310,7 @@ def exp_rotation(axis, th, out):
         out[1, 0] = s
         out[1, 1] = c
         return
-    x, y, z = axis[0], axis[1], axis[2]
-    t = 1.0 - c
-    out[0, 0] = c + t * x * x
-    out[0, 1] = t * x * y - s * z
-    out[0, 2] = t * x * z + s * y
-    out[1, 0] = t * x * y + s * z
-    out[1, 1] = c + t * y * y
-    out[1, 2] = t * y * z - s * x
-    out[2, 0] = t * x * z - s * y
-    out[2, 1] = t * y * z + s * x
-    out[2, 2] = c + t * z * z
+    rodrigues_into(axis[0], axis[1], axis[2], c, s, out)
 
 
 @njit(cache=True)

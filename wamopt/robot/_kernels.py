@@ -22,6 +22,8 @@ import math
 import numpy as np
 from numba import njit
 
+from wamopt.so3 import rodrigues_into
+
 REVOLUTE = 0
 PRISMATIC = 1
 
@@ -29,19 +31,7 @@ PRISMATIC = 1
 @njit(cache=True, fastmath=False)
 def _axis_rotation(axis, angle, out):
     """Rodrigues: rotation by ``angle`` about the unit ``axis``, written into ``out`` (3, 3)."""
-    x, y, z = axis[0], axis[1], axis[2]
-    c = math.cos(angle)
-    s = math.sin(angle)
-    t = 1.0 - c
-    out[0, 0] = c + t * x * x
-    out[0, 1] = t * x * y - s * z
-    out[0, 2] = t * x * z + s * y
-    out[1, 0] = t * x * y + s * z
-    out[1, 1] = c + t * y * y
-    out[1, 2] = t * y * z - s * x
-    out[2, 0] = t * x * z - s * y
-    out[2, 1] = t * y * z + s * x
-    out[2, 2] = c + t * z * z
+    rodrigues_into(axis[0], axis[1], axis[2], math.cos(angle), math.sin(angle), out)
 
 
 @njit(cache=True)
