@@ -643,22 +643,4 @@ class MultiresPlan:
 
     def deform(self, pos: np.ndarray) -> np.ndarray:
         """The deformed path, ``array, shape (n, d)`` [m], for validated ``pos`` (p, d)."""
-        Phat, Rhat, shat, That = self.adapt(pos)
-        X = np.empty(self._out_shape)
-        rc = reconstruct(
-            self.P,
-            self.S,
-            self.delta,
-            self.tau,
-            Phat,
-            Rhat,
-            shat,
-            That,
-            self.scale_recon,
-            self.uniform,
-            *self.bands,
-            X,
-        )
-        if rc != 0:  # pragma: no cover - segments with fixed ends are never singular
-            raise SolverError("a reconstruction segment is singular")
-        return X
+        return self.reconstruct(*self.adapt(pos))

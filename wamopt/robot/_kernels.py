@@ -211,6 +211,18 @@ def _log3(R, out):
         out[2] = f * v2
 
 
+@njit(cache=True, inline="always")
+def _orientation_error(R_target, R_now, Rerr, w):
+    """World-frame orientation error ``w = log(R_target R_nowᵀ)`` (axis-angle, (3,))."""
+    for a in range(3):
+        for b in range(3):
+            s = 0.0
+            for c in range(3):
+                s += R_target[a, c] * R_now[b, c]
+            Rerr[a, b] = s
+    _log3(Rerr, w)
+
+
 @njit(cache=True)
 def _cholesky_solve(A, r, m, y):
     """Solve the SPD system ``A[:m, :m] y = r[:m]`` in place of a small dense Cholesky."""
@@ -342,14 +354,7 @@ def track_kernel(
             en = math.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
             rn = 0.0
             if use_rot:
-                # world-frame orientation error: log(R_target R(q)ᵀ)
-                for a in range(3):
-                    for b in range(3):
-                        s = 0.0
-                        for c in range(3):
-                            s += Rt[i, a, c] * R_f[k, b, c]
-                        Rerr[a, b] = s
-                _log3(Rerr, w)
+                _orientation_error(Rt[i], R_f[k], Rerr, w)
                 rn = math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
                 for a in range(3):
                     e[3 + a] = w_rot * w[a]
@@ -471,13 +476,7 @@ def track_kernel(
                         d = X[i, a] - p_f[k, a]
                         et += d * d
                     if use_rot:
-                        for a in range(3):
-                            for b in range(3):
-                                s = 0.0
-                                for c in range(3):
-                                    s += Rt[i, a, c] * R_f[k, b, c]
-                                Rerr[a, b] = s
-                        _log3(Rerr, w)
+                        _orientation_error(Rt[i], R_f[k], Rerr, w)
                         for a in range(3):
                             et += (w_rot * w[a]) ** 2
                     if math.sqrt(et) <= bound:
