@@ -33,8 +33,19 @@ from wamopt.robot import _kernels as K
 
 __all__ = ["EXAMPLE_ROBOTS", "WAM4_URDF", "RobotModel", "example_robot_data_dir"]
 
+
+def _shipped_urdf(name: str) -> Path:
+    """A URDF of ``robots/``: in the source tree (editable install) or, for a regular install,
+    where ``pyproject.toml``'s data-files put it (``<prefix>/share/wamopt/robots``)."""
+    candidates = [
+        Path(__file__).resolve().parents[2] / "robots" / name,
+        Path(sys.prefix) / "share" / "wamopt" / "robots" / name,
+    ]
+    return next((c for c in candidates if c.is_file()), candidates[0])
+
+
 #: The WAM-like 4-DOF arm shipped with wamopt (``robots/wam4.urdf`` in the repository).
-WAM4_URDF = Path(__file__).resolve().parents[2] / "robots" / "wam4.urdf"
+WAM4_URDF = _shipped_urdf("wam4.urdf")
 
 #: Arms of example-robot-data that :meth:`RobotModel.from_example_robot_data` knows:
 #: name -> (URDF path below ``robots/``, end-effector frame, joints locked, home pose).
