@@ -23,6 +23,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from wamopt.robot import collision  # noqa: E402
 from wamopt.robot.collision import CollisionChecker, Sphere  # noqa: E402
 from wamopt.robot.cost import joint_velocity_cost  # noqa: E402
 from wamopt.robot.ik import track_path  # noqa: E402
@@ -115,33 +116,36 @@ def main() -> str:
     for backend in ("closed_form", "fcl"):
         chk = CollisionChecker(wam, one, backend=backend)
         rep = chk.distances(Q)
-        ms_d = median_ms(lambda chk=chk: chk.distances(Q), 20 if backend == "closed_form" else 5)
-        tag = ""
-        if backend == "closed_form":
-            tag = f"   target <= {DIST_TARGET_MS:.0f} ms: " + (
-                "MET" if ms_d <= DIST_TARGET_MS else "MISSED"
-            )
-        out(f"  1 sphere, backend={backend:11s}: {ms_d:9.3f} ms{tag}   "
-            f"(min distance {rep.min_distance.min():.3f} m)")  # fmt: skip
+        ms_d = median_ms(lambda chk=chk: chk.distances(Q), 20)
+        verdict = "MET" if ms_d <= DIST_TARGET_MS else "MISSED"
+        d_min = rep.min_distance.min()
+        out(f"  1 sphere, backend={backend:11s}: {ms_d:9.3f} ms   target <= "
+            f"{DIST_TARGET_MS:.0f} ms: {verdict}   (min distance {d_min:.3f} m)")  # fmt: skip
     pen = [Sphere(wam.fk(Q[250]) - np.array([0.0, 0.0, 0.1]), 0.08)]
     chk = CollisionChecker(wam, pen, backend="fcl")
     n_pen = int((chk.distances(Q).distance < 0).sum())
-    ms_p = median_ms(lambda: chk.distances(Q), 3)
+    ms_p = median_ms(lambda: chk.distances(Q), 10)
     out(
         f"  1 sphere in contact at {n_pen} samples, backend=fcl: {ms_p:9.3f} ms "
-        "(EPA penetration queries are the slow part)"
+        "(contact depth from FCL's collision query)"
     )
     out("  growth with the number of obstacles (n=500):")
     for k in (1, 4, 16, 64):
         obs = obstacles(k)
         for backend in ("closed_form", "fcl"):
-            if backend == "fcl" and k > 16:
-                continue
             chk = CollisionChecker(wam, obs, backend=backend)
-            ms_k = median_ms(
-                lambda chk=chk: chk.distances(Q), 10 if backend == "closed_form" else 3
-            )
+            ms_k = median_ms(lambda chk=chk: chk.distances(Q), 10)
             out(f"    obstacles={k:3d}, backend={backend:11s}: {ms_k:9.3f} ms")
+    out("  fcl backend through FCL's broad-phase manager (not the default path):")
+    for k in (1, 16):
+        chk = CollisionChecker(wam, obstacles(k), backend="fcl")
+        saved = collision._BROAD_PHASE_MIN_PAIRS
+        collision._BROAD_PHASE_MIN_PAIRS = 0
+        try:
+            ms_b = median_ms(lambda chk=chk: chk.distances(Q), 3)
+        finally:
+            collision._BROAD_PHASE_MIN_PAIRS = saved
+        out(f"    obstacles={k:3d}: {ms_b:9.3f} ms")
     out("  growth with n (1 sphere, closed_form):")
     chk = CollisionChecker(wam, one, backend="closed_form")
     for n in (100, 500, 2000, 10000):

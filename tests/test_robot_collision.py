@@ -321,3 +321,131 @@ def test_fcl_link_objects_are_placed_by_forward_kinematics(wam):
                 assert fcl.distance(obj, ball, fcl.DistanceRequest(), fcl.DistanceResult()) == (
                     pytest.approx(e, abs=1e-9)
                 )
+
+
+_LIMIT = 'effort="1" velocity="1"'
+BRANCH_URDF = f"""<robot name="branch">
+  <link name="base"/>
+  <link name="l1">
+    <collision><origin xyz="0 0 0.2"/><geometry><cylinder radius="0.05" length="0.4"/></geometry>
+    </collision>
+    <collision><origin xyz="0 0.1 0.3" rpy="0.3 0 0"/><geometry><box size="0.1 0.2 0.05"/>
+    </geometry></collision>
+  </link>
+  <link name="l2">
+    <collision><origin xyz="0 0 0.15"/><geometry><cylinder radius="0.04" length="0.3"/>
+    </geometry></collision>
+  </link>
+  <link name="side">
+    <collision><origin xyz="0.1 0 0"/><geometry><sphere radius="0.06"/></geometry></collision>
+  </link>
+  <link name="ee"/>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/>
+    <origin xyz="0 0 0.1"/><axis xyz="0 0 1"/><limit lower="-3" upper="3" {_LIMIT}/>
+  </joint>
+  <joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/>
+    <origin xyz="0 0 0.4"/><axis xyz="0 1 0"/><limit lower="-2" upper="2" {_LIMIT}/>
+  </joint>
+  <joint name="js" type="revolute"><parent link="l1"/><child link="side"/>
+    <origin xyz="0 0.1 0.2"/><axis xyz="1 0 0"/><limit lower="-2" upper="2" {_LIMIT}/>
+  </joint>
+  <joint name="jee" type="fixed"><parent link="l2"/><child link="ee"/><origin xyz="0 0 0.3"/>
+  </joint>
+</robot>"""
+
+
+def _both_fcl_paths(monkeypatch, robot, obstacles, Q):
+    """Reports of the direct (bounding-capsule pruned) path and of the broad-phase path."""
+    from wamopt.robot import collision
+
+    checker = CollisionChecker(robot, obstacles, backend="fcl")
+    monkeypatch.setattr(collision, "_BROAD_PHASE_MIN_PAIRS", None)
+    direct = checker.distances(Q)
+    monkeypatch.setattr(collision, "_BROAD_PHASE_MIN_PAIRS", 0)
+    broad = checker.distances(Q)
+    return direct, broad
+
+
+def _assert_paths_agree(direct, broad, atol):
+    np.testing.assert_allclose(direct.distance, broad.distance, rtol=0, atol=atol)
+    np.testing.assert_array_equal(direct.closest_link, broad.closest_link)
+    a, b = direct.link_distance, broad.link_distance
+    both = np.isfinite(a) & np.isfinite(b)
+    np.testing.assert_allclose(a[both], b[both], rtol=0, atol=atol)
+    # a link skipped by one path (inf) is no closer than the closest link
+    d = direct.distance[:, None, :] + np.zeros_like(a)
+    assert np.all(b[~np.isfinite(a)] >= d[~np.isfinite(a)] - atol)
+    assert np.all(a[~np.isfinite(b)] >= d[~np.isfinite(b)] - atol)
+    assert np.isfinite(a).any(axis=1).all()  # every (sample, obstacle) has a queried link
+
+
+def test_fcl_direct_and_broad_phase_paths_agree(wam, monkeypatch, tmp_path):
+    """The direct path (bounding-capsule pruning, per-pair queries) and the broad-phase
+    manager path give the same distances and closest links, separated and in contact."""
+    rng = np.random.default_rng(37)
+    Q = np.clip(wam.q_home + np.cumsum(rng.normal(0, 0.05, (120, 4)), 0), wam.lower, wam.upper)
+    obstacles = [Sphere(rng.uniform([-0.6, -0.6, 0.2], [0.9, 0.6, 1.3]), 0.08) for _ in range(12)]
+    obstacles += [Sphere(wam.fk(Q[60]) - np.array([0.0, 0.0, 0.1]), 0.08)]
+    direct, broad = _both_fcl_paths(monkeypatch, wam, obstacles, Q)
+    assert (direct.distance < 0).sum() > 20 and (direct.distance > 0).sum() > 500
+    _assert_paths_agree(direct, broad, atol=1e-12)
+    # both match the closed-form backend (exact contact depth for primitives)
+    exact = CollisionChecker(wam, obstacles, backend="closed_form").distances(Q)
+    np.testing.assert_allclose(direct.distance, exact.distance, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(direct.closest_link, exact.closest_link)
+
+    # geometry off the end-effector chain (placed by Pinocchio), several geometries per link
+    urdf = tmp_path / "branch.urdf"
+    urdf.write_text(BRANCH_URDF)
+    robot = RobotModel(urdf, "ee")
+    checker = CollisionChecker(robot, [Sphere((0.2, 0.1, 0.5), 0.1)])
+    assert checker.backend == "fcl" and not checker._on_chain
+    Qb = rng.uniform(robot.lower, robot.upper, (40, robot.dof))
+    obs = [Sphere(rng.uniform([-0.4, -0.4, 0.0], [0.4, 0.4, 0.9]), 0.08) for _ in range(8)]
+    direct, broad = _both_fcl_paths(monkeypatch, robot, obs, Qb)
+    assert (direct.distance < 0).sum() > 5
+    _assert_paths_agree(direct, broad, atol=1e-12)
+
+    # convex meshes (GJK/EPA for contact depth)
+    panda = RobotModel.from_example_robot_data("panda")
+    Qp = np.clip(panda.q_home + rng.normal(0, 0.2, (6, panda.dof)), panda.lower, panda.upper)
+    hand = panda.fk(panda.q_home)
+    obs = [Sphere(hand + rng.normal(0, 0.15, 3), 0.05) for _ in range(5)] + [Sphere(hand, 0.05)]
+    direct, broad = _both_fcl_paths(monkeypatch, panda, obs, Qp)
+    assert (direct.distance < 0).any() and (direct.distance > 0).any()
+    _assert_paths_agree(direct, broad, atol=1e-12)
+
+
+def test_fcl_contact_depth_exact_for_primitives(wam):
+    """In contact, the fcl backend's depth of sphere–primitive pairs is FCL's exact contact
+    depth (not GJK/EPA's ~1e-6 approximation): it matches the closed form to 1e-12."""
+    rng = np.random.default_rng(38)
+    cases = random_cases(wam, rng, 200)
+    Q = np.array([q for q, _ in cases])
+    for q, sphere in cases[:60]:
+        got = CollisionChecker(wam, [sphere], backend="fcl").distances(q)
+        expected = wam_link_distances(wam, q, sphere)
+        assert got.distance[0, 0] == pytest.approx(expected.min(), abs=1e-12)
+    spheres = [s for _, s in cases[60:80]]
+    a = CollisionChecker(wam, spheres, backend="fcl").distances(Q)
+    b = CollisionChecker(wam, spheres, backend="closed_form").distances(Q)
+    assert (b.distance < 0).sum() > 50
+    np.testing.assert_allclose(a.distance, b.distance, rtol=0, atol=1e-12)
+
+
+def test_python_fcl_distance_return_value_ignores_result_argument():
+    """The direct path passes one never-written DistanceResult (min_distance = -inf) to every
+    query and uses only fcl.distance's return value: pin that python-fcl behaviour."""
+    import fcl
+
+    from wamopt.robot.collision import _NO_RESULT
+
+    rng = np.random.default_rng(39)
+    request = fcl.DistanceRequest(gjk_solver_type=fcl.GJKSolverType.GST_INDEP)
+    cyl = fcl.CollisionObject(fcl.Cylinder(0.06, 0.6), fcl.Transform(rot_x(0.4), [0, 0, 0.3]))
+    ball = fcl.CollisionObject(fcl.Sphere(0.05), fcl.Transform())
+    for _ in range(200):
+        ball.setTranslation(rng.uniform(-0.5, 0.5, 3))
+        fresh = fcl.distance(cyl, ball, request, fcl.DistanceResult())
+        assert fcl.distance(cyl, ball, request, _NO_RESULT) == fresh
+    assert _NO_RESULT.min_distance == -np.inf and _NO_RESULT.o1 is None

@@ -5,16 +5,22 @@ Pinocchio's collision model) and is placed by forward kinematics at every sample
 trajectory. Two interchangeable backends compute the same signed distances:
 
 ``"fcl"``
-    python-fcl objects in a broad-phase manager (``DynamicAABBTreeCollisionManager``): the
-    arm's links are moved with ``setTransform`` and ``manager.update()`` at each sample and
-    each obstacle is queried against the manager. Any geometry FCL knows works; meshes are
-    replaced by their convex hull (an enclosing, conservative approximation) because FCL
-    computes penetration depth only for convex shapes.
+    python-fcl distance queries between each link geometry and each obstacle, with the link
+    objects placed from one batched forward-kinematics call. Cheap bounding capsules first
+    drop the (link, obstacle) pairs provably farther than the closest link, so only the
+    remaining pairs reach FCL. FCL's plain distance query (closed-form for sphere–primitive
+    pairs) gives separated distances; for pairs in contact, FCL's collision query gives the
+    exact contact depth of sphere–primitive pairs and its GJK/EPA signed-distance query that
+    of convex meshes. Any geometry FCL knows works; meshes are replaced by their convex hull
+    (an enclosing, conservative approximation) because FCL computes penetration depth only
+    for convex shapes. A path through FCL's broad-phase manager
+    (``DynamicAABBTreeCollisionManager``) gives the same answers; it is slower in every case
+    measured (see ``_BROAD_PHASE_MIN_PAIRS``), so it is not used by default.
 ``"closed_form"``
     Exact closed-form sphere–{sphere, capsule, cylinder, box} signed distances in a compiled
-    kernel, with forward kinematics from the same chain kernels — about 30x faster than the
-    FCL backend for the WAM4 (benchmarks/bench_robot.py). Only for primitive link geometry
-    on the end-effector chain.
+    kernel, with forward kinematics from the same chain kernels — several times faster than
+    the FCL backend for the WAM4 (benchmarks/bench_robot.py). Only for primitive link
+    geometry on the end-effector chain.
 
 ``backend="auto"`` (default) takes ``"closed_form"`` when the geometry allows and ``"fcl"``
 otherwise. The tests check both backends against each other and against independent
@@ -46,11 +52,15 @@ __all__ = ["CollisionChecker", "DistanceReport", "Sphere"]
 _SPHERE, _CYLINDER, _CAPSULE, _BOX = 0, 1, 2, 3
 _BACKENDS = ("auto", "closed_form", "fcl")
 
-#: The FCL backend queries (link geometry, obstacle) pairs directly, after pruning them with
-#: bounding spheres, when there are fewer than this many geometry–obstacle pairs, and uses
-#: FCL's broad-phase manager otherwise. Measured on the WAM4 and the Panda (17 geometries),
-#: see benchmarks/bench_robot.py: the direct path is faster up to at least THRESHOLD_NOTE.
-_BROAD_PHASE_MIN_PAIRS = 10**9
+#: The FCL backend uses FCL's broad-phase manager (``DynamicAABBTreeCollisionManager``)
+#: instead of direct pair queries when (link geometries) x (obstacles) >= this; ``None``:
+#: never. Measured (python-fcl 0.7, 2 cpus): the direct path with bounding-capsule pruning
+#: was 2.5-13x faster in every case tried — WAM4 (2 geometries) with 1-256 obstacles, Panda
+#: (17 convex meshes) with 1-256 obstacles, dense obstacle clusters around the hand, and a
+#: synthetic link with 1024 spheres against 64 obstacles (65 536 pairs; 168 ms vs 905 ms for
+#: 50 samples) — because python-fcl calls back into Python for every pair the broad phase
+#: reports and every link must be moved and the tree refit at every sample. Hence ``None``.
+_BROAD_PHASE_MIN_PAIRS: int | None = None
 
 #: python-fcl's ``distance(o1, o2, request, result)`` runs each query on a fresh C++ result
 #: and returns that query's distance; it copies the distance, nearest points and geometries
@@ -59,6 +69,8 @@ _BROAD_PHASE_MIN_PAIRS = 10**9
 #: previous query (the REFERENCE.md pitfall concerns *reading* a reused result) — and saves
 #: the ~3 us of numpy conversions per query. Use only the return value with it.
 _NO_RESULT = fcl.DistanceResult(-math.inf)
+
+_BOUND_SLACK = 1e-9  # [m]: pruning by bounds keeps pairs within this of the bound, for rounding
 
 
 @dataclass(frozen=True)
@@ -87,8 +99,8 @@ class DistanceReport:
         Index into ``link_names`` of the link closest to obstacle ``j`` at sample ``i``.
     link_distance : array, shape (n, L, m)
         Signed distance per link (minimum over the link's collision geometries). With the
-        ``"fcl"`` backend, links the broad phase proved farther than the closest one are
-        ``inf``.
+        ``"fcl"`` backend, links proved farther than the closest one (by bounding capsules,
+        or by the broad phase) are not queried and are ``inf``.
     link_names : tuple of str
     obstacles : tuple of Sphere
     """
@@ -128,8 +140,10 @@ class _Geometry:
     kind: int  # _SPHERE / _CYLINDER / _CAPSULE / _BOX, or -1 (mesh/other)
     params: tuple[float, float, float]
     fcl_geometry: Any
-    bounding_center: tuple[float, float, float]  # a point inside the body, own frame [m]
-    bounding_radius: float  # radius about bounding_center enclosing the body [m]
+    # bounding capsule in the geometry's own frame: a segment (end points a, b) lying inside
+    # the body and a radius about it that encloses the body [m]
+    bounding_segment: tuple[tuple[float, float, float], tuple[float, float, float]]
+    bounding_radius: float
 
 
 class CollisionChecker:
@@ -294,12 +308,11 @@ class CollisionChecker:
             num_max_contacts=1, enable_contact=True, gjk_solver_type=solver
         )
         self._exact_depth = [g.kind >= 0 for g in self._geoms]
-        # bounding sphere of each geometry in its own frame: centre (inside the body) + radius
-        self._bs_center = np.array([g.bounding_center for g in self._geoms]).reshape(-1, 3)
-        self._bs_radius = np.array([g.bounding_radius for g in self._geoms], dtype=np.float64)
-        self._link_geoms = [
-            np.flatnonzero(self._link_of == link) for link in range(len(self._link_names))
-        ]
+        # bounding capsules (segment inside the body, radius enclosing it), own frames
+        seg = np.array([g.bounding_segment for g in self._geoms], dtype=np.float64)
+        self._bc_a = seg[:, 0, :].reshape(-1, 3)
+        self._bc_b = seg[:, 1, :].reshape(-1, 3)
+        self._bc_radius = np.array([g.bounding_radius for g in self._geoms], dtype=np.float64)
 
     def _geometry_poses(self, q: np.ndarray) -> list[np.ndarray]:
         # Pinocchio places the geometry (independent of the compiled chain kernels)
@@ -325,27 +338,6 @@ class CollisionChecker:
                     pw[i, k] = T[:3, 3]
         return Rw, pw
 
-    def _pose_setter(self, Rw: np.ndarray, pw: np.ndarray):
-        """``place(i, k)``: move FCL link object ``k`` to its pose at sample ``i``."""
-        objects = self._objects
-        if self._on_chain:
-            n, G = pw.shape[:2]
-            # quaternion (as Python floats) + translation setters: ~3x cheaper than building
-            # an fcl.Transform; the setters take any indexable for the quaternion
-            quat = _quaternions(Rw.reshape(-1, 3, 3)).reshape(n, G, 4).tolist()
-
-            def place(i: int, k: int) -> None:
-                obj = objects[k]
-                obj.setQuatRotation(quat[i][k])
-                obj.setTranslation(pw[i, k])
-
-        else:
-
-            def place(i: int, k: int) -> None:
-                objects[k].setTransform(fcl.Transform(Rw[i, k], pw[i, k]))
-
-        return place
-
     def _contact_distance(self, k: int, link_obj: Any, obstacle_obj: Any) -> float:
         """Signed distance (<= 0) of link geometry ``k`` and an obstacle that the plain query
         found in contact: exact contact depth for primitives, GJK/EPA otherwise."""
@@ -367,7 +359,7 @@ class CollisionChecker:
         per_geom = np.full((n, G, m), np.inf)
         if m > 0:
             Rw, pw = self._fcl_poses(Q)
-            if G * m >= _BROAD_PHASE_MIN_PAIRS:
+            if _BROAD_PHASE_MIN_PAIRS is not None and G * m >= _BROAD_PHASE_MIN_PAIRS:
                 self._fcl_broad_phase(Rw, pw, per_geom)
             else:
                 self._fcl_direct(Rw, pw, per_geom)
@@ -379,55 +371,72 @@ class CollisionChecker:
     def _candidate_pairs(self, Rw: np.ndarray, pw: np.ndarray) -> np.ndarray:
         """``need (n, G, m)``: the (sample, geometry, obstacle) pairs to query with FCL.
 
-        Bounding spheres give, per pair, ``lower = |c − b| − ρ − r <= d <= upper = |c − b| − r``
-        (``b``, ``ρ``: the geometry's bounding-sphere centre — a point inside the body — and
-        radius; ``c``, ``r``: the obstacle). A link is skipped (distance ``inf``) when the
-        smallest lower bound of its geometries exceeds the smallest upper bound over all
-        links, i.e. when it is provably farther than the closest link; inside a queried link,
-        a geometry is skipped when it is provably farther than another geometry of that link.
-        So every queried link gets its exact minimum and the closest link is always queried.
+        Each geometry has a bounding capsule: a segment lying inside the body and a radius
+        ``ρ`` about it enclosing the body. With ``e`` the distance from the obstacle's centre
+        to the segment and ``r`` the obstacle's radius, ``lower = e − ρ − r <= d <= upper =
+        e − r`` (``d``: the signed distance; the upper bound is the distance to a point inside
+        the body). A link is skipped (distance ``inf``) when the smallest lower bound of its
+        geometries exceeds the smallest upper bound over all links, i.e. when it is provably
+        farther than the closest link; inside a queried link, a geometry is skipped when it is
+        provably farther than another geometry of that link. So every queried link gets its
+        exact minimum and the closest link is always queried.
         """
-        b = pw + np.einsum("ngab,gb->nga", Rw, self._bs_center)
-        D = np.linalg.norm(self._centers[None, None, :, :] - b[:, :, None, :], axis=3)
-        upper = D - self._radii
-        lower = upper - self._bs_radius[:, None]
-        slack = 1e-9  # [m], against rounding in the bounds
-        best = upper.min(axis=1, keepdims=True) + slack
-        need = np.zeros(D.shape, dtype=bool)
-        for idx in self._link_geoms:
-            lo, up = lower[:, idx, :], upper[:, idx, :]
-            link_needed = lo.min(axis=1, keepdims=True) <= best
-            need[:, idx, :] = link_needed & (lo <= up.min(axis=1, keepdims=True) + slack)
+        n, G, m = pw.shape[0], pw.shape[1], len(self._obstacles)
+        need = np.empty((n, G, m), dtype=np.bool_)
+        _candidate_pairs_kernel(
+            Rw, pw, self._bc_a, self._bc_b, self._bc_radius, self._link_of,
+            len(self._link_names), self._centers, self._radii, _BOUND_SLACK, need,
+        )  # fmt: skip
         return need
 
     def _fcl_direct(self, Rw: np.ndarray, pw: np.ndarray, per_geom: np.ndarray) -> None:
-        """Few pairs: query each candidate (link geometry, obstacle) pair directly."""
+        """Query each candidate (link geometry, obstacle) pair of :meth:`_candidate_pairs`
+        directly: one plain FCL distance query, plus a contact query for pairs in contact."""
         I, K_, J = np.nonzero(self._candidate_pairs(Rw, pw))
-        place = self._pose_setter(Rw, pw)
-        objects, obstacles = self._objects, self._obstacle_objects
+        n, G = pw.shape[:2]
+        objects, obstacles, contact = self._objects, self._obstacle_objects, self._contact_distance
         request, no_result, distance = self._request, _NO_RESULT, fcl.distance
-        out = np.empty(I.shape[0])
-        placed = [-1] * len(objects)  # sample at which each link object was last placed
-        for t, (i, k, j) in enumerate(zip(I.tolist(), K_.tolist(), J.tolist(), strict=True)):
+        quat = None
+        if self._on_chain:
+            # quaternion (as Python floats) + translation setters: ~3x cheaper than building
+            # an fcl.Transform; setQuatRotation takes any indexable
+            q = np.empty((n * G, 4))
+            _quaternion_kernel(Rw.reshape(-1, 3, 3), q)
+            quat = q.tolist()
+        out: list[float] = []
+        append = out.append
+        placed = [-1] * G  # sample at which each link object was last placed
+        # the pairs come sample by sample: each link object is moved at most once per sample
+        for i, k, j in zip(I.tolist(), K_.tolist(), J.tolist(), strict=True):
+            obj = objects[k]
             if placed[k] != i:
-                place(i, k)
                 placed[k] = i
-            d = distance(objects[k], obstacles[j], request, no_result)
-            if d <= 0.0:
-                d = self._contact_distance(k, objects[k], obstacles[j])
-            out[t] = d
+                if quat is None:
+                    obj.setTransform(fcl.Transform(Rw[i, k], pw[i, k]))
+                else:
+                    obj.setQuatRotation(quat[i * G + k])
+                    obj.setTranslation(pw[i, k])
+            d = distance(obj, obstacles[j], request, no_result)
+            append(d if d > 0.0 else contact(k, obj, obstacles[j]))
         per_geom[I, K_, J] = out
 
     def _fcl_broad_phase(self, Rw: np.ndarray, pw: np.ndarray, per_geom: np.ndarray) -> None:
-        """Many pairs: the arm's objects in FCL's dynamic AABB tree, each obstacle queried
-        against it (the broad phase prunes links whose boxes are farther than the best)."""
+        """The arm's objects in FCL's dynamic AABB tree, each obstacle queried against it
+        (the broad phase prunes links whose boxes are farther than the best). Same answers
+        as :meth:`_fcl_direct` (tested), slower (see ``_BROAD_PHASE_MIN_PAIRS``)."""
         n, G = pw.shape[:2]
-        place = self._pose_setter(Rw, pw)
         index = self._geom_index
         objects = self._objects
+        if self._on_chain:
+            quat = np.empty((n, G, 4))
+            _quaternion_kernel(Rw.reshape(-1, 3, 3), quat.reshape(-1, 4))
         for i in range(n):
-            for k in range(G):
-                place(i, k)
+            for k, obj in enumerate(objects):
+                if self._on_chain:
+                    obj.setQuatRotation(quat[i, k])
+                    obj.setTranslation(pw[i, k])
+                else:
+                    obj.setTransform(fcl.Transform(Rw[i, k], pw[i, k]))
             self._manager.update()  # the objects moved: refit the broad-phase tree
             for j, obj in enumerate(self._obstacle_objects):
                 row = per_geom[i, :, j]
@@ -437,10 +446,14 @@ class CollisionChecker:
                     # a fresh DistanceResult: its o1/o2 identify the link geometry
                     res = fcl.DistanceResult()
                     d = fcl.distance(o1, o2, self._request, res)
-                    link_first = id(res.o1) in index
-                    k = index[id(res.o1) if link_first else id(res.o2)]
+                    if id(res.o1) in index:
+                        k, link_obj, obstacle_obj = index[id(res.o1)], o1, o2
+                    elif id(res.o2) in index:
+                        k, link_obj, obstacle_obj = index[id(res.o2)], o2, o1
+                    else:  # pragma: no cover - FCL always reports the pair's geometries
+                        return False, state[0]
                     if d <= 0.0:
-                        d = self._contact_distance(k, *((o1, o2) if link_first else (o2, o1)))
+                        d = self._contact_distance(k, link_obj, obstacle_obj)
                     row[k] = min(row[k], d)
                     state[0] = min(state[0], d)
                     return False, state[0]
@@ -468,37 +481,6 @@ class CollisionChecker:
         self._g_par = self._g_par.reshape(-1, 3)
 
 
-def _quaternions(R: np.ndarray) -> np.ndarray:
-    """Unit quaternions ``(w, x, y, z)`` (python-fcl's order) of rotations ``R (N, 3, 3)``.
-
-    Shepperd's method: pick the largest of ``w², x², y², z²`` for numerical stability."""
-    tr = np.trace(R, axis1=1, axis2=2)
-    d = np.stack([tr, R[:, 0, 0], R[:, 1, 1], R[:, 2, 2]], axis=1)
-    case = np.argmax(d, axis=1)
-    q = np.empty((R.shape[0], 4))
-    for c in range(4):
-        sel = case == c
-        if not sel.any():
-            continue
-        M = R[sel]
-        if c == 0:
-            s = 2.0 * np.sqrt(1.0 + tr[sel])
-            q[sel] = np.stack(
-                [0.25 * s, (M[:, 2, 1] - M[:, 1, 2]) / s, (M[:, 0, 2] - M[:, 2, 0]) / s,
-                 (M[:, 1, 0] - M[:, 0, 1]) / s], axis=1)  # fmt: skip
-        else:
-            i = c - 1
-            j, k = (i + 1) % 3, (i + 2) % 3
-            s = 2.0 * np.sqrt(np.maximum(1.0 + M[:, i, i] - M[:, j, j] - M[:, k, k], 1e-300))
-            out = np.empty((M.shape[0], 4))
-            out[:, 0] = (M[:, k, j] - M[:, j, k]) / s
-            out[:, 1 + i] = 0.25 * s
-            out[:, 1 + j] = (M[:, j, i] + M[:, i, j]) / s
-            out[:, 1 + k] = (M[:, k, i] + M[:, i, k]) / s
-            q[sel] = out
-    return q / np.linalg.norm(q, axis=1, keepdims=True)
-
-
 def _extract_geometry(
     robot: RobotModel, links: Sequence[str] | None
 ) -> tuple[list[_Geometry], tuple[str, ...]]:
@@ -523,7 +505,7 @@ def _extract_geometry(
         link = model.frames[o.parentFrame].name
         if link not in all_links:
             continue
-        kind, params, fg, center, radius = _convert(o)
+        kind, params, fg, segment, radius = _convert(o)
         geoms.append(
             _Geometry(
                 name=o.name,
@@ -533,34 +515,37 @@ def _extract_geometry(
                 kind=kind,
                 params=params,
                 fcl_geometry=fg,
-                bounding_center=center,
+                bounding_segment=segment,
                 bounding_radius=radius,
             )
         )
     return geoms, tuple(all_links)
 
 
-def _convert(
-    obj: Any,
-) -> tuple[int, tuple[float, float, float], Any, tuple[float, float, float], float]:
-    """(closed-form kind, parameters, python-fcl geometry, bounding-sphere centre and radius
-    in the geometry's frame) of a Pinocchio/coal geometry."""
+def _convert(obj: Any) -> tuple[int, tuple[float, float, float], Any, Any, float]:
+    """(closed-form kind, parameters, python-fcl geometry, bounding-capsule segment and
+    radius in the geometry's frame) of a Pinocchio/coal geometry."""
     g = obj.geometry
     t = type(g).__name__
-    origin = (0.0, 0.0, 0.0)
     if t == "Sphere":
         r = float(g.radius)
-        return _SPHERE, (r, 0.0, 0.0), fcl.Sphere(r), origin, r
-    if t == "Cylinder":
+        return _SPHERE, (r, 0.0, 0.0), fcl.Sphere(r), ((0.0, 0.0, 0.0),) * 2, r
+    if t in ("Cylinder", "Capsule"):
         r, h = float(g.radius), float(g.halfLength)
-        return _CYLINDER, (r, h, 0.0), fcl.Cylinder(r, 2 * h), origin, math.hypot(r, h)
-    if t == "Capsule":
-        r, h = float(g.radius), float(g.halfLength)
-        return _CAPSULE, (r, h, 0.0), fcl.Capsule(r, 2 * h), origin, r + h
+        segment = ((0.0, 0.0, -h), (0.0, 0.0, h))  # the axis; radius r encloses both shapes
+        if t == "Cylinder":
+            return _CYLINDER, (r, h, 0.0), fcl.Cylinder(r, 2 * h), segment, r
+        return _CAPSULE, (r, h, 0.0), fcl.Capsule(r, 2 * h), segment, r
     if t == "Box":
-        hx, hy, hz = (float(v) for v in g.halfSide)
-        box = fcl.Box(2 * hx, 2 * hy, 2 * hz)
-        return _BOX, (hx, hy, hz), box, origin, math.sqrt(hx * hx + hy * hy + hz * hz)
+        half = [float(v) for v in g.halfSide]
+        box = fcl.Box(*(2 * v for v in half))
+        axis = int(np.argmax(half))  # segment along the longest axis
+        a = [0.0, 0.0, 0.0]
+        a[axis] = half[axis]
+        b = [0.0, 0.0, 0.0]
+        b[axis] = -half[axis]
+        radius = math.hypot(*(v for i, v in enumerate(half) if i != axis))
+        return _BOX, tuple(half), box, (tuple(a), tuple(b)), radius
     if hasattr(g, "vertices") and hasattr(g, "num_vertices"):
         from scipy.spatial import ConvexHull
 
@@ -569,10 +554,9 @@ def _convert(
         remap = {int(a): i for i, a in enumerate(hull.vertices)}
         faces = np.array([[3, remap[a], remap[b], remap[c]] for a, b, c in hull.simplices])
         hv = v[hull.vertices]
-        c = hv.mean(axis=0)  # inside the convex hull
+        c = tuple(float(x) for x in hv.mean(axis=0))  # a point inside the convex hull
         radius = float(np.linalg.norm(hv - c, axis=1).max()) * (1 + 1e-12) + 1e-12
-        center = (float(c[0]), float(c[1]), float(c[2]))
-        return -1, (0.0, 0.0, 0.0), fcl.Convex(hv, len(faces), faces.ravel()), center, radius
+        return -1, (0.0, 0.0, 0.0), fcl.Convex(hv, len(faces), faces.ravel()), (c, c), radius
     raise RobotError(f"collision geometry {obj.name!r} has unsupported type {t}")
 
 
@@ -674,4 +658,92 @@ def _closed_form_kernel(
             for j in range(m):
                 out[i, g, j] = _sphere_signed_distance(
                     g_kind[g], g_par[g], Rw, pw, centers[j], radii[j]
+                )
+
+
+@njit(cache=True)
+def _quaternion_kernel(R, out):
+    """Unit quaternions ``out (N, 4)`` as ``(w, x, y, z)`` (python-fcl's order) of rotations
+    ``R (N, 3, 3)``. Shepperd's method: pick the largest of ``w², x², y², z²``."""
+    q = np.empty(4)
+    for n in range(R.shape[0]):
+        tr = R[n, 0, 0] + R[n, 1, 1] + R[n, 2, 2]
+        c = 0
+        best = tr
+        for a in range(3):
+            if R[n, a, a] > best:
+                best = R[n, a, a]
+                c = a + 1
+        if c == 0:
+            s = 2.0 * math.sqrt(1.0 + tr)
+            q[0] = 0.25 * s
+            q[1] = (R[n, 2, 1] - R[n, 1, 2]) / s
+            q[2] = (R[n, 0, 2] - R[n, 2, 0]) / s
+            q[3] = (R[n, 1, 0] - R[n, 0, 1]) / s
+        else:
+            i = c - 1
+            j = (i + 1) % 3
+            k = (i + 2) % 3
+            s = 2.0 * math.sqrt(max(1.0 + R[n, i, i] - R[n, j, j] - R[n, k, k], 1e-300))
+            q[0] = (R[n, k, j] - R[n, j, k]) / s
+            q[1 + i] = 0.25 * s
+            q[1 + j] = (R[n, j, i] + R[n, i, j]) / s
+            q[1 + k] = (R[n, k, i] + R[n, i, k]) / s
+        norm = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+        for a in range(4):
+            out[n, a] = q[a] / norm
+
+
+@njit(cache=True)
+def _candidate_pairs_kernel(
+    Rw, pw, seg_a, seg_b, radius, link_of, n_links, centers, radii, slack, need
+):
+    """``need (n, G, m)``: pairs not proven farther than the closest link (or than another
+    geometry of the same link) by bounding capsules; see ``CollisionChecker._candidate_pairs``.
+    """
+    n, G = pw.shape[0], pw.shape[1]
+    m = centers.shape[0]
+    lower = np.empty(G)
+    upper = np.empty(G)
+    a = np.empty((G, 3))
+    ab = np.empty((G, 3))
+    link_lo = np.empty(n_links)
+    link_up = np.empty(n_links)
+    for i in range(n):
+        for g in range(G):
+            for r in range(3):
+                sa = pw[i, g, r]
+                sab = 0.0
+                for t in range(3):
+                    sa += Rw[i, g, r, t] * seg_a[g, t]
+                    sab += Rw[i, g, r, t] * (seg_b[g, t] - seg_a[g, t])
+                a[g, r] = sa
+                ab[g, r] = sab
+        for j in range(m):
+            best = np.inf
+            for link in range(n_links):
+                link_lo[link] = np.inf
+                link_up[link] = np.inf
+            for g in range(G):
+                ac0 = centers[j, 0] - a[g, 0]
+                ac1 = centers[j, 1] - a[g, 1]
+                ac2 = centers[j, 2] - a[g, 2]
+                ab2 = ab[g, 0] * ab[g, 0] + ab[g, 1] * ab[g, 1] + ab[g, 2] * ab[g, 2]
+                t = 0.0
+                if ab2 > 0.0:
+                    t = (ac0 * ab[g, 0] + ac1 * ab[g, 1] + ac2 * ab[g, 2]) / ab2
+                    t = min(1.0, max(0.0, t))
+                d0 = ac0 - t * ab[g, 0]
+                d1 = ac1 - t * ab[g, 1]
+                d2 = ac2 - t * ab[g, 2]
+                upper[g] = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - radii[j]
+                lower[g] = upper[g] - radius[g]
+                best = min(best, upper[g])
+                link = link_of[g]
+                link_lo[link] = min(link_lo[link], lower[g])
+                link_up[link] = min(link_up[link], upper[g])
+            for g in range(G):
+                link = link_of[g]
+                need[i, g, j] = (link_lo[link] <= best + slack) and (
+                    lower[g] <= link_up[link] + slack
                 )
