@@ -1,7 +1,8 @@
 """The ``wamopt`` command line.
 
-Errors in the user's input end the command with one clear line on stderr and exit status
-2, never a traceback.
+Errors end the command with one clear line on stderr, never a traceback: exit status 2 for
+bad input (missing file, TOML syntax, unknown key, bad value), 1 when a scenario is
+infeasible or the optimiser fails.
 """
 
 from __future__ import annotations
@@ -10,7 +11,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from wamopt.errors import WamoptError
+from wamopt.errors import InputError, WamoptError
 
 __all__ = ["main"]
 
@@ -21,6 +22,30 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     summary = run_demo(args.out, n=args.n, plot=not args.no_plot)
     print(format_summary(summary))
     print(f"results written to {args.out}/")
+    return 0
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from wamopt.scenario import format_summary, load_scenario, run_scenario, write_results
+
+    cfg = load_scenario(args.scenario, args.set or [])
+    out = args.out or f"results/{cfg.name}"
+
+    def progress(row: dict) -> None:
+        if row["iteration"] == 0:
+            print(f"{'iter':>5} {'cost':>12} {'c_tau':>12} {'E_prime':>11} {'min dist [m]':>13}")
+        print(
+            f"{row['iteration']:>5} {row['cost']:>12.5g} {row['c_tau']:>12.5g} "
+            f"{row['e_prime']:>11.4g} {row['min_distance']:>13.4f}",
+            flush=True,
+        )
+
+    print(f"scenario {cfg.name}: {cfg.description}".rstrip(": "), flush=True)
+    run = run_scenario(cfg, progress=None if args.quiet else progress)
+    write_results(run, out, plot=not args.no_plot)
+    print()
+    print(format_summary(run.result))
+    print(f"results written to {out}/")
     return 0
 
 
@@ -47,6 +72,21 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--n", type=_positive_int, default=500, help="samples (default: %(default)s)")
     demo.add_argument("--no-plot", action="store_true", help="skip the PNG plot")
     demo.set_defaults(func=_cmd_demo)
+    run = sub.add_parser(
+        "run",
+        help="optimise a scenario: retarget a path around obstacles, minimise joint motion",
+    )
+    run.add_argument("scenario", help="scenario TOML file (e.g. scenarios/wam4_ball.toml)")
+    run.add_argument("--out", default=None, help="output folder (default: results/<name>)")
+    run.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        help="override a scenario option, e.g. --set optimizer.e_prime_limit=0.003 (repeatable)",
+    )
+    run.add_argument("--no-plot", action="store_true", help="skip the PNG plot")
+    run.add_argument("--quiet", action="store_true", help="no per-iteration progress")
+    run.set_defaults(func=_cmd_run)
     return parser
 
 
@@ -55,9 +95,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return args.func(args)
-    except WamoptError as exc:
+    except InputError as exc:
         print(f"wamopt: error: {exc}", file=sys.stderr)
         return 2
+    except WamoptError as exc:
+        # infeasible scenario or a failed solve: the input was fine, the problem is not
+        print(f"wamopt: error: {exc}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

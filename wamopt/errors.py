@@ -136,3 +136,21 @@ class UnreachableError(RobotError):
 
 
 __all__ += ["FrameNotFoundError", "JointLimitError", "UnreachableError", "UrdfError"]
+
+
+# --- Scenario runner and optimiser ----------------------------------------------------------
+
+
+class InfeasibleError(WamoptError):
+    """A scenario cannot be solved as posed: an unreachable waypoint, an obstacle covering a
+    fixed waypoint, no collision-free path found, or the optimiser failed. ``reason`` is a
+    short machine-readable tag (``"unreachable_waypoint"``, ``"waypoint_in_obstacle"``,
+    ``"no_collision_free_path"``, ``"untrackable_path"``, ``"e_prime_limit"``,
+    ``"final_check"``)."""
+
+    def __init__(self, reason: str, message: str) -> None:
+        self.reason = reason
+        super().__init__(message)
+
+
+__all__ += ["InfeasibleError"]

@@ -1,0 +1,96 @@
+"""Collision-free initialisation: deform the demonstrated path away from the balls.
+
+The journal follow-up's repulsive constraints (REFERENCE.md §1, its §3.3) push every path
+sample ``x_i`` within the influence radius ``ρ_j = r_j + margin + clearance`` of a ball
+``j`` outwards, ``v_i = Σ_j max(0, ρ_j − ‖d_ij‖) d_ij/‖d_ij‖`` with ``d_ij = x_i − c_j``.
+Here the support points are the only handles, so the displacement field is projected onto
+them: ``δY = argmin ‖W_F δY_F − v‖² + ε‖δY_F‖²`` (``W`` the linear support-point map of the
+reconstruction, ``F`` the free support points), and the path is re-deformed. This repeats
+until no sample is inside any influence ball; if the *arm* (not only the tool) still comes
+within the margin of a ball, the clearance grows by half its initial value and the rounds
+go on (the first round uses the initial clearance). Waypoints never move.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from wamopt.errors import InfeasibleError
+from wamopt.optimize.problem import Evaluation, Problem
+
+__all__ = ["collision_free_start", "repulsion_field"]
+
+
+def repulsion_field(problem: Problem, X: np.ndarray, rho: np.ndarray) -> np.ndarray:
+    """The repulsive displacement ``v (n, 3)`` [m] of the path samples (module docstring).
+
+    A sample at a ball's centre is pushed perpendicular to the path (world z × tangent, or
+    x × tangent), so the field is defined everywhere.
+    """
+    D = X[:, None, :] - problem.centers[None, :, :]
+    d = np.linalg.norm(D, axis=2)
+    tangent = np.gradient(X, axis=0)
+    side = np.cross([0.0, 0.0, 1.0], tangent)
+    bad = np.linalg.norm(side, axis=1) < 1e-9
+    side[bad] = np.cross([1.0, 0.0, 0.0], tangent[bad])
+    side /= np.maximum(np.linalg.norm(side, axis=1, keepdims=True), 1e-300)
+    tiny = d < 1e-9
+    U = np.where(tiny[:, :, None], side[:, None, :], D / np.maximum(d, 1e-300)[:, :, None])
+    push = np.maximum(rho[None, :] - d, 0.0)
+    return np.einsum("nk,nkc->nc", push, U)
+
+
+def collision_free_start(
+    problem: Problem, *, clearance: float = 0.05, rounds: int = 12, inner: int = 30
+) -> tuple[Evaluation, int]:
+    """A collision-free starting point near the demonstrated path.
+
+    Returns the evaluation (with gradient) at the collision-free support positions and the
+    number of rounds used (0: the demonstrated path already was collision-free).
+    ``clearance`` [m] is the initial tool clearance beyond the margin (about the radius of
+    the arm's last link); it grows by half its value per round.
+
+    Raises
+    ------
+    InfeasibleError
+        ``"untrackable_path"`` if the IK cannot follow a path on the way, or
+        ``"no_collision_free_path"`` after ``rounds`` rounds.
+    """
+    Y = problem.Y0.copy()
+    Wf = problem.W[:, problem.free].toarray()
+    # ridge ε relative to the normal matrix's scale: the projection is well posed even when
+    # a support point barely influences the samples in the ball
+    N = Wf.T @ Wf
+    N += 1e-6 * np.trace(N) / N.shape[0] * np.eye(N.shape[0])
+    chol = np.linalg.cholesky(N)
+    step = 0.5 * clearance
+    for r in range(rounds + 1):
+        ev = problem.evaluate(Y, gradient=True)
+        if not ev.ok:
+            f = ev.tracking.failures
+            where = f"; {f[0]}" if f else " (a sample did not converge)"
+            raise InfeasibleError(
+                "untrackable_path",
+                f"the IK cannot follow the path (initialisation round {r}){where}",
+            )
+        if ev.min_distance > problem.required_distance:
+            return ev, r
+        if r == rounds:
+            break
+        rho = problem.radii + problem.margin + clearance
+        X = ev.X
+        for _ in range(inner):
+            v = repulsion_field(problem, X, rho)
+            if np.abs(v).max() < 1e-5:
+                break
+            rhs = Wf.T @ v
+            dY = np.linalg.solve(chol.T, np.linalg.solve(chol, rhs))
+            Y[problem.free] += dY
+            X = problem.path(Y)
+        if r > 0:
+            clearance += step
+    raise InfeasibleError(
+        "no_collision_free_path",
+        f"no collision-free path found: after {rounds} rounds of repulsion the arm is still "
+        f"{ev.min_distance:.4f} m from an obstacle (safety margin {problem.margin} m)",
+    )

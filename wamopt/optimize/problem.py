@@ -1,0 +1,276 @@
+"""The two-level problem of the paper's §4.2: support points → path → joints → cost.
+
+Notation (as in :mod:`wamopt.deformation`): ``P (n, 3)`` the demonstrated path [m],
+``S (m,)`` the support indices, ``P' = P[S]`` the support points, ``Y (m, 3)`` their
+positions — the optimisation variables (rows of fixed waypoints never move).
+
+Lower level, for given ``Y``:
+
+1. ``X = deform(Y)``: the multiresolution deformation (§3.3–3.5) with every support point
+   a hard constraint, so ``P̂ = Y`` and ``X`` is the reconstruction (§3.5);
+2. ``Q = track(X)``: damped IK (:func:`wamopt.robot.track_path`);
+3. ``f(Y) = c_τ(Q) + φ(X)``: the joint-velocity cost of Eq. (19) plus an end-effector
+   clearance penalty ``φ(X) = κ Σ_i Σ_j max(0, ρ_j − ‖x_i − c_j‖)²`` with
+   ``ρ_j = r_j + margin + clearance`` (keeps the gradient from driving the tool into a ball;
+   whole-arm safety is enforced by the line search, see :mod:`wamopt.optimize.descent`).
+
+Deviation: ``E′(Y) = E2(P', Y)`` — Eq. (8) on the downsampled trajectory.
+
+Gradient (analytic, no finite differences): ``∂f/∂X = Sᵀ ∂c_τ/∂Q + ∂φ/∂X`` where the
+tracking sensitivity ``S = ∂Q/∂X`` (implicit function theorem on the IK's KKT system,
+:func:`wamopt.robot.joint_velocity_cost_path_gradient`, exact) is applied by an adjoint
+recursion, then ``∂f/∂Y ≈ Wᵀ ∂f/∂X`` with ``W = MultiresPlan.support_weights()``:
+the reconstruction is exactly linear in ``P̂`` for fixed rotations ``R̂`` (and stretch ŝ,
+tangents T̂). **Neglected**: how ``R̂, ŝ, T̂`` depend on ``Y``. The tests check the exact
+parts to 1e-5 and the cosine of the full gradient with finite differences (≥ 0.9).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from wamopt.deformation import Deformer, similarity
+from wamopt.errors import InputError, RobotError, SolverError
+from wamopt.robot import (
+    CollisionChecker,
+    IKOptions,
+    RobotModel,
+    Sphere,
+    TrackingResult,
+    joint_velocity_cost,
+    joint_velocity_cost_path_gradient,
+    track_path,
+)
+
+__all__ = ["Evaluation", "Problem", "finite_difference_gradient"]
+
+
+@dataclass(frozen=True, eq=False)
+class Evaluation:
+    """The lower level evaluated at support positions ``Y``.
+
+    Attributes
+    ----------
+    Y : array, shape (m, 3)
+        Support positions [m].
+    X : array, shape (n, 3)
+        The deformed path [m].
+    tracking : TrackingResult
+        IK of ``X``.
+    ok : bool
+        Every sample tracked to tolerance and to stationarity (the sensitivity exists).
+    c_tau : float
+        Eq. (19) [rad²/s²] (``inf`` if not ``ok``).
+    penalty : float
+        The clearance penalty φ(X).
+    value : float
+        ``c_tau + penalty``.
+    min_distance : float
+        Arm–obstacle signed distance, minimum over samples and obstacles [m] (in-loop
+        checker; ``inf`` without obstacles).
+    e_prime : float
+        E′ = Eq. (8) between ``P'`` and ``Y`` [m²].
+    grad : array, shape (m, 3) or None
+        ``∂value/∂Y`` (rows of fixed support points zero), if requested and ``ok``.
+    """
+
+    Y: np.ndarray
+    X: np.ndarray
+    tracking: TrackingResult
+    ok: bool
+    c_tau: float
+    penalty: float
+    value: float
+    min_distance: float
+    e_prime: float
+    grad: np.ndarray | None = None
+
+
+class Problem:
+    """Support points → path → joint trajectory → cost, with its gradient.
+
+    Parameters
+    ----------
+    robot : RobotModel
+    times : array_like, shape (n,)
+        Sample times [s].
+    P : array_like, shape (n, 3)
+        Demonstrated path [m], in the robot's base frame.
+    waypoint_indices : sequence of int
+        Fixed samples (start, via points, end).
+    waypoint_positions : array_like, shape (k, 3)
+        Where they must be [m] (may differ from ``P``: retargeting).
+    obstacles : sequence of Sphere
+        Balls in the robot's base frame.
+    margin : float
+        Safety margin [m]: every arm–ball distance must exceed it.
+    n_support : int
+        Number of support points ``m`` (waypoints always are support points).
+    deformation : dict, optional
+        Further :class:`wamopt.MultiresOptions` (``omega``, ``weights``, ...).
+    ik_options : IKOptions, optional
+    q0 : array_like, shape (dof,), optional
+        Start configuration (default ``robot.q_home``).
+    penalty_weight : float
+        κ of the clearance penalty.
+    clearance : float
+        End-effector clearance beyond ``margin`` the penalty aims for [m].
+    backend : str
+        Collision backend used in the loop ("auto": the fast closed form where possible).
+    """
+
+    def __init__(
+        self,
+        robot: RobotModel,
+        times: Any,
+        P: Any,
+        waypoint_indices: Sequence[int],
+        waypoint_positions: Any,
+        obstacles: Sequence[Sphere] = (),
+        *,
+        margin: float = 0.02,
+        n_support: int = 20,
+        deformation: dict | None = None,
+        ik_options: IKOptions | None = None,
+        q0: Any = None,
+        penalty_weight: float = 1e3,
+        clearance: float = 0.08,
+        backend: str = "auto",
+    ) -> None:
+        self.robot = robot
+        self.P = np.ascontiguousarray(P, dtype=np.float64)
+        self.times = np.ascontiguousarray(times, dtype=np.float64)
+        n = self.P.shape[0]
+        wp = np.asarray(waypoint_indices, dtype=np.int64)
+        wpos = np.asarray(waypoint_positions, dtype=np.float64).reshape(-1, 3)
+        order = np.argsort(wp)
+        self.waypoint_indices = wp[order]
+        self.waypoint_positions = wpos[order]
+        if np.unique(self.waypoint_indices).size != self.waypoint_indices.size:
+            raise InputError("waypoints", "distinct samples", self.waypoint_indices.tolist())
+        opts = dict(deformation or {})
+        self.weights = opts.get("weights", "uniform")
+        if not 2 + self.waypoint_indices.size <= n_support <= n:
+            raise InputError(
+                "deformation.n_support",
+                f"an integer in [{2 + self.waypoint_indices.size}, {n}] "
+                "(at least the waypoints plus 2 free points)",
+                n_support,
+            )
+        from wamopt.deformation import downsample
+
+        method = opts.pop("downsample", "sma")
+        self.S = downsample(self.P, n_support, method=method, keep=self.waypoint_indices)
+        self.deformer = Deformer(
+            self.P, self.S, method="multires", n_support=self.S.size, downsample=method, **opts
+        )
+        self.plan = self.deformer.plan
+        self.W = self.plan.support_weights()
+        self.Pc = self.P[self.S].copy()
+        self.fixed = np.isin(self.S, self.waypoint_indices)
+        self.free = ~self.fixed
+        self.Y0 = self.Pc.copy()
+        self.Y0[np.searchsorted(self.S, self.waypoint_indices)] = self.waypoint_positions
+        self.obstacles = tuple(obstacles)
+        self.centers = np.array([o.center for o in self.obstacles], dtype=float).reshape(-1, 3)
+        self.radii = np.array([o.radius for o in self.obstacles], dtype=float)
+        self.margin = float(margin)
+        # the in-loop checker must keep a hair more than the margin, so that the final
+        # python-fcl verdict (same geometry, other arithmetic) cannot flip at the boundary
+        self.required_distance = self.margin + 1e-5
+        self.penalty_weight = float(penalty_weight)
+        self.clearance = float(clearance)
+        self.rho = self.radii + self.margin + self.clearance
+        self.ik_options = ik_options or IKOptions()
+        self.q0 = robot.q_home if q0 is None else robot.check_configuration(q0, "robot.q0")
+        self.checker = (
+            CollisionChecker(robot, self.obstacles, backend=backend) if self.obstacles else None
+        )
+
+    # --- the lower level ----------------------------------------------------------------------
+
+    def path(self, Y: np.ndarray) -> np.ndarray:
+        """The deformed path ``X (n, 3)`` [m] for support positions ``Y (m, 3)``."""
+        return self.deformer.deform(Y)
+
+    def e_prime(self, Y: np.ndarray) -> float:
+        """E′: Eq. (8) between the original support points ``P'`` and ``Y`` [m²]."""
+        return similarity(self.Pc, Y, "E2", self.weights)
+
+    def track(self, X: np.ndarray) -> TrackingResult:
+        """IK of the path ``X`` from ``q0``."""
+        return track_path(self.robot, X, self.times, q0=self.q0, options=self.ik_options)
+
+    def arm_distance(self, Q: np.ndarray) -> float:
+        """Minimum arm–obstacle signed distance over a joint trajectory [m]."""
+        if self.checker is None:
+            return float("inf")
+        return float(self.checker.min_distance(Q).min())
+
+    def penalty(self, X: np.ndarray, gradient: bool = False) -> tuple[float, np.ndarray | None]:
+        """The clearance penalty φ(X) and, optionally, ``∂φ/∂X (n, 3)``."""
+        if self.centers.shape[0] == 0 or self.penalty_weight == 0.0:
+            return 0.0, (np.zeros_like(X) if gradient else None)
+        D = X[:, None, :] - self.centers[None, :, :]  # (n, k, 3)
+        d = np.sqrt(np.einsum("nkc,nkc->nk", D, D))
+        gap = np.maximum(self.rho[None, :] - d, 0.0)
+        value = self.penalty_weight * float(np.sum(gap * gap))
+        if not gradient:
+            return value, None
+        coef = -2.0 * self.penalty_weight * gap / np.maximum(d, 1e-12)
+        return value, np.einsum("nk,nkc->nc", coef, D)
+
+    def evaluate(self, Y: np.ndarray, *, gradient: bool = False) -> Evaluation:
+        """Run the lower level at ``Y`` and, optionally, the analytic gradient."""
+        Y = np.ascontiguousarray(Y, dtype=np.float64)
+        X = self.path(Y)
+        tr = self.track(X)
+        ok = tr.success and (tr.converged is None or bool(tr.converged.all()))
+        pen, gpen = self.penalty(X, gradient and ok)
+        grad = None
+        if ok and gradient:
+            try:
+                c_tau, gX = joint_velocity_cost_path_gradient(self.robot, tr)
+            except (RobotError, SolverError):
+                ok, c_tau = False, float("inf")
+            else:
+                grad = self.W.T @ (gX + gpen)
+                grad[self.fixed] = 0.0
+        else:
+            c_tau = joint_velocity_cost(tr.q, self.times) if ok else float("inf")
+        return Evaluation(
+            Y=Y,
+            X=X,
+            tracking=tr,
+            ok=ok,
+            c_tau=float(c_tau),
+            penalty=pen if ok else float("inf"),
+            value=float(c_tau) + pen if ok else float("inf"),
+            min_distance=self.arm_distance(tr.q),
+            e_prime=self.e_prime(Y),
+            grad=grad,
+        )
+
+    def value(self, Y: np.ndarray) -> float:
+        """``f(Y) = c_τ + φ`` (no gradient, no collision check): for finite differences."""
+        X = self.path(Y)
+        tr = self.track(X)
+        return joint_velocity_cost(tr.q, self.times) + self.penalty(X)[0]
+
+
+def finite_difference_gradient(problem: Problem, Y: np.ndarray, h: float = 1e-6) -> np.ndarray:
+    """Central finite differences of :meth:`Problem.value` w.r.t. the free rows of ``Y``,
+    ``array, shape (m, 3)`` (fixed rows zero). For tests and the benchmark only: it costs
+    ``6 · m_free`` lower-level evaluations."""
+    g = np.zeros_like(Y)
+    for i in np.flatnonzero(problem.free):
+        for c in range(3):
+            Yp, Ym = Y.copy(), Y.copy()
+            Yp[i, c] += h
+            Ym[i, c] -= h
+            g[i, c] = (problem.value(Yp) - problem.value(Ym)) / (2 * h)
+    return g

@@ -1,0 +1,442 @@
+"""Scenario files: schema, loading, validation and ``--set`` overrides.
+
+A scenario is a TOML file (see ``scenarios/*.toml``). Its tables map one-to-one to the
+frozen dataclasses below; every option has a default (documented in the ``doc`` of its
+field, printed by :func:`describe`), unknown keys are errors naming the key and the closest
+valid one, and values are type- and range-checked on construction. Errors are
+:class:`~wamopt.errors.InputError` whose ``argument`` is the dotted key (``optimizer.step``).
+
+Units: lengths [m], times [s], angles [rad].
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from wamopt.errors import InputError
+
+try:  # Python >= 3.11
+    import tomllib
+except ModuleNotFoundError:  # pragma: no cover - Python 3.10
+    import tomli as tomllib  # type: ignore[no-redef]
+
+__all__ = [
+    "DeformationConfig",
+    "IKConfig",
+    "ObstacleConfig",
+    "OptimizerConfig",
+    "PathConfig",
+    "RobotConfig",
+    "ScenarioConfig",
+    "ViaPoint",
+    "WaypointsConfig",
+    "apply_overrides",
+    "describe",
+    "load_scenario",
+    "parse_scenario",
+]
+
+
+def _opt(default: Any, kind: str, doc: str, lo: float | None = None, hi: float | None = None):
+    """A schema field: ``kind`` in {"float", "int", "bool", "str", "vec3", "floats", "choice:a|b"};
+    ``lo``/``hi`` bound numbers (inclusive), list lengths for "floats"."""
+    return field(default=default, metadata={"kind": kind, "doc": doc, "lo": lo, "hi": hi})
+
+
+def _check_value(name: str, value: Any, meta: dict[str, Any]) -> Any:
+    kind, lo, hi = meta["kind"], meta["lo"], meta["hi"]
+    if kind == "float":
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise InputError(name, "a number", value)
+        x = float(value)
+        if math.isnan(x) or (lo is not None and x < lo) or (hi is not None and x > hi):
+            raise InputError(name, f"a number in [{lo}, {hi}]", value)
+        return x
+    if kind == "int":
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise InputError(name, "an integer", value)
+        if (lo is not None and value < lo) or (hi is not None and value > hi):
+            raise InputError(name, f"an integer in [{lo}, {hi}]", value)
+        return int(value)
+    if kind == "bool":
+        if not isinstance(value, bool):
+            raise InputError(name, "true or false", value)
+        return value
+    if kind == "str":
+        if not isinstance(value, str):
+            raise InputError(name, "a string", value)
+        return value
+    if kind.startswith("choice:"):
+        choices = kind[7:].split("|")
+        if value not in choices:
+            raise InputError(name, "one of " + ", ".join(repr(c) for c in choices), value)
+        return value
+    if kind in ("vec3", "floats"):
+        if not isinstance(value, list | tuple) or not all(
+            isinstance(v, int | float) and not isinstance(v, bool) for v in value
+        ):
+            raise InputError(name, "a list of numbers", value)
+        out = tuple(float(v) for v in value)
+        if not all(math.isfinite(v) for v in out):
+            raise InputError(name, "finite numbers", value)
+        if kind == "vec3" and len(out) != 3:
+            raise InputError(name, "a list of 3 numbers [x, y, z]", value)
+        if kind == "floats" and (
+            (lo is not None and len(out) < lo) or (hi is not None and len(out) > hi)
+        ):
+            raise InputError(name, f"a list of {lo} to {hi} numbers", value)
+        return out
+    raise AssertionError(kind)  # pragma: no cover
+
+
+class _Section:
+    """Generic validation of a schema dataclass from its fields' metadata."""
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):  # type: ignore[arg-type]
+            if "kind" not in f.metadata:
+                continue
+            value = getattr(self, f.name)
+            if value is None:
+                continue
+            object.__setattr__(self, f.name, _check_value(f.name, value, dict(f.metadata)))
+        self._validate()
+
+    def _validate(self) -> None:
+        """Cross-field checks of a section (override)."""
+
+
+@dataclass(frozen=True)
+class RobotConfig(_Section):
+    """``[robot]``: the arm and where it stands."""
+
+    urdf: str = _opt(
+        "wam4",
+        "str",
+        '"wam4" (robots/wam4.urdf), "example-robot-data:NAME" (panda, ur3, ur5, ur10), or a '
+        "URDF path relative to the scenario file",
+    )
+    ee_frame: str = _opt("", "str", 'end-effector frame; "" = the robot\'s default frame')
+    base_position: tuple = _opt((0.0, 0.0, 0.0), "vec3", "robot base position in the world [m]")
+    base_rpy: tuple = _opt((0.0, 0.0, 0.0), "vec3", "robot base roll-pitch-yaw [rad]")
+    q0: tuple = _opt((), "floats", "start configuration [rad]; [] = the robot's home pose")
+
+
+@dataclass(frozen=True)
+class PathConfig(_Section):
+    """``[path]``: the demonstrated end-effector path (world frame)."""
+
+    kind: str = _opt("sinusoid", "choice:sinusoid|csv", '"sinusoid" (parameters) or "csv"')
+    samples: int = _opt(200, "int", "number of path samples n", lo=10, hi=100000)
+    duration: float = _opt(
+        4.0, "float", "sinusoid: duration of the motion [s] (csv: from its times)", lo=1e-3
+    )
+    start: tuple = _opt((0.55, -0.35, 0.45), "vec3", "sinusoid: start point [m]")
+    end: tuple = _opt((0.55, 0.35, 0.45), "vec3", "sinusoid: end point [m]")
+    amplitude: float = _opt(0.1, "float", "sinusoid: amplitude [m]", lo=0.0, hi=10.0)
+    periods: float = _opt(1.0, "float", "sinusoid: number of periods", lo=0.0, hi=1000.0)
+    phase: float = _opt(0.0, "float", "sinusoid: phase [rad]", lo=-100.0, hi=100.0)
+    direction: tuple = _opt(
+        (0.0, 0.0, 1.0), "vec3", "sinusoid: oscillation direction (made orthogonal to end-start)"
+    )
+    csv: str = _opt(
+        "",
+        "str",
+        "csv: file with columns t,x,y,z (header row), relative to the scenario file; "
+        "resampled uniformly in time to `samples` samples",
+    )
+
+    def _validate(self) -> None:
+        if self.kind == "csv" and not self.csv:
+            raise InputError("csv", 'a CSV file name when kind = "csv"', self.csv)
+        if self.kind == "sinusoid":
+            span = math.dist(self.start, self.end)
+            if span <= 1e-9:
+                raise InputError("end", "a point different from start", list(self.end))
+
+
+@dataclass(frozen=True)
+class ViaPoint(_Section):
+    """``[[waypoints.via]]``: a fixed intermediate waypoint."""
+
+    time: float = _opt(0.0, "float", "time of the via point [s] (nearest sample)", lo=0.0)
+    position: tuple | None = _opt(
+        None, "vec3", "where the end effector must be [m]; default: the demonstrated point"
+    )
+
+
+@dataclass(frozen=True)
+class WaypointsConfig(_Section):
+    """``[waypoints]``: samples the optimiser must not move."""
+
+    start: bool = _opt(True, "bool", "keep the first sample fixed")
+    end: bool = _opt(True, "bool", "keep the last sample fixed")
+    via: tuple = field(default=(), metadata={"doc": "[[waypoints.via]] tables"})
+
+
+@dataclass(frozen=True)
+class ObstacleConfig(_Section):
+    """``[[obstacles]]``: a ball (world frame)."""
+
+    center: tuple = _opt((0.0, 0.0, 0.0), "vec3", "centre [m]")
+    radius: float = _opt(0.05, "float", "radius [m]", lo=1e-6, hi=100.0)
+
+
+@dataclass(frozen=True)
+class DeformationConfig(_Section):
+    """``[deformation]``: the lower level (multiresolution deformation, §3.3–3.5)."""
+
+    n_support: int = _opt(20, "int", "support points m (free variables: m minus waypoints)", lo=3)
+    omega: float = _opt(math.inf, "float", "constraint weight (inf = hard)", lo=1e-3)
+    weights: str = _opt("uniform", "choice:uniform|scale", "fine Laplacian weights")
+    downsample: str = _opt("sma", "choice:every|sma|fft", "downsampling method (§3.3)")
+    adaption: str = _opt("arap", "choice:tangent|arun|arap", "adaption variant (§3.4)")
+    iterations: int = _opt(0, "int", "adaption iterations; 0 = the method's default", lo=0)
+    scaling: str = _opt("none", "choice:none|reconstruction|both", "scaling variant (Fig. 3)")
+
+
+@dataclass(frozen=True)
+class IKConfig(_Section):
+    """``[ik]``: damped IK path tracking (see :class:`wamopt.robot.IKOptions`)."""
+
+    tol: float = _opt(1e-9, "float", "position tolerance per sample [m]", lo=1e-14, hi=1e-2)
+    max_iter: int = _opt(100, "int", "iterations per sample", lo=1, hi=100000)
+    damping: float = _opt(1e-2, "float", "damping length [m]", lo=1e-9, hi=1.0)
+    max_step: float = _opt(0.5, "float", "largest joint step per iteration [rad]", lo=1e-4)
+    restarts: int = _opt(32, "int", "random restarts for the first sample", lo=0, hi=10000)
+    seed: int = _opt(0, "int", "seed of the restarts", lo=0)
+
+
+@dataclass(frozen=True)
+class OptimizerConfig(_Section):
+    """``[optimizer]``: the upper level (gradient descent on the free support points)."""
+
+    e_prime_limit: float = _opt(
+        0.01, "float", "deviation limit E' (Eq. 8 on the support points) [m^2]", lo=0.0
+    )
+    max_iterations: int = _opt(200, "int", "iteration cap", lo=0, hi=100000)
+    step: float = _opt(
+        0.01, "float", "initial step: largest support-point move of the first trial [m]", lo=1e-9
+    )
+    growth: float = _opt(1.5, "float", "step growth after an accepted step", lo=1.0, hi=10.0)
+    shrink: float = _opt(0.5, "float", "step shrink factor on rejection", lo=0.01, hi=0.99)
+    armijo: float = _opt(1e-4, "float", "sufficient-decrease constant", lo=0.0, hi=0.5)
+    tolerance: float = _opt(
+        1e-6, "float", "stop when the relative cost decrease per iteration is below this", lo=0.0
+    )
+    min_step: float = _opt(1e-7, "float", "stop when the step is below this [m]", lo=0.0)
+    penalty_weight: float = _opt(
+        1e3, "float", "weight of the end-effector clearance penalty [rad^2/s^2/m^2]", lo=0.0
+    )
+    clearance: float = _opt(
+        0.08,
+        "float",
+        "end-effector clearance from a ball's surface (beyond the safety margin) below "
+        "which the penalty acts [m]",
+        lo=0.0,
+        hi=10.0,
+    )
+    init_clearance: float = _opt(
+        0.06,
+        "float",
+        "tool clearance beyond the margin of the first repulsion round (about the radius of "
+        "the arm's last link) [m]",
+        lo=0.0,
+        hi=10.0,
+    )
+    init_rounds: int = _opt(
+        12, "int", "rounds of the collision-free initialisation (clearance grows)", lo=1, hi=1000
+    )
+
+
+_SECTIONS: dict[str, type] = {
+    "robot": RobotConfig,
+    "path": PathConfig,
+    "waypoints": WaypointsConfig,
+    "deformation": DeformationConfig,
+    "ik": IKConfig,
+    "optimizer": OptimizerConfig,
+}
+_TOP = ("name", "description", "safety_margin", "obstacles", *_SECTIONS)
+
+
+@dataclass(frozen=True)
+class ScenarioConfig:
+    """A validated scenario. ``base_dir`` resolves relative file names (URDF, CSV)."""
+
+    name: str
+    description: str = ""
+    safety_margin: float = 0.02
+    robot: RobotConfig = field(default_factory=RobotConfig)
+    path: PathConfig = field(default_factory=PathConfig)
+    waypoints: WaypointsConfig = field(default_factory=WaypointsConfig)
+    obstacles: tuple[ObstacleConfig, ...] = ()
+    deformation: DeformationConfig = field(default_factory=DeformationConfig)
+    ik: IKConfig = field(default_factory=IKConfig)
+    optimizer: OptimizerConfig = field(default_factory=OptimizerConfig)
+    base_dir: Path = field(default_factory=Path.cwd)
+    raw: dict = field(default_factory=dict, compare=False, repr=False)
+
+    def resolve(self, name: str) -> Path:
+        """A file name of the scenario, relative to ``base_dir`` unless absolute."""
+        p = Path(name)
+        return p if p.is_absolute() else self.base_dir / p
+
+
+def _unknown(key: str, valid: list[str], prefix: str) -> InputError:
+    close = difflib.get_close_matches(key, valid, n=1, cutoff=0.5)
+    hint = f"; did you mean {prefix + close[0]!r}?" if close else ""
+    return InputError(prefix + key, "one of " + ", ".join(valid), detail=f"unknown key{hint}")
+
+
+def _rename(exc: InputError, prefix: str) -> InputError:
+    return InputError(prefix + exc.argument, exc.expected, exc.value, index=exc.index)
+
+
+def _build(cls: type, table: Any, prefix: str, skip: tuple[str, ...] = ()) -> Any:
+    if not isinstance(table, dict):
+        raise InputError(prefix.rstrip("."), "a table", table)
+    valid = [f.name for f in dataclasses.fields(cls)]
+    for key in table:
+        if key not in valid:
+            raise _unknown(key, valid, prefix)
+    kwargs = {k: v for k, v in table.items() if k not in skip}
+    try:
+        return cls(**kwargs)
+    except InputError as exc:
+        raise _rename(exc, prefix) from None
+
+
+def parse_scenario(data: dict, *, name: str, base_dir: Path | None = None) -> ScenarioConfig:
+    """Validate a scenario given as a (TOML-decoded) dict; ``name`` is the default name."""
+    for key in data:
+        if key not in _TOP:
+            raise _unknown(key, list(_TOP), "")
+    sections = {}
+    for key, cls in _SECTIONS.items():
+        skip = ("via",) if key == "waypoints" else ()
+        sections[key] = _build(cls, data.get(key, {}), key + ".", skip)
+    wp = data.get("waypoints", {})
+    via_raw = wp.get("via", []) if isinstance(wp, dict) else []
+    if not isinstance(via_raw, list):
+        raise InputError("waypoints.via", "an array of tables [[waypoints.via]]", via_raw)
+    via = tuple(_build(ViaPoint, v, f"waypoints.via[{i}].") for i, v in enumerate(via_raw))
+    sections["waypoints"] = dataclasses.replace(sections["waypoints"], via=via)
+    obs_raw = data.get("obstacles", [])
+    if not isinstance(obs_raw, list):
+        raise InputError("obstacles", "an array of tables [[obstacles]]", obs_raw)
+    obstacles = tuple(_build(ObstacleConfig, o, f"obstacles[{i}].") for i, o in enumerate(obs_raw))
+    for i, o in enumerate(obs_raw):
+        if "center" not in o:
+            raise InputError(f"obstacles[{i}].center", "a centre [x, y, z]", detail="missing")
+    scen_name = data.get("name", name)
+    if not isinstance(scen_name, str) or not scen_name or "/" in scen_name:
+        raise InputError("name", "a non-empty string without '/'", scen_name)
+    description = data.get("description", "")
+    if not isinstance(description, str):
+        raise InputError("description", "a string", description)
+    margin = _check_value(
+        "safety_margin", data.get("safety_margin", 0.02), {"kind": "float", "lo": 0.0, "hi": 10.0}
+    )
+    m = sections["deformation"].n_support
+    if m > sections["path"].samples:
+        raise InputError(
+            "deformation.n_support", f"at most path.samples = {sections['path'].samples}", m
+        )
+    return ScenarioConfig(
+        name=scen_name,
+        description=description,
+        safety_margin=margin,
+        obstacles=obstacles,
+        base_dir=Path(base_dir) if base_dir is not None else Path.cwd(),
+        raw=data,
+        **sections,
+    )
+
+
+def _parse_value(text: str) -> Any:
+    """A ``--set`` value: TOML syntax (``0.02``, ``[1, 2, 3]``, ``true``, ``"s"``), else a
+    bare string."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def apply_overrides(data: dict, overrides: list[str]) -> dict:
+    """Apply ``KEY=VALUE`` overrides (dotted keys, ``obstacles.0.radius`` for list items) to
+    a copy of the decoded scenario ``data``. Validation happens in :func:`parse_scenario`."""
+    import copy
+
+    out = copy.deepcopy(data)
+    for item in overrides:
+        key, sep, value = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise InputError("--set", "KEY=VALUE", item)
+        parts = key.split(".")
+        node: Any = out
+        for depth, part in enumerate(parts[:-1]):
+            if isinstance(node, list):
+                if not part.isdigit() or int(part) >= len(node):
+                    raise InputError("--set", f"a list index < {len(node)}", key)
+                node = node[int(part)]
+            else:
+                nxt = node.get(part)
+                if nxt is None:
+                    if depth == 0 and part not in _SECTIONS:
+                        raise _unknown(part, list(_SECTIONS), "")
+                    nxt = node[part] = {}
+                node = nxt
+        last = parts[-1]
+        if isinstance(node, list):
+            if not last.isdigit() or int(last) >= len(node):
+                raise InputError("--set", f"a list index < {len(node)}", key)
+            node[int(last)] = _parse_value(value)
+        else:
+            node[last] = _parse_value(value.strip())
+    return out
+
+
+def load_scenario(path: str | Path, overrides: list[str] | None = None) -> ScenarioConfig:
+    """Read, override (``--set``) and validate a scenario file.
+
+    Raises
+    ------
+    InputError
+        Missing file, TOML syntax error (with line and column), unknown key, bad value.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise InputError("scenario", "an existing TOML file", str(p), detail="not found")
+    try:
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(str(p), "valid TOML", detail=str(exc)) from None
+    except UnicodeDecodeError:
+        raise InputError(str(p), "a UTF-8 text file", detail="cannot decode") from None
+    if overrides:
+        data = apply_overrides(data, overrides)
+    return parse_scenario(data, name=p.stem, base_dir=p.resolve().parent)
+
+
+def describe() -> str:
+    """Every scenario option with its default and meaning (the schema's documentation)."""
+    lines = [
+        'name = "<file stem>"        # scenario name (result folder)',
+        "safety_margin = 0.02        # arm-obstacle clearance required everywhere [m]",
+    ]
+    for key, cls in (*_SECTIONS.items(), ("obstacles", ObstacleConfig), ("via", ViaPoint)):
+        head = {"obstacles": "[[obstacles]]", "via": "[[waypoints.via]]"}.get(key, f"[{key}]")
+        lines.append("")
+        lines.append(head)
+        for f in dataclasses.fields(cls):
+            if "kind" not in f.metadata:
+                continue
+            lines.append(f"{f.name} = {f.default!r:<18} # {f.metadata['doc']}")
+    return "\n".join(lines)

@@ -1,0 +1,398 @@
+"""Run a scenario end to end (the paper's §4.2 experiment) and write its results.
+
+Stages (timed in ``result["timing"]``): ``setup`` (robot, demonstrated path, lower level),
+``checks`` (waypoints reachable and outside the obstacles), ``initialisation`` (collision-free
+start, :func:`wamopt.optimize.collision_free_start`), ``optimisation`` (gradient descent,
+:func:`wamopt.optimize.gradient_descent`), ``final_check`` (python-fcl distances of the final
+motion, joint limits, waypoints) and ``writing``.
+
+Frames: the scenario is given in the world frame; the robot stands at ``robot.base_*``.
+Everything is solved in the robot's base frame and reported in the world frame.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from wamopt.errors import InfeasibleError, InputError
+from wamopt.io import write_csv, write_json
+from wamopt.scenario.config import ScenarioConfig
+from wamopt.scenario.path import demonstrated_path
+
+__all__ = ["ScenarioRun", "format_summary", "run_scenario", "write_results"]
+
+
+def _rpy_matrix(rpy: tuple[float, float, float]) -> np.ndarray:
+    r, p, y = rpy
+    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
+    Rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
+    Ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+    Rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
+    return Rz @ Ry @ Rx
+
+
+def load_robot(cfg: ScenarioConfig):
+    """The scenario's :class:`~wamopt.robot.RobotModel`."""
+    from wamopt.robot import RobotModel
+
+    spec = cfg.robot.urdf
+    frame = cfg.robot.ee_frame or None
+    if spec == "wam4":
+        robot = RobotModel.wam4()
+        if frame and frame != robot.ee_frame:
+            robot = RobotModel(robot.urdf_path, frame, q_home=robot.q_home, name="wam4")
+        return robot
+    if spec.startswith("example-robot-data:"):
+        return RobotModel.from_example_robot_data(spec.split(":", 1)[1], ee_frame=frame)
+    if frame is None:
+        raise InputError("robot.ee_frame", "an end-effector frame name for a URDF file", "")
+    return RobotModel(cfg.resolve(spec), frame)
+
+
+@dataclass
+class ScenarioRun:
+    """Everything a run produced: ``result`` (the JSON document) and the arrays behind it."""
+
+    result: dict
+    q_initial: np.ndarray
+    q_start: np.ndarray
+    q_optimized: np.ndarray
+    path_start: np.ndarray
+    history: list
+
+
+def run_scenario(
+    cfg: ScenarioConfig, progress: Callable[[dict], None] | None = None
+) -> ScenarioRun:
+    """Solve the scenario: collision-free start, then gradient descent under the E′ limit.
+
+    Raises
+    ------
+    InputError
+        Bad robot/path/waypoint specification (exit status 2 in the CLI).
+    InfeasibleError
+        Unreachable waypoint, obstacle covering a fixed waypoint, no collision-free path,
+        E′ limit below the collision-free start, or a failed final check (exit status 1).
+    """
+    from wamopt.optimize import DescentOptions, Problem, collision_free_start, gradient_descent
+    from wamopt.robot import CollisionChecker, IKOptions, Sphere, track_path
+
+    timing: dict[str, float] = {}
+    t_all = t0 = time.perf_counter()
+    robot = load_robot(cfg)
+    times, P_world = demonstrated_path(cfg)
+    n = times.size
+    R_base = _rpy_matrix(cfg.robot.base_rpy)
+    p_base = np.array(cfg.robot.base_position)
+
+    def to_base(X: np.ndarray) -> np.ndarray:
+        return (np.asarray(X) - p_base) @ R_base
+
+    def to_world(X: np.ndarray) -> np.ndarray:
+        return np.asarray(X) @ R_base.T + p_base
+
+    # fixed waypoints: (label, sample, world position)
+    wps: list[tuple[str, int, np.ndarray]] = []
+    if cfg.waypoints.start:
+        wps.append(("start", 0, P_world[0]))
+    for i, v in enumerate(cfg.waypoints.via):
+        if not 0.0 < v.time < times[-1]:
+            raise InputError(
+                f"waypoints.via[{i}].time", f"a time in (0, {times[-1]:g}) [s]", v.time
+            )
+        k = int(np.argmin(np.abs(times - v.time)))
+        pos = P_world[k] if v.position is None else np.array(v.position)
+        wps.append((f"via[{i}]", k, pos))
+    if cfg.waypoints.end:
+        wps.append(("end", n - 1, P_world[-1]))
+    idx = [k for _, k, _ in wps]
+    if len(set(idx)) != len(idx):
+        raise InputError("waypoints", "waypoints at distinct samples", idx)
+    obstacles_world = [(np.array(o.center), o.radius) for o in cfg.obstacles]
+    spheres = [Sphere(tuple(to_base(c[None])[0]), r) for c, r in obstacles_world]
+    q0 = cfg.robot.q0 if cfg.robot.q0 else None
+    ik = IKOptions(
+        tol=cfg.ik.tol,
+        max_iter=cfg.ik.max_iter,
+        damping=cfg.ik.damping,
+        max_step=cfg.ik.max_step,
+        restarts=cfg.ik.restarts,
+        seed=cfg.ik.seed,
+    )
+    d = cfg.deformation
+    deformation: dict[str, Any] = {
+        "omega": d.omega,
+        "weights": d.weights,
+        "downsample": d.downsample,
+        "adaption": d.adaption,
+        "scaling": d.scaling,
+    }
+    if d.iterations:
+        deformation["iterations"] = d.iterations
+    o = cfg.optimizer
+    problem = Problem(
+        robot,
+        times,
+        to_base(P_world),
+        idx,
+        to_base(np.array([p for _, _, p in wps]).reshape(-1, 3)),
+        spheres,
+        margin=cfg.safety_margin,
+        n_support=d.n_support,
+        deformation=deformation,
+        ik_options=ik,
+        q0=q0,
+        penalty_weight=o.penalty_weight,
+        clearance=o.clearance,
+    )
+    timing["setup_s"] = time.perf_counter() - t0
+
+    # --- feasibility of the fixed waypoints ---------------------------------------------------
+    t0 = time.perf_counter()
+    for label, k, pos in wps:
+        for j, (c, r) in enumerate(obstacles_world):
+            dist = float(np.linalg.norm(pos - c))
+            if dist <= r + cfg.safety_margin:
+                raise InfeasibleError(
+                    "waypoint_in_obstacle",
+                    f"obstacle {j} (centre {c.tolist()}, radius {r} m) covers the fixed waypoint "
+                    f"{label} (sample {k}, {pos.tolist()}): the tool is {dist - r:.4f} m from its "
+                    f"surface, safety margin {cfg.safety_margin} m",
+                )
+        single = track_path(robot, to_base(pos[None]), [0.0], q0=problem.q0, options=ik)
+        if not single.success:
+            raise InfeasibleError(
+                "unreachable_waypoint",
+                f"the fixed waypoint {label} (sample {k}, {pos.tolist()}) is unreachable for "
+                f"{robot.name}: IK residual {single.failures[0].residual:.3e} m",
+            )
+    initial = track_path(robot, problem.path(problem.Y0), times, q0=problem.q0, options=ik)
+    timing["checks_s"] = time.perf_counter() - t0
+
+    # --- collision-free start, then the descent ---------------------------------------------
+    t0 = time.perf_counter()
+    start, rounds = collision_free_start(problem, clearance=o.init_clearance, rounds=o.init_rounds)
+    timing["initialisation_s"] = time.perf_counter() - t0
+    if start.e_prime > o.e_prime_limit:
+        raise InfeasibleError(
+            "e_prime_limit",
+            f"the collision-free start already deviates E' = {start.e_prime:.4g} m^2 from the "
+            f"demonstrated path, above optimizer.e_prime_limit = {o.e_prime_limit:g}; raise "
+            "the limit",
+        )
+    t0 = time.perf_counter()
+    descent = gradient_descent(
+        problem,
+        start,
+        DescentOptions(
+            e_prime_limit=o.e_prime_limit,
+            max_iterations=o.max_iterations,
+            step=o.step,
+            growth=o.growth,
+            shrink=o.shrink,
+            armijo=o.armijo,
+            tolerance=o.tolerance,
+            min_step=o.min_step,
+        ),
+        progress,
+    )
+    timing["optimisation_s"] = time.perf_counter() - t0
+
+    # --- the final verdict: python-fcl, joint limits, waypoints -------------------------------
+    t0 = time.perf_counter()
+    final = descent.evaluation
+    Q = final.tracking.q
+    if spheres:
+        report = CollisionChecker(robot, spheres, backend="fcl").distances(Q)
+        min_distance = float(report.min_distance.min())
+    else:
+        min_distance = float("inf")
+    collision_free = min_distance > cfg.safety_margin
+    within_limits = bool(np.all((robot.lower <= Q) & (robot.upper >= Q)))
+    wp_err = float(np.abs(final.X[idx] - problem.waypoint_positions).max()) if idx else 0.0
+    if not collision_free:
+        raise InfeasibleError(
+            "final_check",
+            f"the final motion comes {min_distance:.4f} m close to an obstacle (python-fcl), "
+            f"below the safety margin {cfg.safety_margin} m",
+        )
+    if not within_limits or wp_err > 1e-6:
+        raise InfeasibleError(
+            "final_check",
+            f"final check failed: joint limits kept {within_limits}, waypoint error {wp_err:.2e} m",
+        )
+    timing["final_check_s"] = time.perf_counter() - t0
+    timing["total_s"] = time.perf_counter() - t_all
+
+    X_init_world = to_world(start.X)
+    result = {
+        "scenario": cfg.name,
+        "description": cfg.description,
+        "robot": robot.name,
+        "urdf": str(robot.urdf_path),
+        "ee_frame": robot.ee_frame,
+        "base_position": list(cfg.robot.base_position),
+        "base_rpy": list(cfg.robot.base_rpy),
+        "joint_names": list(robot.joint_names),
+        "times": times,
+        "path_initial": P_world,
+        "path_collision_free_start": X_init_world,
+        "path_optimized": to_world(final.X),
+        "q_initial": initial.q,
+        "q_collision_free_start": start.tracking.q,
+        "q_optimized": Q,
+        "support_indices": problem.S,
+        "waypoint_indices": np.array(idx, dtype=np.int64),
+        "waypoints": [{"label": lab, "index": k, "position": p} for lab, k, p in wps],
+        "obstacles": [{"center": c, "radius": r} for c, r in obstacles_world],
+        "safety_margin": cfg.safety_margin,
+        "cost_demonstrated": float(
+            _cost(initial.q, times)
+        ),  # c_tau of the (colliding) demonstration
+        "cost_initial": start.c_tau,
+        "cost_final": final.c_tau,
+        "penalty_final": final.penalty,
+        "e_prime": final.e_prime,
+        "e_prime_initial": start.e_prime,
+        "e_prime_limit": o.e_prime_limit,
+        "min_distance": min_distance,
+        "min_distance_initial": start.min_distance,
+        "collision_free": collision_free,
+        "within_joint_limits": within_limits,
+        "waypoint_error_max": wp_err,
+        "tracking_error_max": float(final.tracking.max_error),
+        "iterations": descent.iterations,
+        "evaluations": descent.evaluations,
+        "initialisation_rounds": rounds,
+        "stop_reason": descent.stop_reason,
+        "history": descent.history,
+        "timing": timing,
+    }
+    return ScenarioRun(result, initial.q, start.tracking.q, Q, X_init_world, descent.history)
+
+
+def _cost(q: np.ndarray, times: np.ndarray) -> float:
+    from wamopt.robot import joint_velocity_cost
+
+    return joint_velocity_cost(q, times)
+
+
+def _plot(run: ScenarioRun, path: Path) -> None:
+    """Fig. 6 style: paths with the obstacles (left), summed |joint velocity| (right)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from wamopt.robot import summed_abs_joint_velocity
+
+    r = run.result
+    t = np.asarray(r["times"])
+    fig = plt.figure(figsize=(11, 4.5))
+    ax = fig.add_subplot(1, 2, 1, projection="3d")
+    for key, label, style in (
+        ("path_initial", "demonstrated", "k--"),
+        ("path_collision_free_start", "collision-free start", "C1-"),
+        ("path_optimized", f"optimised (E' = {r['e_prime']:.2g})", "C0-"),
+    ):
+        X = np.asarray(r[key])
+        ax.plot(X[:, 0], X[:, 1], X[:, 2], style, label=label, lw=1.5)
+    u, v = np.mgrid[0 : 2 * np.pi : 24j, 0 : np.pi : 12j]
+    for ob in r["obstacles"]:
+        c, rad = np.asarray(ob["center"]), ob["radius"]
+        ax.plot_surface(
+            c[0] + rad * np.cos(u) * np.sin(v),
+            c[1] + rad * np.sin(u) * np.sin(v),
+            c[2] + rad * np.cos(v),
+            color="green",
+            alpha=0.35,
+            linewidth=0,
+        )
+    W = np.asarray(r["path_optimized"])[np.asarray(r["waypoint_indices"], dtype=int)]
+    if W.size:
+        ax.scatter(W[:, 0], W[:, 1], W[:, 2], c="k", s=20, label="waypoints")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("z [m]")
+    ax.set_title(f"{r['scenario']}: end-effector paths")
+    ax.legend(loc="upper left", fontsize=7)
+    ax2 = fig.add_subplot(1, 2, 2)
+    for q, label, style in (
+        (run.q_initial, f"demonstrated (c = {r['cost_demonstrated']:.3g})", "k--"),
+        (run.q_start, f"collision-free start (c = {r['cost_initial']:.3g})", "C1-"),
+        (run.q_optimized, f"optimised (c = {r['cost_final']:.3g})", "C0-"),
+    ):
+        ax2.plot(t, summed_abs_joint_velocity(q, t), style, label=label)
+    ax2.set_xlabel("t [s]")
+    ax2.set_ylabel("summed |joint velocity| [rad/s]")
+    ax2.set_title("summed absolute joint velocity")
+    ax2.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def write_results(run: ScenarioRun, out_dir: str | os.PathLike, *, plot: bool = True) -> Path:
+    """Write ``result.json``, the CSVs and the plot into ``out_dir``, atomically: everything
+    goes into a temporary sibling folder that replaces ``out_dir`` at the end, so a failed
+    run never leaves a partial result folder."""
+    out = Path(out_dir)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp"))
+    try:
+        t_write = time.perf_counter()
+        r = run.result
+        t = np.asarray(r["times"])[:, None]
+        xyz = ["t", "x", "y", "z"]
+        write_csv(tmp / "path_initial.csv", np.hstack([t, r["path_initial"]]), xyz)
+        write_csv(
+            tmp / "path_collision_free_start.csv",
+            np.hstack([t, r["path_collision_free_start"]]),
+            xyz,
+        )
+        write_csv(tmp / "path_optimized.csv", np.hstack([t, r["path_optimized"]]), xyz)
+        names = ["t", *r["joint_names"]]
+        write_csv(tmp / "q_initial.csv", np.hstack([t, run.q_initial]), names)
+        write_csv(tmp / "q_optimized.csv", np.hstack([t, run.q_optimized]), names)
+        if plot:
+            _plot(run, tmp / "optimization.png")
+        r["timing"]["writing_s"] = time.perf_counter() - t_write
+        write_json(tmp / "result.json", r)
+        old = None
+        if out.exists():
+            old = out.with_name(f".{out.name}.old-{os.getpid()}")
+            os.replace(out, old)
+        os.replace(tmp, out)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return out
+
+
+def format_summary(result: dict) -> str:
+    """A short table of the run's key numbers."""
+    tm = result["timing"]
+    rows = [
+        ("c_tau demonstrated (colliding)", f"{result['cost_demonstrated']:.4g}"),
+        ("c_tau initial (collision-free)", f"{result['cost_initial']:.4g}"),
+        ("c_tau final", f"{result['cost_final']:.4g}"),
+        ("E' final / limit", f"{result['e_prime']:.4g} / {result['e_prime_limit']:.4g}"),
+        ("min distance / margin [m]", f"{result['min_distance']:.4f} / {result['safety_margin']}"),
+        ("collision-free (python-fcl)", str(result["collision_free"])),
+        ("tracking error max [m]", f"{result['tracking_error_max']:.2e}"),
+        ("iterations", f"{result['iterations']} ({result['stop_reason']})"),
+        ("time [s]", f"{tm['total_s']:.2f}"),
+    ]
+    w = max(len(a) for a, _ in rows)
+    return "\n".join(f"{a:<{w}}  {b}" for a, b in rows)
