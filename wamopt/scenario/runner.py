@@ -175,7 +175,7 @@ def run_scenario(
                 f"the fixed waypoint {label} (sample {k}, {pos.tolist()}) is unreachable for "
                 f"{robot.name}: IK residual {single.failures[0].residual:.3e} m",
             )
-    initial = track_path(robot, problem.path(problem.Y0), times, q0=problem.q0, options=ik)
+    initial = track_path(robot, problem.P, times, q0=problem.q0, options=ik)  # the demonstration
     timing["checks_s"] = time.perf_counter() - t0
 
     # --- collision-free start, then the descent ---------------------------------------------

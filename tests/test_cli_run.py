@@ -1,0 +1,178 @@
+"""``wamopt run``: exit codes, messages, outputs, atomic result folder."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from wamopt.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+
+SMALL = """
+name = "small"
+safety_margin = 0.02
+[path]
+samples = 60
+[[obstacles]]
+center = [0.65, 0.0, 0.45]
+radius = 0.06
+[deformation]
+n_support = 8
+[optimizer]
+e_prime_limit = 0.05
+max_iterations = 15
+"""
+
+
+def _write(tmp_path: Path, text: str, name: str = "s.toml") -> Path:
+    f = tmp_path / name
+    f.write_text(text)
+    return f
+
+
+@pytest.fixture(scope="module")
+def small_run(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("run")
+    f = _write(tmp, SMALL)
+    out = tmp / "out"
+    rc = main(["run", str(f), "--out", str(out), "--set", "optimizer.max_iterations=12"])
+    return rc, out
+
+
+def test_success_writes_every_result(small_run, capsys):
+    rc, out = small_run
+    assert rc == 0
+    r = json.loads((out / "result.json").read_text())
+    for key in (
+        "scenario", "urdf", "ee_frame", "times", "path_initial", "path_optimized", "q_initial",
+        "q_optimized", "support_indices", "waypoint_indices", "obstacles", "safety_margin",
+        "cost_initial", "cost_final", "e_prime", "e_prime_limit", "min_distance",
+        "collision_free", "tracking_error_max", "iterations", "timing",
+    ):  # fmt: skip
+        assert key in r, key
+    n = len(r["times"])
+    assert n == 60
+    assert np.shape(r["path_optimized"]) == (n, 3) and np.shape(r["q_optimized"]) == (n, 4)
+    assert r["scenario"] == "small" and r["ee_frame"] == "tool"
+    assert r["collision_free"] is True and r["min_distance"] > r["safety_margin"]
+    assert r["e_prime"] <= r["e_prime_limit"]
+    assert r["cost_final"] < r["cost_initial"]
+    assert r["iterations"] <= 12  # the --set override took effect
+    assert r["waypoint_indices"] == [0, n - 1]
+    assert r["obstacles"] == [{"center": [0.65, 0.0, 0.45], "radius": 0.06}]
+    assert "total_s" in r["timing"] and "optimisation_s" in r["timing"]
+    for f in ("path_initial.csv", "path_optimized.csv", "q_initial.csv", "q_optimized.csv",
+              "optimization.png"):  # fmt: skip
+        assert (out / f).stat().st_size > 0
+    P = np.loadtxt(out / "path_optimized.csv", delimiter=",", skiprows=1)
+    assert np.allclose(P[:, 1:], r["path_optimized"])
+    assert not list(out.parent.glob(".out.*"))  # no temporary folders left
+
+
+def test_progress_and_summary_are_printed(tmp_path, capsys):
+    f = _write(tmp_path, SMALL)
+    rc = main(["run", str(f), "--out", str(tmp_path / "o"), "--no-plot",
+               "--set", "optimizer.max_iterations=2"])  # fmt: skip
+    out = capsys.readouterr().out
+    assert rc == 0
+    assert "iter" in out and "E_prime" in out and "min dist" in out
+    assert "c_tau final" in out and "collision-free (python-fcl)" in out
+
+
+def test_deterministic(tmp_path):
+    f = _write(tmp_path, SMALL)
+    docs = []
+    for k in range(2):
+        assert main(["run", str(f), "--out", str(tmp_path / f"o{k}"), "--no-plot", "--quiet",
+                     "--set", "optimizer.max_iterations=5"]) == 0  # fmt: skip
+        r = json.loads((tmp_path / f"o{k}" / "result.json").read_text())
+        docs.append((r["path_optimized"], r["cost_final"], r["iterations"]))
+    assert docs[0] == docs[1]
+
+
+@pytest.mark.parametrize(
+    ("text", "overrides", "needle"),
+    [
+        (SMALL + "\n[optimiser]\nstep = 1\n", [], "did you mean 'optimizer'"),
+        (SMALL, ["optimizer.stepp=0.1"], "did you mean 'optimizer.step'"),
+        (SMALL, ["safety_margin=-1"], "safety_margin"),
+        (SMALL.replace("samples = 60", "samples = = 60"), [], "line 5"),
+        (
+            SMALL.replace(
+                'name = "small"', 'name = "small"\n[robot]\nurdf = "nope.urdf"\nee_frame = "tool"'
+            ),
+            [],
+            "urdf",
+        ),
+    ],
+)
+def test_bad_input_exits_2_with_one_message(tmp_path, capsys, text, overrides, needle):
+    f = _write(tmp_path, text)
+    out = tmp_path / "out"
+    args = ["run", str(f), "--out", str(out)]
+    for o in overrides:
+        args += ["--set", o]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("wamopt: error:") and needle in err
+    assert len(err.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+def test_missing_file_exits_2(tmp_path, capsys):
+    assert main(["run", str(tmp_path / "none.toml")]) == 2
+    assert "not found" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("extra", "needle"),
+    [
+        (
+            "[[obstacles]]\ncenter = [0.55, -0.35, 0.45]\nradius = 0.05\n",
+            "covers the fixed waypoint",
+        ),
+        ("[[waypoints.via]]\ntime = 2.0\nposition = [2.0, 0.0, 0.5]\n", "unreachable"),
+        ("[[obstacles]]\ncenter = [0.0, 0.0, 0.5]\nradius = 0.12\n", "obstacle"),
+    ],
+)
+def test_infeasible_exits_1_without_result_folder(tmp_path, capsys, extra, needle):
+    text = SMALL.replace("[deformation]", extra + "[deformation]")
+    f = _write(tmp_path, text)
+    out = tmp_path / "out"
+    assert main(["run", str(f), "--out", str(out), "--set", "optimizer.init_rounds=3"]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("wamopt: error:") and needle in err
+    assert len(err.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+def test_e_prime_limit_below_the_start_exits_1(tmp_path, capsys):
+    f = _write(tmp_path, SMALL)
+    assert main(["run", str(f), "--out", str(tmp_path / "o"),
+                 "--set", "optimizer.e_prime_limit=1e-9"]) == 1  # fmt: skip
+    assert "raise the limit" in capsys.readouterr().err
+
+
+def test_a_failed_run_keeps_an_existing_result_folder(tmp_path, small_run):
+    f = _write(tmp_path, SMALL)
+    out = tmp_path / "keep"
+    assert main(["run", str(f), "--out", str(out), "--no-plot", "--quiet",
+                 "--set", "optimizer.max_iterations=1"]) == 0  # fmt: skip
+    before = (out / "result.json").read_text()
+    assert main(["run", str(f), "--out", str(out), "--set", "optimizer.e_prime_limit=1e-9"]) == 1
+    assert (out / "result.json").read_text() == before
+
+
+def test_console_script_no_traceback(tmp_path):
+    f = _write(tmp_path, "[path]\nsamples = 'many'\n")
+    p = subprocess.run(
+        [sys.executable, "-m", "wamopt.cli", "run", str(f)], capture_output=True, text=True
+    )
+    assert p.returncode == 2
+    assert "Traceback" not in p.stderr and "path.samples" in p.stderr
