@@ -1,23 +1,26 @@
 """The upper level: gradient descent on the free support points (§4.2).
 
-Step rule (deterministic): a trial moves the free support points to
-``Y − α g`` with ``α = s / max_k ‖g_k‖`` — the support point with the largest gradient moves
-by ``s`` metres. The first trial of an iteration uses the Barzilai–Borwein length
-``α_BB = ΔYᵀΔY / ΔYᵀΔg`` of the last accepted step (if ``ΔYᵀΔg > 0``; else the previous ``s``
-times ``growth``), capped at ``max_move`` metres for the largest move. A trial is accepted
-if
+Step rule (deterministic): a trial moves the free support points to ``Y − α g`` with
+``α = s / max_k ‖g_k‖`` — the support point with the largest gradient moves by ``s``
+metres. The first trial of an iteration uses the Barzilai–Borwein length
+``α_BB = ΔYᵀΔY / ΔYᵀΔg`` of the last accepted step (if ``ΔYᵀΔg > 0``; else the previous
+``s`` times ``growth``), capped at ``max_move`` metres for the largest move. A trial is
+accepted if
 
 * the IK tracks the path (every sample, to stationarity),
-* the arm keeps more than the safety margin from every ball (in-loop checker),
-* ``E′ ≤ e_prime_limit`` (Eq. 8 on the support points), and
+* the arm keeps more than the safety margin from every ball (in-loop checker), and
 * the Armijo condition ``f(Y − α g) ≤ f(Y) − c α ‖g‖²`` holds;
 
 otherwise ``s`` shrinks by ``shrink`` and the trial repeats.
-A trial beyond the E′ limit is first shortened (bisection) to the boundary ``E′ = limit``.
-Stopping: the paper's breaking criterion — an accepted step that ends on the E′ boundary
-ends the descent; also the iteration cap, a relative decrease below ``tolerance``, or ``s`` below
-``min_step``. Every iterate is feasible, and for a larger E′ limit the sequence of iterates
-is the same up to the point where the smaller limit stopped it.
+
+Stopping: the paper's breaking criterion — if the accepted point has ``E′ > e_prime_limit``
+(Eq. 8 on the support points), the step is shortened by bisection to the boundary
+``E′ = limit`` (and further, if needed, until feasible with a lower cost) and the descent
+ends there; also the iteration cap, a relative decrease below ``tolerance``, or ``s`` below
+``min_step``. Every iterate is feasible. The line search never looks at the limit, so for a
+larger E′ limit the sequence of iterates is the same up to the iteration where the smaller
+limit stopped it; from there the larger limit takes the full step (or a longer part of it)
+and continues to descend.
 """
 
 from __future__ import annotations
@@ -70,6 +73,10 @@ def _row(it: int, ev: Evaluation, step: float) -> dict:
     }
 
 
+def _feasible(problem: Problem, ev: Evaluation) -> bool:
+    return ev.ok and ev.min_distance > problem.required_distance
+
+
 def _to_limit(problem: Problem, Y: np.ndarray, d: np.ndarray, s: float, limit: float) -> float:
     """Largest ``t ∈ [0, s]`` (to 0.1 % of ``s``) with ``E′(Y − t d) ≤ limit``, given
     ``E′(Y) ≤ limit < E′(Y − s d)``."""
@@ -106,33 +113,34 @@ def gradient_descent(
             reason = "zero gradient"
             break
         g2 = float(np.sum(g * g))
-        crossed = False
         accepted = None
         while s >= options.min_step:
             alpha = s / gmax
-            Y = ev.Y - alpha * g
-            at_limit = False
-            if problem.e_prime(Y) > options.e_prime_limit:
-                # the step leaves the admissible set: shorten it to (just inside) the
-                # boundary E' = limit by bisection on the step length
-                s = _to_limit(problem, ev.Y, g / gmax, s, options.e_prime_limit)
-                alpha = s / gmax
-                Y = ev.Y - alpha * g
-                at_limit = True
-            trial = problem.evaluate(Y, gradient=False)
+            trial = problem.evaluate(ev.Y - alpha * g, gradient=False)
             n_eval += 1
-            if (
-                trial.ok
-                and trial.min_distance > problem.required_distance
-                and trial.value <= ev.value - options.armijo * alpha * g2
-            ):
+            if _feasible(problem, trial) and trial.value <= ev.value - options.armijo * alpha * g2:
                 accepted = trial
-                crossed = at_limit
                 break
             s *= options.shrink
         if accepted is None:
             reason = "step below min_step"
             break
+        crossed = accepted.e_prime > options.e_prime_limit
+        if crossed:
+            # the breaking criterion: go along the accepted step only up to E' = limit
+            t = _to_limit(problem, ev.Y, g / gmax, s, options.e_prime_limit)
+            accepted = None
+            while t >= options.min_step:
+                trial = problem.evaluate(ev.Y - t / gmax * g, gradient=False)
+                n_eval += 1
+                if _feasible(problem, trial) and trial.value < ev.value:
+                    accepted = trial
+                    break
+                t *= options.shrink
+            if accepted is None:
+                reason = "E' limit reached"
+                break
+            s = t
         it += 1
         decrease = ev.value - accepted.value
         prev = ev

@@ -223,6 +223,9 @@ class OptimizerConfig(_Section):
     step: float = _opt(
         0.01, "float", "initial step: largest support-point move of the first trial [m]", lo=1e-9
     )
+    max_move: float = _opt(
+        0.05, "float", "cap on the largest support-point move of a first trial [m]", lo=1e-9
+    )
     growth: float = _opt(1.5, "float", "step growth after an accepted step", lo=1.0, hi=10.0)
     shrink: float = _opt(0.5, "float", "step shrink factor on rejection", lo=0.01, hi=0.99)
     armijo: float = _opt(1e-4, "float", "sufficient-decrease constant", lo=0.0, hi=0.5)

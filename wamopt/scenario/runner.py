@@ -202,6 +202,7 @@ def run_scenario(
             armijo=o.armijo,
             tolerance=o.tolerance,
             min_step=o.min_step,
+            max_move=o.max_move,
         ),
         progress,
     )
@@ -317,6 +318,13 @@ def _plot(run: ScenarioRun, path: Path) -> None:
             alpha=0.35,
             linewidth=0,
         )
+    pts = [
+        np.asarray(r[k]) for k in ("path_initial", "path_collision_free_start", "path_optimized")
+    ]
+    pts += [np.asarray(ob["center"]) + ob["radius"] * np.array([[1, 1, 1], [-1, -1, -1]])
+            for ob in r["obstacles"]]  # fmt: skip
+    allp = np.vstack(pts)
+    ax.set_box_aspect(tuple(np.maximum(np.ptp(allp, axis=0), 1e-3)))  # true proportions
     W = np.asarray(r["path_optimized"])[np.asarray(r["waypoint_indices"], dtype=int)]
     if W.size:
         ax.scatter(W[:, 0], W[:, 1], W[:, 2], c="k", s=20, label="waypoints")

@@ -1,0 +1,44 @@
+"""The README's main job, ``scenarios/wam4_ball.toml``, end to end (without writing)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from wamopt.scenario import load_scenario, run_scenario
+
+SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "wam4_ball.toml"
+
+
+@pytest.fixture(scope="module")
+def runs():
+    out = {}
+    for limit in (0.0015, 0.002, 0.004):
+        cfg = load_scenario(SCENARIO, [f"optimizer.e_prime_limit={limit}"])
+        out[limit] = run_scenario(cfg).result
+    return out
+
+
+def test_default_scenario_meets_the_issue(runs):
+    r = runs[load_scenario(SCENARIO).optimizer.e_prime_limit]
+    assert r["cost_demonstrated"] > 0
+    assert r["initialisation_rounds"] >= 1  # the demonstrated path hits the ball
+    assert r["collision_free"] and r["min_distance"] > r["safety_margin"]
+    assert r["e_prime"] <= r["e_prime_limit"]
+    assert r["cost_final"] < 0.8 * r["cost_initial"]
+    assert r["within_joint_limits"] and r["tracking_error_max"] < 1e-8
+    P0, P1 = np.asarray(r["path_initial"]), np.asarray(r["path_optimized"])
+    assert np.allclose(P1[[0, -1]], P0[[0, -1]], atol=1e-12)
+
+
+def test_larger_e_prime_limits_do_not_raise_the_final_cost(runs):
+    limits = sorted(runs)
+    finals = [runs[k]["cost_final"] + runs[k]["penalty_final"] for k in limits]
+    for k in limits:
+        assert runs[k]["e_prime"] <= k
+    assert finals[0] >= finals[1] >= finals[2]
+    assert finals[0] > finals[2]  # the smallest limit binds
+    c_tau = [runs[k]["cost_final"] for k in limits]
+    assert c_tau[0] >= c_tau[1] >= c_tau[2]
