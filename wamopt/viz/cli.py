@@ -1,0 +1,158 @@
+"""``wamopt view``: the command-line front of :mod:`wamopt.viz`.
+
+Register it in the main parser with::
+
+    from wamopt.viz.cli import add_view_parser
+    add_view_parser(sub)            # sub = parser.add_subparsers(...)
+
+The handler is set as ``func`` on the sub-parser, like the other ``wamopt`` commands, and
+raises :class:`~wamopt.errors.WamoptError` for bad input (the main CLI prints one line and
+exits with status 2). :func:`show_result` is what ``wamopt run ... --view`` calls.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from wamopt.errors import InputError, WamoptError
+
+__all__ = ["add_view_parser", "cmd_view", "main", "serve", "show_result"]
+
+
+def add_view_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Add the ``view`` sub-command to ``subparsers`` (from ``add_subparsers``)."""
+    p = subparsers.add_parser(
+        "view",
+        help="show a result (or a scenario) in the meshcat browser viewer",
+        description=(
+            "Show a result directory written by `wamopt run` (or run a scenario .toml file "
+            "first) in meshcat: the robot, the obstacles, the demonstrated and optimised "
+            "paths, support points and waypoints, with the optimised motion animated. "
+            "Each element is a scene node that meshcat's controls can show or hide; show "
+            "wamopt/robot_initial to compare with the initial motion."
+        ),
+    )
+    p.add_argument("source", metavar="RESULT_DIR_OR_SCENARIO", help="result directory or .toml")
+    p.add_argument(
+        "--html",
+        metavar="FILE",
+        help="write a self-contained static page (no server or network needed) and exit",
+    )
+    p.add_argument("--no-open", action="store_true", help="do not open a web browser")
+    p.add_argument(
+        "--zmq-url",
+        metavar="URL",
+        help="use a running meshcat server (e.g. tcp://127.0.0.1:6000) instead of starting one",
+    )
+    p.add_argument(
+        "--motion",
+        choices=("optimized", "initial", "both"),
+        default="optimized",
+        help="which motion is shown at first (default: %(default)s)",
+    )
+    p.add_argument(
+        "--loop", type=int, default=1, metavar="N", help="play the animation N times (default: 1)"
+    )
+    p.add_argument(
+        "--serve-for",
+        type=float,
+        default=None,
+        metavar="SECONDS",
+        help="stop the viewer's own server after SECONDS (default: until Ctrl-C)",
+    )
+    p.set_defaults(func=cmd_view)
+    return p
+
+
+def _load(source: str) -> Any:
+    """A :class:`~wamopt.viz.ResultData` from a result directory, a result.json, or a
+    scenario ``.toml`` file (which is run first)."""
+    from wamopt.viz import load_result, parse_result
+
+    path = Path(source)
+    if path.suffix.lower() != ".toml":
+        return load_result(path)
+    if not path.is_file():
+        raise InputError(str(path), "an existing scenario file", detail="not found")
+    try:
+        from wamopt.scenario import load_scenario, run_scenario
+    except ImportError:  # pragma: no cover - the scenario runner ships with wamopt
+        raise InputError(
+            str(path), "a result directory (this wamopt has no scenario runner)"
+        ) from None
+    print(f"running scenario {path} ...", file=sys.stderr)
+    run = run_scenario(load_scenario(path))
+    return parse_result(run.result, path)
+
+
+def cmd_view(args: argparse.Namespace) -> int:
+    """Handler of ``wamopt view``."""
+    from wamopt.viz import SceneOptions, view, write_static_html
+
+    if args.loop < 1:
+        raise InputError("--loop", "a positive number of repetitions", args.loop)
+    options = SceneOptions(motion=args.motion, repetitions=args.loop)
+    data = _load(args.source)
+    if args.html:
+        out = write_static_html(data, args.html, options)
+        print(f"static page written to {out}")
+        return 0
+    session = view(data, zmq_url=args.zmq_url, open_browser=not args.no_open, options=options)
+    print(f"meshcat viewer: {session.url}", flush=True)
+    if not session.owns_server:
+        session.close()  # the external server keeps the scene
+        return 0
+    serve(session, args.serve_for)
+    return 0
+
+
+def show_result(
+    result_dir: str | Path, *, open_browser: bool = True, zmq_url: str | None = None
+) -> None:
+    """Show a result directory live (prints the URL) and serve until Ctrl-C; for
+    ``wamopt run ... --view``."""
+    from wamopt.viz import view
+
+    session = view(result_dir, zmq_url=zmq_url, open_browser=open_browser)
+    print(f"meshcat viewer: {session.url}", flush=True)
+    if session.owns_server:
+        serve(session)
+    else:
+        session.close()
+
+
+def serve(session: Any, seconds: float | None = None) -> None:
+    """Keep ``session``'s meshcat server running for ``seconds`` (``None``: until Ctrl-C),
+    then stop it."""
+    try:
+        if seconds is None:
+            print("serving; press Ctrl-C to stop", file=sys.stderr, flush=True)
+        deadline = None if seconds is None else time.monotonic() + seconds
+        while deadline is None or time.monotonic() < deadline:
+            time.sleep(0.2 if deadline is None else min(0.2, max(0.0, deadline - time.monotonic())))
+    except KeyboardInterrupt:
+        pass
+    finally:
+        session.close()
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Stand-alone entry point (``python -m wamopt.viz view ...``), same behaviour as
+    ``wamopt view``."""
+    parser = argparse.ArgumentParser(prog="wamopt")
+    add_view_parser(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except WamoptError as exc:
+        print(f"wamopt: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

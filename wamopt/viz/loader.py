@@ -1,0 +1,335 @@
+"""Load and validate a result directory (``result.json`` written by ``wamopt run``).
+
+The viewer reads only what it draws, but it checks every field it reads: a missing key, a
+wrong shape or a non-finite number raises :class:`ResultFormatError` (an
+:class:`~wamopt.errors.InputError`) naming the file and the key, never a ``KeyError`` or an
+``IndexError`` from deep inside the scene code.
+
+Units: positions [m], times [s], joint positions [rad] or [m]; all paths and obstacles are
+in the world frame, joint trajectories drive a robot standing at ``base_position`` /
+``base_rpy`` (roll-pitch-yaw [rad], ``R = Rz(yaw) Ry(pitch) Rx(roll)``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from wamopt.errors import InputError
+
+__all__ = [
+    "RESULT_FILE",
+    "SUPPORTED_FORMATS",
+    "ObstacleData",
+    "ResultData",
+    "ResultFormatError",
+    "load_result",
+    "parse_result",
+]
+
+#: Name of the result document inside a result directory.
+RESULT_FILE = "result.json"
+
+#: Values of the optional ``format`` key this viewer reads (absent = the current format).
+SUPPORTED_FORMATS = ("wamopt-result/1",)
+
+
+class ResultFormatError(InputError):
+    """A result directory or ``result.json`` is missing, unreadable or malformed.
+
+    ``argument`` is ``"<file>: <key>"`` (or just the path for a missing file/directory).
+    """
+
+
+@dataclass(frozen=True)
+class ObstacleData:
+    """A sphere obstacle: ``center (3,)`` [m] in the world, ``radius`` [m]."""
+
+    center: np.ndarray
+    radius: float
+
+
+@dataclass(frozen=True)
+class ResultData:
+    """The validated contents of a ``result.json``.
+
+    Attributes
+    ----------
+    source : Path
+        The ``result.json`` file read.
+    scenario : str
+        Scenario name.
+    robot : str or None
+        Robot name as written by the runner (``"wam4"``, ``"panda"``, ...), if present.
+    urdf : Path
+        The robot's URDF file.
+    ee_frame : str
+        End-effector frame name.
+    base : ndarray, shape (4, 4)
+        World pose of the robot base (identity if the file has no ``base_*`` keys).
+    times : ndarray, shape (n,)
+        Sample times [s], non-decreasing.
+    path_initial, path_optimized : ndarray, shape (n, 3)
+        Demonstrated and optimised end-effector paths [m], world frame.
+    q_initial, q_optimized : ndarray, shape (n, dof)
+        Joint trajectories tracking those paths.
+    support_indices, waypoint_indices : ndarray of int, shape (m,), (w,)
+        Samples that are support points of the multiresolution plan / fixed waypoints.
+    obstacles : tuple of ObstacleData
+        Sphere obstacles.
+    path_start, q_start : ndarray or None
+        The collision-free start of the optimisation, if the file has it.
+    metrics : dict
+        Scalar summary numbers (``cost_initial``, ``cost_final``, ``min_distance``, ...)
+        that are present, for the viewer's caption.
+    """
+
+    source: Path
+    scenario: str
+    robot: str | None
+    urdf: Path
+    ee_frame: str
+    base: np.ndarray
+    times: np.ndarray
+    path_initial: np.ndarray
+    path_optimized: np.ndarray
+    q_initial: np.ndarray
+    q_optimized: np.ndarray
+    support_indices: np.ndarray
+    waypoint_indices: np.ndarray
+    obstacles: tuple[ObstacleData, ...]
+    path_start: np.ndarray | None
+    q_start: np.ndarray | None
+    metrics: dict[str, Any]
+
+    @property
+    def n(self) -> int:
+        """Number of path samples."""
+        return int(self.times.shape[0])
+
+    @property
+    def dof(self) -> int:
+        """Number of joints of the trajectories."""
+        return int(self.q_optimized.shape[1])
+
+
+_REQUIRED = (
+    "scenario",
+    "urdf",
+    "ee_frame",
+    "times",
+    "path_initial",
+    "path_optimized",
+    "q_initial",
+    "q_optimized",
+    "support_indices",
+    "waypoint_indices",
+    "obstacles",
+)
+
+_METRICS = (
+    "safety_margin",
+    "cost_demonstrated",
+    "cost_initial",
+    "cost_final",
+    "e_prime",
+    "e_prime_limit",
+    "min_distance",
+    "collision_free",
+    "tracking_error_max",
+    "iterations",
+)
+
+
+def load_result(source: str | os.PathLike[str]) -> ResultData:
+    """Read and validate a result directory (or a ``result.json`` file directly).
+
+    Raises
+    ------
+    ResultFormatError
+        The directory or file does not exist, is not JSON, or a key is missing or malformed.
+    """
+    path = Path(source)
+    if path.is_dir():
+        path = path / RESULT_FILE
+        if not path.is_file():
+            raise ResultFormatError(
+                str(path.parent),
+                f"a result directory containing {RESULT_FILE} (written by `wamopt run`)",
+                detail=f"{RESULT_FILE} not found",
+            )
+    elif not path.exists():
+        raise ResultFormatError(
+            str(path), "an existing result directory or result.json file", detail="not found"
+        )
+    elif not path.is_file():
+        raise ResultFormatError(str(path), "a result directory or a result.json file")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ResultFormatError(str(path), "a readable UTF-8 file", detail=str(exc)) from None
+    try:
+        doc = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ResultFormatError(str(path), "a JSON document", detail=str(exc)) from None
+    return parse_result(doc, path)
+
+
+def parse_result(doc: Any, source: str | os.PathLike[str] = RESULT_FILE) -> ResultData:
+    """Validate a parsed ``result.json`` document; ``source`` names it in error messages."""
+    src = Path(source)
+
+    def err(key: str, expected: str, value: Any = None, detail: str | None = None) -> Exception:
+        return ResultFormatError(f"{src}: {key}", expected, value, detail=detail)
+
+    if not isinstance(doc, dict):
+        raise err("<document>", "a JSON object", type(doc).__name__)
+    fmt = doc.get("format")
+    if fmt is not None and fmt not in SUPPORTED_FORMATS:
+        raise err(
+            "format",
+            " or ".join(repr(f) for f in SUPPORTED_FORMATS),
+            fmt,
+            detail="written by another wamopt version; re-run the scenario",
+        )
+    missing = [k for k in _REQUIRED if k not in doc]
+    if missing:
+        raise err(
+            missing[0],
+            "a result.json written by `wamopt run`",
+            detail="missing key" + ("s " + ", ".join(missing) if len(missing) > 1 else ""),
+        )
+
+    def string(key: str) -> str:
+        v = doc[key]
+        if not isinstance(v, str) or not v:
+            raise err(key, "a non-empty string", v)
+        return v
+
+    def array(key: str, shape: tuple[int | None, ...], value: Any = None) -> np.ndarray:
+        v = doc[key] if value is None else value
+        try:
+            a = np.asarray(v, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise err(key, _shape_text(shape) + " of numbers", _summary(v)) from None
+        if a.ndim != len(shape) or any(
+            s is not None and s != d for s, d in zip(shape, a.shape, strict=True)
+        ):
+            raise err(key, _shape_text(shape), f"shape {a.shape}")
+        if not np.all(np.isfinite(a)):
+            raise err(key, "finite numbers", detail="contains NaN or infinity")
+        return a
+
+    scenario = string("scenario")
+    urdf = Path(string("urdf"))
+    ee_frame = string("ee_frame")
+    robot = doc.get("robot")
+    if robot is not None and not isinstance(robot, str):
+        raise err("robot", "a string", robot)
+
+    times = array("times", (None,))
+    n = times.shape[0]
+    if n < 1:
+        raise err("times", "at least one sample", "[]")
+    if np.any(np.diff(times) < 0):
+        raise err("times", "non-decreasing sample times [s]")
+    path_initial = array("path_initial", (n, 3))
+    path_optimized = array("path_optimized", (n, 3))
+    q_optimized = array("q_optimized", (n, None))
+    dof = q_optimized.shape[1]
+    if dof < 1:
+        raise err("q_optimized", "at least one joint column", f"shape {q_optimized.shape}")
+    q_initial = array("q_initial", (n, dof))
+
+    def indices(key: str) -> np.ndarray:
+        v = doc[key]
+        a = np.asarray(v)
+        if a.size == 0:
+            return np.zeros(0, dtype=np.int64)
+        if a.ndim != 1 or not np.issubdtype(a.dtype, np.integer):
+            raise err(key, "a list of sample indices (integers)", _summary(v))
+        bad = np.flatnonzero((a < 0) | (a >= n))
+        if bad.size:
+            raise err(key, f"indices in [0, {n - 1}]", int(a[bad[0]]))
+        return a.astype(np.int64)
+
+    support = indices("support_indices")
+    waypoints = indices("waypoint_indices")
+
+    obs_doc = doc["obstacles"]
+    if not isinstance(obs_doc, list):
+        raise err("obstacles", "a list of {center, radius} objects", _summary(obs_doc))
+    obstacles = []
+    for i, o in enumerate(obs_doc):
+        key = f"obstacles[{i}]"
+        if not isinstance(o, dict) or "center" not in o or "radius" not in o:
+            raise err(key, "an object with keys center and radius", _summary(o))
+        c = array(f"{key}.center", (3,), o["center"])
+        r = o["radius"]
+        if isinstance(r, bool) or not isinstance(r, (int, float)) or not math.isfinite(r) or r <= 0:
+            raise err(f"{key}.radius", "a positive radius [m]", r)
+        obstacles.append(ObstacleData(c, float(r)))
+
+    base = np.eye(4)
+    if "base_position" in doc:
+        base[:3, 3] = array("base_position", (3,))
+    if "base_rpy" in doc:
+        base[:3, :3] = _rpy_matrix(array("base_rpy", (3,)))
+
+    path_start = q_start = None
+    if "path_collision_free_start" in doc and "q_collision_free_start" in doc:
+        path_start = array("path_collision_free_start", (n, 3))
+        q_start = array("q_collision_free_start", (n, dof))
+
+    metrics = {k: doc[k] for k in _METRICS if k in doc and _is_scalar(doc[k])}
+    for a in (times, path_initial, path_optimized, q_initial, q_optimized, base, support):
+        a.setflags(write=False)
+    return ResultData(
+        source=src,
+        scenario=scenario,
+        robot=robot,
+        urdf=urdf,
+        ee_frame=ee_frame,
+        base=base,
+        times=times,
+        path_initial=path_initial,
+        path_optimized=path_optimized,
+        q_initial=q_initial,
+        q_optimized=q_optimized,
+        support_indices=support,
+        waypoint_indices=waypoints,
+        obstacles=tuple(obstacles),
+        path_start=path_start,
+        q_start=q_start,
+        metrics=metrics,
+    )
+
+
+def _rpy_matrix(rpy: np.ndarray) -> np.ndarray:
+    """``R = Rz(yaw) Ry(pitch) Rx(roll)`` for ``rpy = (roll, pitch, yaw)`` [rad] (URDF)."""
+    r, p, y = rpy
+    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
+    Rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
+    Ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+    Rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
+    return Rz @ Ry @ Rx
+
+
+def _shape_text(shape: tuple[int | None, ...]) -> str:
+    dims = ", ".join("n" if s is None else str(s) for s in shape)
+    return f"an array of shape ({dims}{',' if len(shape) == 1 else ''})"
+
+
+def _is_scalar(v: Any) -> bool:
+    return isinstance(v, (bool, int, float, str))
+
+
+def _summary(v: Any) -> str:
+    text = json.dumps(v, default=str)
+    return text if len(text) <= 60 else text[:57] + "..."
