@@ -13,17 +13,26 @@ from wamopt.scenario.config import (
     parse_scenario,
 )
 from wamopt.scenario.path import demonstrated_path
-from wamopt.scenario.runner import ScenarioRun, format_summary, run_scenario, write_results
+from wamopt.scenario.runner import (
+    ScenarioRun,
+    Setup,
+    format_summary,
+    prepare,
+    run_scenario,
+    write_results,
+)
 
 __all__ = [
     "ScenarioConfig",
     "ScenarioRun",
+    "Setup",
     "apply_overrides",
     "demonstrated_path",
     "describe",
     "format_summary",
     "load_scenario",
     "parse_scenario",
+    "prepare",
     "run_scenario",
     "write_results",
 ]

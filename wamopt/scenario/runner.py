@@ -28,7 +28,7 @@ from wamopt.io import write_csv, write_json
 from wamopt.scenario.config import ScenarioConfig
 from wamopt.scenario.path import demonstrated_path
 
-__all__ = ["ScenarioRun", "format_summary", "run_scenario", "write_results"]
+__all__ = ["ScenarioRun", "Setup", "format_summary", "prepare", "run_scenario", "write_results"]
 
 
 def _rpy_matrix(rpy: tuple[float, float, float]) -> np.ndarray:
@@ -70,24 +70,27 @@ class ScenarioRun:
     history: list
 
 
-def run_scenario(
-    cfg: ScenarioConfig, progress: Callable[[dict], None] | None = None
-) -> ScenarioRun:
-    """Solve the scenario: collision-free start, then gradient descent under the E′ limit.
+@dataclass
+class Setup:
+    """A scenario turned into solver objects (robot base frame) plus the world-frame data."""
 
-    Raises
-    ------
-    InputError
-        Bad robot/path/waypoint specification (exit status 2 in the CLI).
-    InfeasibleError
-        Unreachable waypoint, obstacle covering a fixed waypoint, no collision-free path,
-        E′ limit below the collision-free start, or a failed final check (exit status 1).
-    """
-    from wamopt.optimize import DescentOptions, Problem, collision_free_start, gradient_descent
-    from wamopt.robot import CollisionChecker, IKOptions, Sphere, track_path
+    robot: Any
+    problem: Any
+    times: np.ndarray
+    P_world: np.ndarray
+    waypoints: list  # (label, sample, world position)
+    obstacles_world: list  # (centre, radius)
+    spheres: list
+    ik: Any
+    to_base: Callable[[np.ndarray], np.ndarray]
+    to_world: Callable[[np.ndarray], np.ndarray]
 
-    timing: dict[str, float] = {}
-    t_all = t0 = time.perf_counter()
+
+def prepare(cfg: ScenarioConfig) -> Setup:
+    """Load the robot and the demonstrated path and build the :class:`~wamopt.optimize.Problem`."""
+    from wamopt.optimize import Problem
+    from wamopt.robot import IKOptions, Sphere
+
     robot = load_robot(cfg)
     times, P_world = demonstrated_path(cfg)
     n = times.size
@@ -154,6 +157,34 @@ def run_scenario(
         penalty_weight=o.penalty_weight,
         clearance=o.clearance,
     )
+    return Setup(robot, problem, times, P_world, wps, obstacles_world, spheres, ik, to_base,
+                 to_world)  # fmt: skip
+
+
+def run_scenario(
+    cfg: ScenarioConfig, progress: Callable[[dict], None] | None = None
+) -> ScenarioRun:
+    """Solve the scenario: collision-free start, then gradient descent under the E′ limit.
+
+    Raises
+    ------
+    InputError
+        Bad robot/path/waypoint specification (exit status 2 in the CLI).
+    InfeasibleError
+        Unreachable waypoint, obstacle covering a fixed waypoint, no collision-free path,
+        E′ limit below the collision-free start, or a failed final check (exit status 1).
+    """
+    from wamopt.optimize import DescentOptions, collision_free_start, gradient_descent
+    from wamopt.robot import CollisionChecker, track_path
+
+    timing: dict[str, float] = {}
+    t_all = t0 = time.perf_counter()
+    st = prepare(cfg)
+    robot, problem, times, P_world, wps = st.robot, st.problem, st.times, st.P_world, st.waypoints
+    obstacles_world, spheres, ik = st.obstacles_world, st.spheres, st.ik
+    to_base, to_world = st.to_base, st.to_world
+    idx = [k for _, k, _ in wps]
+    o = cfg.optimizer
     timing["setup_s"] = time.perf_counter() - t0
 
     # --- feasibility of the fixed waypoints ---------------------------------------------------
