@@ -292,6 +292,7 @@ def run_scenario(
         ),  # c_tau of the (colliding) demonstration
         "cost_initial": start.c_tau,
         "cost_final": final.c_tau,
+        "penalty_initial": start.penalty,
         "penalty_final": final.penalty,
         "e_prime": final.e_prime,
         "e_prime_initial": start.e_prime,

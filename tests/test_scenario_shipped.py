@@ -1,0 +1,32 @@
+"""Every shipped scenario solves (a few iterations each, to keep the suite fast)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from wamopt.scenario import load_scenario, run_scenario
+
+SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
+
+
+@pytest.mark.parametrize("name", ["wam4_two_balls", "wam4_via", "panda_ball"])
+def test_shipped_scenario_solves(name):
+    cfg = load_scenario(SCENARIOS / f"{name}.toml", ["optimizer.max_iterations=5"])
+    r = run_scenario(cfg).result
+    assert r["initialisation_rounds"] >= 1  # each demonstration collides
+    assert r["collision_free"] and r["min_distance"] > r["safety_margin"]
+    assert r["e_prime"] <= r["e_prime_limit"]
+    # the descent lowers its objective c_tau + clearance penalty at every iteration
+    assert r["cost_final"] + r["penalty_final"] < r["cost_initial"] + r["penalty_initial"]
+    assert r["waypoint_error_max"] < 1e-9
+    X = np.asarray(r["path_optimized"])
+    for wp in r["waypoints"]:
+        assert np.allclose(X[wp["index"]], wp["position"], atol=1e-9)
+    if name == "wam4_via":
+        assert len(r["waypoints"]) == 3
+        assert not np.allclose(r["waypoints"][1]["position"], r["path_initial"][100])
+    if name == "panda_ball":
+        assert np.shape(r["q_optimized"])[1] == 7
