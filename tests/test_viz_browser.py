@@ -8,59 +8,35 @@ Skipped only when Chromium is absent and ``CI`` is unset; in CI a missing browse
 from __future__ import annotations
 
 import os
-import shutil
-import subprocess
-import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 from PIL import Image  # Pillow comes with matplotlib
 
-from wamopt.viz import SceneOptions, view, write_static_html
+from wamopt.viz import SceneOptions, browser, view, write_static_html
 from wamopt.viz._testing import write_example_result
+from wamopt.viz.cli import main as view_main
 
-CHROMIUM = shutil.which("chromium") or (
-    "/usr/bin/chromium" if Path("/usr/bin/chromium").exists() else None
-)
+CHROMIUM = browser.chromium_path()
 if CHROMIUM is None:
     if os.environ.get("CI"):
         pytest.fail("CI: /usr/bin/chromium is missing (.ci/run installs it)", pytrace=False)
     pytest.skip("chromium is not installed (apt-get install chromium)", allow_module_level=True)
 
 #: Minimum pixel counts (800×600 screenshot) that count as "visible"; measured counts for the
-#: example scene are ~16 000 robot and ~2 800 obstacle pixels.
+#: example scene are ~27 000 robot and ~6 700 obstacle pixels.
 MIN_ROBOT = 2000
 MIN_OBSTACLE = 600
 
 
 def screenshot(url: str, out: Path, *, budget_ms: int = 5000, extra: tuple[str, ...] = ()) -> float:
-    """Render ``url`` in headless Chromium into ``out`` (800×600 PNG); returns seconds taken."""
-    profile = tempfile.mkdtemp(prefix="wamopt-chromium-")
-    args = [
-        CHROMIUM,
-        "--headless",
-        "--no-sandbox",
-        "--use-angle=swiftshader",
-        "--enable-unsafe-swiftshader",
-        "--disable-background-networking",
-        "--disable-component-update",
-        "--disable-sync",
-        "--no-first-run",
-        f"--user-data-dir={profile}",
-        "--window-size=800,600",
-        f"--virtual-time-budget={budget_ms}",
-        f"--screenshot={out}",
-        *extra,
-        url,
-    ]
-    t = time.perf_counter()
+    """Render ``url`` into ``out`` (800×600 PNG); seconds taken, 0 if no file was written."""
     try:
-        subprocess.run(args, capture_output=True, timeout=240, check=False)
-    finally:
-        shutil.rmtree(profile, ignore_errors=True)
-    return time.perf_counter() - t
+        return browser.screenshot(url, out, budget_ms=budget_ms, extra_args=extra)
+    except browser.BrowserError as exc:
+        print(f"chromium: {exc}")
+        return 0.0
 
 
 def color_counts(png: Path) -> dict[str, int]:
@@ -143,7 +119,8 @@ def test_static_page_initial_motion_switch(result_dir, tmp_path):
     )
     print(f"initial: {counts}")
     assert counts["initial"] >= MIN_ROBOT, counts
-    assert counts["robot"] < MIN_ROBOT // 10, counts  # the optimised robot is hidden
+    # The optimised robot is hidden (what is left: meshcat's orange x axis, blended edges).
+    assert counts["robot"] < counts["initial"] / 20, counts
     assert counts["obstacle"] >= MIN_OBSTACLE, counts
 
 
@@ -161,3 +138,15 @@ def test_animation_moves_the_robot(result_dir, tmp_path):
     changed = np.sum(masks[0] ^ masks[1])
     print(f"animation: {changed} robot pixels changed")
     assert changed > 200
+
+
+def test_cli_screenshot_of_a_still_pose(result_dir, tmp_path, capsys):
+    """`wamopt view RESULT --at 2 --motion both --screenshot PNG` (the README picture)."""
+    png = tmp_path / "shot.png"
+    args = ["view", str(result_dir), "--motion", "both", "--at", "2.0", "--screenshot", str(png)]
+    assert view_main(args) == 0
+    assert "screenshot written" in capsys.readouterr().out
+    counts = color_counts(png)
+    print(f"cli still: {counts}")
+    assert counts["robot"] >= MIN_ROBOT and counts["initial"] >= MIN_ROBOT // 4, counts
+    assert counts["obstacle"] >= MIN_OBSTACLE, counts

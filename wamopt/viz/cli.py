@@ -43,6 +43,18 @@ def add_view_parser(subparsers: Any) -> argparse.ArgumentParser:
         metavar="FILE",
         help="write a self-contained static page (no server or network needed) and exit",
     )
+    p.add_argument(
+        "--screenshot",
+        metavar="PNG",
+        help="render the static page in headless Chromium into PNG (800x600) and exit",
+    )
+    p.add_argument(
+        "--at",
+        type=float,
+        default=None,
+        metavar="SECONDS",
+        help="pose the robots at this time of the motion, animation paused (for screenshots)",
+    )
     p.add_argument("--no-open", action="store_true", help="do not open a web browser")
     p.add_argument(
         "--zmq-url",
@@ -90,17 +102,38 @@ def _load(source: str) -> Any:
     return parse_result(run.result, path)
 
 
+def _screenshot(data: Any, png: Path, options: Any, html: str | None) -> None:
+    """Render the static page (``html`` if just written, else a temporary one) into ``png``."""
+    import tempfile
+
+    from wamopt.io import write_atomic
+    from wamopt.viz import write_static_html
+    from wamopt.viz.browser import screenshot
+
+    with tempfile.TemporaryDirectory(prefix="wamopt-view-") as tmp:
+        page = Path(html) if html else write_static_html(data, Path(tmp) / "scene.html", options)
+        shot = Path(tmp) / "shot.png"
+        budget = 1500 if options.still_time is not None else 5000
+        seconds = screenshot(page.resolve().as_uri(), shot, budget_ms=budget)
+        write_atomic(png, lambda fh: fh.write(shot.read_bytes()), binary=True)
+    png.chmod(0o644)
+    print(f"screenshot written to {png} ({seconds:.1f} s in chromium)")
+
+
 def cmd_view(args: argparse.Namespace) -> int:
     """Handler of ``wamopt view``."""
     from wamopt.viz import SceneOptions, view, write_static_html
 
     if args.loop < 1:
         raise InputError("--loop", "a positive number of repetitions", args.loop)
-    options = SceneOptions(motion=args.motion, repetitions=args.loop)
+    options = SceneOptions(motion=args.motion, repetitions=args.loop, still_time=args.at)
     data = _load(args.source)
-    if args.html:
-        out = write_static_html(data, args.html, options)
-        print(f"static page written to {out}")
+    if args.html or args.screenshot:
+        if args.html:
+            out = write_static_html(data, args.html, options)
+            print(f"static page written to {out}")
+        if args.screenshot:
+            _screenshot(data, Path(args.screenshot), options, args.html)
         return 0
     session = view(data, zmq_url=args.zmq_url, open_browser=not args.no_open, options=options)
     print(f"meshcat viewer: {session.url}", flush=True)

@@ -97,13 +97,20 @@ class SceneOptions:
     repetitions : int
         How often the animation plays (meshcat's player can replay it any time).
     line_width : float
-        Path line width [px] (WebGL may clamp to 1).
+        Width [px] of paths drawn as lines (``path_radius = 0``; WebGL may clamp it to 1).
+    path_radius : float
+        Paths are drawn as tubes of this radius [m]; ``0`` draws 1-px lines.
     support_size : float
         Support point size [m].
     waypoint_radius : float
         Radius of the waypoint markers [m].
     camera_direction : tuple of float
         Direction from the scene centre to the camera (world frame, need not be unit).
+    camera_distance : float
+        Camera distance from the scene centre, in units of the scene's bounding radius.
+    still_time : float or None
+        If set, the robots are posed at the sample nearest to this time [s] after the first
+        and the animation is loaded paused (for screenshots); ``autoplay`` is ignored.
     background : pair of RGB triples or None
         Top and bottom colour of the background gradient (``None``: meshcat's default).
     """
@@ -115,9 +122,12 @@ class SceneOptions:
     autoplay: bool = True
     repetitions: int = 1
     line_width: float = 3.0
+    path_radius: float = 0.004
     support_size: float = 0.015
     waypoint_radius: float = 0.02
-    camera_direction: tuple[float, float, float] = (1.0, -1.4, 0.8)
+    camera_direction: tuple[float, float, float] = (1.5, -1.0, 0.9)
+    camera_distance: float = 1.7
+    still_time: float | None = None
     background: tuple[tuple[float, float, float], tuple[float, float, float]] | None = (
         (0.97, 0.97, 0.98),
         (0.72, 0.75, 0.8),
@@ -128,6 +138,10 @@ class SceneOptions:
             raise InputError("motion", "'optimized', 'initial' or 'both'", self.motion)
         if not (np.isfinite(self.fps) and self.fps > 0):
             raise InputError("fps", "a positive frame rate [1/s]", self.fps)
+        if self.still_time is not None and not np.isfinite(self.still_time):
+            raise InputError("still_time", "a finite time [s]", self.still_time)
+        if not (np.isfinite(self.camera_distance) and self.camera_distance > 0):
+            raise InputError("camera_distance", "a positive factor", self.camera_distance)
         if self.repetitions < 1:
             raise InputError("repetitions", "at least 1", self.repetitions)
 
@@ -177,6 +191,9 @@ def build_scene(
         "robot_initial": o.motion in ("initial", "both"),
         "robot_start": False,
     }
+    k0 = 0
+    if o.still_time is not None:
+        k0 = int(np.argmin(np.abs(data.times - data.times[0] - o.still_time)))
     vizs: dict[str, MeshcatVisualizer] = {}
     for key, (Q, color) in motions.items():
         v = MeshcatVisualizer(robot.robot.model, robot.robot.collision_model, robot.visual_model)
@@ -186,7 +203,7 @@ def build_scene(
             rootNodeName=NODES[key], visual_color=rgba, collision_color=[0.7, 0.7, 0.7, 0.5]
         )
         vis[NODES[key]].set_transform(data.base)
-        for name, T in _placements(v, Q[0]):
+        for name, T in _placements(v, Q[k0]):
             vis[name].set_transform(T)
         vis[NODES[key]].set_property("visible", visible[key])
         vizs[key] = v
@@ -205,12 +222,16 @@ def build_scene(
     if data.path_start is not None:
         lines["path_start"] = (data.path_start, c.path_start, False)
     for key, (P, color, shown) in lines.items():
-        vis[NODES[key]].set_object(
-            g.Line(
-                g.PointsGeometry(np.ascontiguousarray(P.T, dtype=np.float32)),
-                g.LineBasicMaterial(color=_hex(color), linewidth=o.line_width),
+        if o.path_radius > 0 and P.shape[0] >= 2:
+            V, F = _tube(P, o.path_radius)
+            vis[NODES[key]].set_object(g.TriangularMeshGeometry(V, F), _mesh_material(color))
+        else:
+            vis[NODES[key]].set_object(
+                g.Line(
+                    g.PointsGeometry(np.ascontiguousarray(P.T, dtype=np.float32)),
+                    g.LineBasicMaterial(color=_hex(color), linewidth=o.line_width),
+                )
             )
-        )
         vis[NODES[key]].set_property("visible", shown)
         nodes[key] = NODES[key]
 
@@ -241,7 +262,7 @@ def build_scene(
             for name, T in _placements(v, motions[key][0][k]):
                 frame[name].set_transform(T)
     if keys.size > 1:
-        vis.set_animation(anim, play=o.autoplay, repetitions=o.repetitions)
+        vis.set_animation(anim, play=o.autoplay and o.still_time is None, repetitions=o.repetitions)
 
     target, position = _camera(vis, data, o)
     return Scene(
@@ -277,6 +298,38 @@ def _placements(v: MeshcatVisualizer, q: np.ndarray) -> list[tuple[str, np.ndarr
     return out
 
 
+def _tube(P: np.ndarray, radius: float, sides: int = 8) -> tuple[np.ndarray, np.ndarray]:
+    """A tube mesh around the polyline ``P (n, 3)`` [m]: vertices ``(n·sides, 3)`` and
+    triangles ``(2·(n−1)·sides, 3)``; ring frames by parallel transport (no twist)."""
+    P = np.asarray(P, dtype=np.float64)
+    keep = np.r_[True, np.linalg.norm(np.diff(P, axis=0), axis=1) > 1e-9]
+    P = P[keep]
+    if P.shape[0] < 2:
+        P = np.vstack([P[:1], P[:1] + np.array([0.0, 0.0, 1e-6])])
+    T = np.gradient(P, axis=0)
+    T /= np.linalg.norm(T, axis=1, keepdims=True)
+    ref = np.array([0.0, 0.0, 1.0]) if abs(T[0, 2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    u = np.cross(T[0], ref)
+    u /= np.linalg.norm(u)
+    U = np.empty_like(P)
+    for i in range(P.shape[0]):
+        u = u - T[i] * (u @ T[i])
+        u /= np.linalg.norm(u)
+        U[i] = u
+    W = np.cross(T, U)
+    a = 2 * np.pi * np.arange(sides) / sides
+    V = P[:, None, :] + radius * (
+        np.cos(a)[None, :, None] * U[:, None, :] + np.sin(a)[None, :, None] * W[:, None, :]
+    )
+    n = P.shape[0]
+    i = np.arange(n - 1)[:, None] * sides
+    j = np.arange(sides)[None, :]
+    j1 = (j + 1) % sides
+    a0, a1, b0, b1 = i + j, i + j1, i + sides + j, i + sides + j1
+    F = np.concatenate([np.stack([a0, b0, a1], -1), np.stack([a1, b0, b1], -1)], axis=1)
+    return V.reshape(-1, 3).astype(np.float32), F.reshape(-1, 3).astype(np.uint32)
+
+
 def _key_indices(times: np.ndarray, fps: float) -> np.ndarray:
     """Samples used as animation keys: the first, then each one at least ``1/fps`` s after
     the previous key, and the last."""
@@ -303,7 +356,7 @@ def _camera(
     radius = max(0.5 * float(np.linalg.norm(hi - lo)), 0.3)
     d = np.asarray(o.camera_direction, dtype=np.float64)
     d = d / np.linalg.norm(d)
-    offset = 2.2 * radius * d
+    offset = o.camera_distance * radius * d
     # meshcat 0.3's orbit controls always look at the world origin; so the scene is shifted
     # by -target (content, grid and axes alike) and the camera placed at +offset from it.
     shift = tf.translation_matrix(-target)
