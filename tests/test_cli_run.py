@@ -176,3 +176,14 @@ def test_console_script_no_traceback(tmp_path):
     )
     assert p.returncode == 2
     assert "Traceback" not in p.stderr and "path.samples" in p.stderr
+
+
+def test_options_lists_the_schema(capsys):
+    assert main(["run", "--options"]) == 0
+    out = capsys.readouterr().out
+    assert "[optimizer]" in out and "e_prime_limit = 0.01" in out
+
+
+def test_no_scenario_exits_2(capsys):
+    assert main(["run"]) == 2
+    assert "SCENARIO" in capsys.readouterr().err

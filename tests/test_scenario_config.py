@@ -10,7 +10,7 @@ import pytest
 
 from wamopt.errors import InputError
 from wamopt.scenario import apply_overrides, describe, load_scenario, parse_scenario
-from wamopt.scenario.config import PathConfig
+from wamopt.scenario.config import PathConfig, tomllib
 from wamopt.scenario.path import demonstrated_path, sinusoid
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
@@ -108,10 +108,15 @@ def test_bad_overrides_are_input_errors(override):
         parse_scenario(apply_overrides(data, [override]), name="x")
 
 
-def test_describe_lists_every_option_with_its_default():
+def test_describe_is_a_toml_file_of_the_defaults():
     text = describe()
     for key in ("e_prime_limit", "n_support", "safety_margin", "radius", "omega", "init_rounds"):
         assert key in text
+    data = tomllib.loads(text)
+    obstacles = data.pop("obstacles")
+    assert obstacles == [{"radius": 0.05}]  # the centre has no default
+    assert data["waypoints"].pop("via") == [{"time": 0.0}]  # an example via table
+    assert parse_scenario(data, name="x") == parse_scenario({}, name="x")
 
 
 def test_sinusoid_path_parameters():

@@ -26,8 +26,19 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from wamopt.scenario import format_summary, load_scenario, run_scenario, write_results
+    from wamopt.scenario import (
+        describe,
+        format_summary,
+        load_scenario,
+        run_scenario,
+        write_results,
+    )
 
+    if args.options:
+        print(describe())
+        return 0
+    if args.scenario is None:
+        raise InputError("SCENARIO", "a scenario TOML file (or --options)", detail="missing")
     cfg = load_scenario(args.scenario, args.set or [])
     out = args.out or f"results/{cfg.name}"
 
@@ -76,7 +87,12 @@ def build_parser() -> argparse.ArgumentParser:
         "run",
         help="optimise a scenario: retarget a path around obstacles, minimise joint motion",
     )
-    run.add_argument("scenario", help="scenario TOML file (e.g. scenarios/wam4_ball.toml)")
+    run.add_argument(
+        "scenario", nargs="?", help="scenario TOML file (e.g. scenarios/wam4_ball.toml)"
+    )
+    run.add_argument(
+        "--options", action="store_true", help="print every scenario option and its default"
+    )
     run.add_argument("--out", default=None, help="output folder (default: results/<name>)")
     run.add_argument(
         "--set",

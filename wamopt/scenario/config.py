@@ -428,18 +428,35 @@ def load_scenario(path: str | Path, overrides: list[str] | None = None) -> Scena
     return parse_scenario(data, name=p.stem, base_dir=p.resolve().parent)
 
 
+def _toml(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return f'"{value}"'
+    if isinstance(value, tuple):
+        return "[" + ", ".join(_toml(v) for v in value) + "]"
+    if isinstance(value, float) and math.isinf(value):
+        return "inf"
+    return repr(value)
+
+
 def describe() -> str:
-    """Every scenario option with its default and meaning (the schema's documentation)."""
+    """Every scenario option with its default and meaning, as a commented TOML file (the
+    schema's documentation; ``wamopt run --options`` prints it)."""
     lines = [
-        'name = "<file stem>"        # scenario name (result folder)',
-        "safety_margin = 0.02        # arm-obstacle clearance required everywhere [m]",
+        '# name = "<file stem>"   scenario name (default result folder results/<name>)',
+        '# description = ""',
+        "safety_margin = 0.02  # arm-obstacle clearance required at every sample [m]",
     ]
     for key, cls in (*_SECTIONS.items(), ("obstacles", ObstacleConfig), ("via", ViaPoint)):
         head = {"obstacles": "[[obstacles]]", "via": "[[waypoints.via]]"}.get(key, f"[{key}]")
-        lines.append("")
-        lines.append(head)
+        lines += ["", head]
         for f in dataclasses.fields(cls):
             if "kind" not in f.metadata:
                 continue
-            lines.append(f"{f.name} = {f.default!r:<18} # {f.metadata['doc']}")
+            if f.default is None or (key == "obstacles" and f.name == "center"):
+                value = f"# {f.name} = ..."
+            else:
+                value = f"{f.name} = {_toml(f.default)}"
+            lines.append(f"{value:<34} # {f.metadata['doc']}")
     return "\n".join(lines)
