@@ -25,7 +25,7 @@ if CHROMIUM is None:
     pytest.skip("chromium is not installed (apt-get install chromium)", allow_module_level=True)
 
 #: Minimum pixel counts (800×600 screenshot) that count as "visible"; measured counts for the
-#: example scene are ~27 000 robot and ~6 700 obstacle pixels.
+#: example scene are ~30 000 robot and ~8 300 obstacle pixels.
 MIN_ROBOT = 2000
 MIN_OBSTACLE = 600
 
@@ -149,4 +149,14 @@ def test_cli_screenshot_of_a_still_pose(result_dir, tmp_path, capsys):
     counts = color_counts(png)
     print(f"cli still: {counts}")
     assert counts["robot"] >= MIN_ROBOT and counts["initial"] >= MIN_ROBOT // 4, counts
+    assert counts["obstacle"] >= MIN_OBSTACLE, counts
+
+
+def test_static_page_of_another_robot_panda(tmp_path):
+    """Any robot: a Panda result (mesh geometry) renders with the robot and obstacle."""
+    res = write_example_result(tmp_path / "panda", robot="panda", n=40)
+    page = write_static_html(res, tmp_path / "panda.html")
+    counts, seconds = render_until(page.as_uri(), tmp_path / "panda.png", visible)
+    print(f"panda: {counts} in {seconds:.1f} s")
+    assert counts["robot"] >= MIN_ROBOT, counts
     assert counts["obstacle"] >= MIN_OBSTACLE, counts

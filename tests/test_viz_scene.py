@@ -150,6 +150,25 @@ def test_any_robot_panda(tmp_path):
     n_visual = len(display_robot(data).visual_model.geometryObjects)
     nodes = [p for p in window.of("set_object") if f"{NODES['robot_optimized']}/visuals/" in p]
     assert n_visual > 5 and len(nodes) == n_visual  # every mesh was loaded
+    # Coloured robots get triangle meshes (DAE files would keep their own materials).
+    objs = window.of("set_object")
+    kinds = {objs[p]["object"]["object"]["type"] for p in nodes}
+    assert "_meshfile_object" not in kinds
+    # With the URDF's colours the optimised robot keeps the DAE files.
+    window, _, _ = record(res, SceneOptions(urdf_colors=True, collisions=False))
+    objs = window.of("set_object")
+    opt = [p for p in objs if f"{NODES['robot_optimized']}/visuals/" in p]
+    assert any(objs[p]["object"]["object"]["type"] == "_meshfile_object" for p in opt)
+    assert not any(f"{NODES['robot_optimized']}/collisions/" in p for p in objs)
+
+
+def test_scenario_file_is_run_then_shown(tmp_path, capsys):
+    """`wamopt view SCENARIO.toml` runs the scenario first (wamopt.scenario)."""
+    out = tmp_path / "s.html"
+    toml = REPO / "scenarios" / "wam4_ball.toml"
+    assert view_main(["view", str(toml), "--html", str(out)]) == 0
+    assert out.stat().st_size > 100_000
+    assert "running scenario" in capsys.readouterr().err
 
 
 def test_options_and_session_validation():

@@ -68,6 +68,11 @@ def add_view_parser(subparsers: Any) -> argparse.ArgumentParser:
         help="which motion is shown at first (default: %(default)s)",
     )
     p.add_argument(
+        "--urdf-colors",
+        action="store_true",
+        help="draw the optimised robot in the URDF's own colours (default: orange)",
+    )
+    p.add_argument(
         "--loop", type=int, default=1, metavar="N", help="play the animation N times (default: 1)"
     )
     p.add_argument(
@@ -126,7 +131,12 @@ def cmd_view(args: argparse.Namespace) -> int:
 
     if args.loop < 1:
         raise InputError("--loop", "a positive number of repetitions", args.loop)
-    options = SceneOptions(motion=args.motion, repetitions=args.loop, still_time=args.at)
+    options = SceneOptions(
+        motion=args.motion,
+        repetitions=args.loop,
+        still_time=args.at,
+        urdf_colors=args.urdf_colors,
+    )
     data = _load(args.source)
     if args.html or args.screenshot:
         if args.html:

@@ -111,6 +111,9 @@ class SceneOptions:
     still_time : float or None
         If set, the robots are posed at the sample nearest to this time [s] after the first
         and the animation is loaded paused (for screenshots); ``autoplay`` is ignored.
+    collisions : bool
+        Also load the collision geometry (hidden; show ``<robot>/collisions`` in the
+        controls). Mesh-based arms load faster and give smaller pages without it.
     background : pair of RGB triples or None
         Top and bottom colour of the background gradient (``None``: meshcat's default).
     """
@@ -126,8 +129,9 @@ class SceneOptions:
     support_size: float = 0.015
     waypoint_radius: float = 0.02
     camera_direction: tuple[float, float, float] = (1.5, -1.0, 0.9)
-    camera_distance: float = 1.7
+    camera_distance: float = 1.4
     still_time: float | None = None
+    collisions: bool = True
     background: tuple[tuple[float, float, float], tuple[float, float, float]] | None = (
         (0.97, 0.97, 0.98),
         (0.72, 0.75, 0.8),
@@ -196,9 +200,19 @@ def build_scene(
         k0 = int(np.argmin(np.abs(data.times - data.times[0] - o.still_time)))
     vizs: dict[str, MeshcatVisualizer] = {}
     for key, (Q, color) in motions.items():
-        v = MeshcatVisualizer(robot.robot.model, robot.robot.collision_model, robot.visual_model)
-        v.initViewer(viewer=vis)
         rgba = None if (o.urdf_colors and key == "robot_optimized") else list(color)
+        visual = robot.visual_model.copy()
+        if rgba is not None:
+            # meshcat draws DAE files with their own materials whatever colour is asked for:
+            # drop the file reference of unscaled meshes so that Pinocchio sends the loaded
+            # triangle mesh, which takes the colour (and translucency).
+            for obj in visual.geometryObjects:
+                obj.overrideMaterial = True
+                if obj.meshPath.lower().endswith(".dae") and np.allclose(obj.meshScale, 1.0):
+                    obj.meshPath = ""
+        collision = robot.robot.collision_model if o.collisions else pin.GeometryModel()
+        v = MeshcatVisualizer(robot.robot.model, collision, visual)
+        v.initViewer(viewer=vis)
         v.loadViewerModel(
             rootNodeName=NODES[key], visual_color=rgba, collision_color=[0.7, 0.7, 0.7, 0.5]
         )
@@ -256,15 +270,18 @@ def build_scene(
     keys = _key_indices(data.times, o.fps)
     t0 = float(data.times[0])
     anim = Animation(default_framerate=o.fps)
+    robot_points = []  # geometry origins along the motions (world frame), for the camera
     for k in keys:
         frame = anim.at_frame(vis, (float(data.times[k]) - t0) * o.fps)
         for key, v in vizs.items():
             for name, T in _placements(v, motions[key][0][k]):
                 frame[name].set_transform(T)
+                robot_points.append(T[:3, 3])
     if keys.size > 1:
         vis.set_animation(anim, play=o.autoplay and o.still_time is None, repetitions=o.repetitions)
 
-    target, position = _camera(vis, data, o)
+    R = np.asarray(robot_points).reshape(-1, 3) @ data.base[:3, :3].T + data.base[:3, 3]
+    target, position = _camera(vis, data, o, R)
     return Scene(
         nodes=nodes,
         key_times=data.times[keys] - t0,
@@ -343,10 +360,11 @@ def _key_indices(times: np.ndarray, fps: float) -> np.ndarray:
 
 
 def _camera(
-    vis: meshcat.Visualizer, data: ResultData, o: SceneOptions
+    vis: meshcat.Visualizer, data: ResultData, o: SceneOptions, robot_points: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Aim meshcat's default camera at the scene: the paths, obstacles and robot base."""
-    pts = [data.path_initial, data.path_optimized, data.base[:3, 3][None]]
+    """Aim meshcat's default camera at the scene: paths, obstacles, robot base and the robot
+    geometry origins ``robot_points (m, 3)`` [m] along the motions."""
+    pts = [data.path_initial, data.path_optimized, data.base[:3, 3][None], robot_points]
     for ob in data.obstacles:
         pts.append(ob.center[None] + ob.radius * np.vstack([np.eye(3), -np.eye(3)]))
     P = np.vstack(pts)
