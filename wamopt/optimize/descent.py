@@ -106,19 +106,23 @@ def gradient_descent(
     n_eval = 0
     reason = "iteration cap"
     it = 0
+    free = problem.free
     while it < options.max_iterations:
         g = ev.grad
-        gmax = float(np.linalg.norm(g, axis=1).max()) if g is not None else 0.0
-        if gmax == 0.0:
+        if g is None or not np.any(g):
             reason = "zero gradient"
             break
-        g2 = float(np.sum(g * g))
+        slope = float(np.sum(g * g))
+        gmax = float(np.linalg.norm(g, axis=1).max())
         accepted = None
         while s >= options.min_step:
             alpha = s / gmax
             trial = problem.evaluate(ev.Y - alpha * g, gradient=False)
             n_eval += 1
-            if _feasible(problem, trial) and trial.value <= ev.value - options.armijo * alpha * g2:
+            if (
+                _feasible(problem, trial)
+                and trial.value <= ev.value - options.armijo * alpha * slope
+            ):
                 accepted = trial
                 break
             s *= options.shrink
@@ -144,8 +148,11 @@ def gradient_descent(
         it += 1
         decrease = ev.value - accepted.value
         prev = ev
-        ev = problem.evaluate(accepted.Y, gradient=True)
-        n_eval += 1
+        ev = problem.with_gradient(accepted)
+        if ev.grad is None:  # pragma: no cover - needs a kinematic singularity on the path
+            ev = accepted
+            reason = "tracking sensitivity unavailable (singular KKT system)"
+            break
         history.append(_row(it, ev, s))
         if progress:
             progress(history[-1])
@@ -155,8 +162,8 @@ def gradient_descent(
         if decrease <= options.tolerance * abs(ev.value):
             reason = "converged (relative decrease below tolerance)"
             break
-        dY = (ev.Y - prev.Y)[problem.free]
-        dg = (ev.grad - prev.grad)[problem.free]
+        dY = (ev.Y - prev.Y)[free]
+        dg = (ev.grad - prev.grad)[free]
         curv = float(np.sum(dY * dg))
         gmax = float(np.linalg.norm(ev.grad, axis=1).max())
         if curv > 0.0:

@@ -27,6 +27,7 @@ parts to 1e-5 and the cosine of the full gradient with finite differences (≥ 0
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -230,30 +231,34 @@ class Problem:
         X = self.path(Y)
         tr = self.track(X)
         ok = tr.success and (tr.converged is None or bool(tr.converged.all()))
-        pen, gpen = self.penalty(X, gradient and ok)
-        grad = None
-        if ok and gradient:
-            try:
-                c_tau, gX = joint_velocity_cost_path_gradient(self.robot, tr)
-            except (RobotError, SolverError):
-                ok, c_tau = False, float("inf")
-            else:
-                grad = self.W.T @ (gX + gpen)
-                grad[self.fixed] = 0.0
-        else:
-            c_tau = joint_velocity_cost(tr.q, self.times) if ok else float("inf")
-        return Evaluation(
+        c_tau = joint_velocity_cost(tr.q, self.times) if ok else float("inf")
+        pen = self.penalty(X)[0] if ok else float("inf")
+        ev = Evaluation(
             Y=Y,
             X=X,
             tracking=tr,
             ok=ok,
             c_tau=float(c_tau),
-            penalty=pen if ok else float("inf"),
-            value=float(c_tau) + pen if ok else float("inf"),
+            penalty=pen,
+            value=float(c_tau) + pen,
             min_distance=self.arm_distance(tr.q),
             e_prime=self.e_prime(Y),
-            grad=grad,
         )
+        return self.with_gradient(ev) if gradient else ev
+
+    def with_gradient(self, ev: Evaluation) -> Evaluation:
+        """``ev`` with its analytic gradient ``∂f/∂Y ≈ Wᵀ (Sᵀ ∂c_τ/∂Q + ∂φ/∂X)`` (module
+        docstring), computed from the stored lower-level result (no new IK run); ``ok``
+        becomes False if the tracking sensitivity does not exist (singular KKT system)."""
+        if not ev.ok:
+            return ev
+        try:
+            _, gX = joint_velocity_cost_path_gradient(self.robot, ev.tracking)
+        except (RobotError, SolverError):
+            return dataclasses.replace(ev, ok=False, value=float("inf"))
+        grad = self.W.T @ (gX + self.penalty(ev.X, gradient=True)[1])
+        grad[self.fixed] = 0.0
+        return dataclasses.replace(ev, grad=grad)
 
     def value(self, Y: np.ndarray) -> float:
         """``f(Y) = c_τ + φ`` (no gradient, no collision check): for finite differences."""
