@@ -270,7 +270,7 @@ def run_scenario(
         "scenario": cfg.name,
         "description": cfg.description,
         "robot": robot.name,
-        "urdf": str(robot.urdf_path),
+        "urdf": _display_path(robot.urdf_path),
         "ee_frame": robot.ee_frame,
         "base_position": list(cfg.robot.base_position),
         "base_rpy": list(cfg.robot.base_rpy),
@@ -311,6 +311,14 @@ def run_scenario(
         "timing": timing,
     }
     return ScenarioRun(result, initial.q, start.tracking.q, Q, X_init_world, descent.history)
+
+
+def _display_path(p: Path) -> str:
+    """``p`` relative to the working directory when it lies below it (portable results)."""
+    try:
+        return str(Path(p).resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(p)
 
 
 def _cost(q: np.ndarray, times: np.ndarray) -> float:
