@@ -230,24 +230,39 @@ def test_static_html_write_is_atomic_and_readable(result_dir, tmp_path):
     assert not list(out.parent.glob(".*.tmp"))
 
 
+def _imports(path: Path) -> list[tuple[str, bool]]:
+    """``(module, at_module_level)`` for every import statement of ``path``."""
+    tree = ast.parse(path.read_text())
+    top = {id(n) for n in tree.body}
+    out = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            out += [(a.name, id(node) in top) for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            out.append((node.module or "", id(node) in top))
+    return out
+
+
 def test_nothing_outside_viz_imports_it_or_meshcat():
-    forbidden = ("wamopt.viz", "meshcat")
+    """Only the ``wamopt`` command line may reach wamopt.viz, and only ``wamopt.viz.cli``
+    from inside a function (to register ``wamopt view``); meshcat only inside wamopt.viz."""
     for path in (REPO / "wamopt").rglob("*.py"):
-        if "viz" in path.relative_to(REPO / "wamopt").parts:
+        rel = path.relative_to(REPO / "wamopt")
+        if rel.parts[0] == "viz":
             continue
-        for node in ast.walk(ast.parse(path.read_text())):
-            names = []
-            if isinstance(node, ast.Import):
-                names = [a.name for a in node.names]
-            elif isinstance(node, ast.ImportFrom):
-                names = [node.module or ""]
-            for name in names:
-                assert not name.startswith(forbidden), f"{path} imports {name}"
+        for name, top_level in _imports(path):
+            assert not name.startswith("meshcat"), f"{rel} imports {name}"
+            if name.startswith("wamopt.viz"):
+                assert rel.as_posix() == "cli.py", f"{rel} imports {name}"
+                assert name == "wamopt.viz.cli" and not top_level, f"cli.py: {name} at top level"
     code = (
         "import sys, wamopt, wamopt.cli, wamopt.robot\n"
         "import importlib.util as u\n"
         "if u.find_spec('wamopt.scenario'): import wamopt.scenario\n"
-        "print([m for m in sys.modules if m.startswith(('meshcat', 'wamopt.viz'))])\n"
+        "wamopt.cli.build_parser()\n"
+        "import wamopt.viz.cli\n"
+        "heavy = ('meshcat', 'wamopt.viz.viewer', 'wamopt.viz.scene', 'wamopt.viz.robot')\n"
+        "print([m for m in sys.modules if m.startswith(heavy)])\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
