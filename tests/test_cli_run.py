@@ -187,3 +187,18 @@ def test_options_lists_the_schema(capsys):
 def test_no_scenario_exits_2(capsys):
     assert main(["run"]) == 2
     assert "SCENARIO" in capsys.readouterr().err
+
+
+def test_no_obstacles_gives_strict_json(tmp_path):
+    text = SMALL.split("[[obstacles]]")[0] + "[deformation]\nn_support = 8\n"
+    f = _write(tmp_path, text)
+    out = tmp_path / "o"
+    assert main(["run", str(f), "--out", str(out), "--no-plot",
+                 "--set", "optimizer.max_iterations=3"]) == 0  # fmt: skip
+    r = json.loads((out / "result.json").read_text(), parse_constant=_reject)
+    assert r["min_distance"] is None and r["collision_free"] is True
+    assert r["obstacles"] == [] and r["initialisation_rounds"] == 0
+
+
+def _reject(name):
+    raise ValueError(f"non-standard JSON constant {name}")

@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from wamopt.deformation import Deformer, similarity
+from wamopt.deformation import Deformer, downsample, similarity
 from wamopt.errors import InputError, RobotError, SolverError
 from wamopt.robot import (
     CollisionChecker,
@@ -162,8 +162,6 @@ class Problem:
                 "(at least the waypoints plus 2 free points)",
                 n_support,
             )
-        from wamopt.deformation import downsample
-
         method = opts.pop("downsample", "sma")
         self.S = downsample(self.P, n_support, method=method, keep=self.waypoint_indices)
         self.deformer = Deformer(

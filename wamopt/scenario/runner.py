@@ -175,7 +175,7 @@ def run_scenario(
         E′ limit below the collision-free start, or a failed final check (exit status 1).
     """
     from wamopt.optimize import DescentOptions, collision_free_start, gradient_descent
-    from wamopt.robot import CollisionChecker, track_path
+    from wamopt.robot import CollisionChecker, joint_velocity_cost, track_path
 
     timing: dict[str, float] = {}
     t_all = t0 = time.perf_counter()
@@ -287,9 +287,7 @@ def run_scenario(
         "waypoints": [{"label": lab, "index": k, "position": p} for lab, k, p in wps],
         "obstacles": [{"center": c, "radius": r} for c, r in obstacles_world],
         "safety_margin": cfg.safety_margin,
-        "cost_demonstrated": float(
-            _cost(initial.q, times)
-        ),  # c_tau of the (colliding) demonstration
+        "cost_demonstrated": joint_velocity_cost(initial.q, times),  # colliding
         "cost_initial": start.c_tau,
         "cost_final": final.c_tau,
         "penalty_initial": start.penalty,
@@ -310,6 +308,11 @@ def run_scenario(
         "history": descent.history,
         "timing": timing,
     }
+    # strict JSON: without obstacles the distances are infinite -> null
+    for row in (result, *result["history"]):
+        for key in ("min_distance", "min_distance_initial"):
+            if key in row and not np.isfinite(row[key]):
+                row[key] = None
     return ScenarioRun(result, initial.q, start.tracking.q, Q, X_init_world, descent.history)
 
 
@@ -319,12 +322,6 @@ def _display_path(p: Path) -> str:
         return str(Path(p).resolve().relative_to(Path.cwd().resolve()))
     except ValueError:
         return str(p)
-
-
-def _cost(q: np.ndarray, times: np.ndarray) -> float:
-    from wamopt.robot import joint_velocity_cost
-
-    return joint_velocity_cost(q, times)
 
 
 def _plot(run: ScenarioRun, path: Path) -> None:
@@ -428,6 +425,10 @@ def write_results(run: ScenarioRun, out_dir: str | os.PathLike, *, plot: bool = 
     return out
 
 
+def _fmt(distance: float | None) -> str:
+    return "no obstacles" if distance is None else f"{distance:.4f}"
+
+
 def format_summary(result: dict) -> str:
     """A short table of the run's key numbers."""
     tm = result["timing"]
@@ -436,7 +437,10 @@ def format_summary(result: dict) -> str:
         ("c_tau initial (collision-free)", f"{result['cost_initial']:.4g}"),
         ("c_tau final", f"{result['cost_final']:.4g}"),
         ("E' final / limit", f"{result['e_prime']:.4g} / {result['e_prime_limit']:.4g}"),
-        ("min distance / margin [m]", f"{result['min_distance']:.4f} / {result['safety_margin']}"),
+        (
+            "min distance / margin [m]",
+            f"{_fmt(result['min_distance'])} / {result['safety_margin']}",
+        ),
         ("collision-free (python-fcl)", str(result["collision_free"])),
         ("tracking error max [m]", f"{result['tracking_error_max']:.2e}"),
         ("iterations", f"{result['iterations']} ({result['stop_reason']})"),
