@@ -95,6 +95,18 @@ def test_every_element_is_its_own_named_node(result_dir):
     assert set(scene.nodes) >= {"robot_optimized", "robot_initial", "obstacles", "waypoints"}
 
 
+def test_live_switch_to_the_initial_motion():
+    from wamopt.viz.scene import set_motion
+
+    window = RecordingWindow()
+    set_motion(meshcat.Visualizer(window=window), "initial")
+    props = {(c["path"], c["property"]): c["value"] for c in window.commands}
+    assert props[(f"/meshcat/{NODES['robot_optimized']}", "visible")] is False
+    assert props[(f"/meshcat/{NODES['robot_initial']}", "visible")] is True
+    with pytest.raises(InputError):
+        set_motion(meshcat.Visualizer(window=window), "fastest")  # type: ignore[arg-type]
+
+
 def test_motion_option_switches_the_visible_robot(result_dir):
     window, _, _ = record(result_dir, SceneOptions(motion="both"))
     props = {
@@ -183,7 +195,9 @@ def test_options_and_session_validation():
 def test_cli_html(result_dir, tmp_path, capsys):
     out = tmp_path / "page.html"
     assert view_main(["view", str(result_dir), "--html", str(out), "--no-open"]) == 0
-    assert out.stat().st_size > 100_000 and "MeshCat.Viewer" in out.read_text()
+    page = out.read_text()
+    assert out.stat().st_size > 100_000 and "MeshCat.Viewer" in page
+    assert "<title>wamopt: wam4_example</title>" in page
     assert "static page written" in capsys.readouterr().out
 
 
@@ -266,3 +280,30 @@ def test_nothing_outside_viz_imports_it_or_meshcat():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+def test_cli_live_server_stops_on_sigterm(result_dir):
+    """`wamopt view RESULT --no-open` serves until stopped; SIGTERM stops its server too."""
+    import signal
+    import urllib.request
+
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "wamopt.viz", "view", str(result_dir), "--no-open"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+    )
+    try:
+        line = proc.stdout.readline().strip()
+        assert line.startswith("meshcat viewer: http://127.0.0.1:"), line
+        url = line.split(": ", 1)[1]
+        with urllib.request.urlopen(url, timeout=10) as r:
+            assert r.status == 200
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=30) == 0
+        with pytest.raises(OSError):
+            urllib.request.urlopen(url, timeout=5)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()

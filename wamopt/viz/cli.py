@@ -13,6 +13,7 @@ exits with status 2). :func:`show_result` is what ``wamopt run ... --view`` call
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 import time
 from collections.abc import Sequence
@@ -146,11 +147,11 @@ def cmd_view(args: argparse.Namespace) -> int:
             _screenshot(data, Path(args.screenshot), options, args.html)
         return 0
     session = view(data, zmq_url=args.zmq_url, open_browser=not args.no_open, options=options)
-    print(f"meshcat viewer: {session.url}", flush=True)
     if not session.owns_server:
+        print(f"meshcat viewer: {session.url}", flush=True)
         session.close()  # the external server keeps the scene
         return 0
-    serve(session, args.serve_for)
+    serve(session, args.serve_for, announce=f"meshcat viewer: {session.url}")
     return 0
 
 
@@ -162,17 +163,25 @@ def show_result(
     from wamopt.viz import view
 
     session = view(result_dir, zmq_url=zmq_url, open_browser=open_browser)
-    print(f"meshcat viewer: {session.url}", flush=True)
     if session.owns_server:
-        serve(session)
+        serve(session, announce=f"meshcat viewer: {session.url}")
     else:
+        print(f"meshcat viewer: {session.url}", flush=True)
         session.close()
 
 
-def serve(session: Any, seconds: float | None = None) -> None:
-    """Keep ``session``'s meshcat server running for ``seconds`` (``None``: until Ctrl-C),
-    then stop it."""
+def serve(session: Any, seconds: float | None = None, *, announce: str | None = None) -> None:
+    """Keep ``session``'s meshcat server running for ``seconds`` (``None``: until Ctrl-C or
+    SIGTERM), then stop it. ``announce`` is printed once the signal handler is in place."""
+
+    def stop(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt
+
+    # The meshcat server runs in its own session: stop it on SIGTERM too, not only Ctrl-C.
+    previous = signal.signal(signal.SIGTERM, stop)
     try:
+        if announce:
+            print(announce, flush=True)
         if seconds is None:
             print("serving; press Ctrl-C to stop", file=sys.stderr, flush=True)
         deadline = None if seconds is None else time.monotonic() + seconds
@@ -181,6 +190,7 @@ def serve(session: Any, seconds: float | None = None) -> None:
     except KeyboardInterrupt:
         pass
     finally:
+        signal.signal(signal.SIGTERM, previous)
         session.close()
 
 

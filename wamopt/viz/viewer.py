@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import html
 import io
 import os
 import webbrowser
@@ -60,7 +61,7 @@ class ViewerSession:
 
     def show(
         self, source: str | os.PathLike[str] | ResultData, options: SceneOptions | None = None
-    ):
+    ) -> Scene:
         """Draw a result (directory, ``result.json`` or :class:`ResultData`) and animate it."""
         data = source if isinstance(source, ResultData) else load_result(source)
         self.scene = build_scene(self._vis, data, display_robot(data), options)
@@ -152,7 +153,9 @@ def static_html(
     robot = display_robot(data)
     with ViewerSession() as session:
         build_scene(session.visualizer, data, robot, options)
-        return session.static_html()
+        page = session.static_html()
+    title = html.escape(f"wamopt: {data.scenario}")
+    return page.replace("<title>MeshCat</title>", f"<title>{title}</title>", 1)
 
 
 def write_static_html(
