@@ -160,3 +160,19 @@ def test_cli_bad_input_is_one_line_without_traceback(tmp_path, doc, case):
     assert len(lines) == 1 and lines[0].startswith("wamopt: error: "), out.stderr
     if case == "missing_field":
         assert "result.json: q_optimized" in lines[0]
+
+
+def test_relative_urdf_path_is_found_from_another_directory(tmp_path, doc, monkeypatch):
+    """`wamopt run` writes the URDF path relative to its working directory; a result viewed
+    from elsewhere still finds it next to (or above) the result folder."""
+    from wamopt.robot import WAM4_URDF
+
+    project = tmp_path / "project"
+    (project / "robots").mkdir(parents=True)
+    (project / "robots" / "arm.urdf").write_text(WAM4_URDF.read_text())
+    d = dict(doc, robot="my_arm", urdf="robots/arm.urdf")
+    write_json(project / "results" / "run1" / "result.json", d)
+    monkeypatch.chdir(tmp_path)
+    robot = display_robot(load_result(project / "results" / "run1"))
+    assert robot.robot.urdf_path == project / "robots" / "arm.urdf"
+    assert robot.robot.dof == 4

@@ -22,6 +22,18 @@ class DisplayRobot:
     visual_model: pin.GeometryModel
 
 
+def _resolve_urdf(data: ResultData) -> Path:
+    """The URDF path of the result: absolute, or relative to the working directory (as
+    ``wamopt run`` writes it), else relative to the result file's folder or one above it."""
+    p = data.urdf
+    if p.is_absolute() or p.is_file():
+        return p
+    for base in list(Path(data.source).resolve().parents)[:4]:
+        if (base / p).is_file():
+            return base / p
+    return p
+
+
 def display_robot(data: ResultData) -> DisplayRobot:
     """Rebuild the result's robot: ``robot`` name (``wam4`` or an example-robot-data arm, with
     the same locked joints as in the run) or else the URDF file plus ``ee_frame``.
@@ -41,8 +53,9 @@ def display_robot(data: ResultData) -> DisplayRobot:
             robot = RobotModel(WAM4_URDF, data.ee_frame, name="wam4")
             dirs = [str(WAM4_URDF.parent)]
         else:
-            robot = RobotModel(data.urdf, data.ee_frame)
-            dirs = [str(data.urdf.parent)]
+            urdf = _resolve_urdf(data)
+            robot = RobotModel(urdf, data.ee_frame)
+            dirs = [str(urdf.parent)]
     except WamoptError as exc:
         raise ResultFormatError(
             f"{data.source}: urdf", "a loadable robot", str(data.urdf), detail=str(exc)
