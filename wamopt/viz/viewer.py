@@ -6,6 +6,7 @@ import contextlib
 import html
 import io
 import os
+import sys
 import webbrowser
 from pathlib import Path
 
@@ -76,9 +77,17 @@ class ViewerSession:
         """The current scene and animation as one self-contained HTML page."""
         return self._vis.static_html()
 
-    def open(self) -> None:
-        """Open the viewer in the user's web browser."""
-        webbrowser.open(self.url, new=2)
+    def open(self) -> bool:
+        """Open the viewer in the user's web browser; ``False`` if there is none (no display
+        on Linux, or no browser registered): then open :attr:`url` yourself."""
+        if sys.platform.startswith("linux") and not (
+            os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+        ):
+            return False
+        try:
+            return bool(webbrowser.open(self.url, new=2))
+        except webbrowser.Error:
+            return False
 
     def close(self) -> None:
         """Stop the meshcat server if this session started it; close the socket."""
