@@ -6,8 +6,10 @@ sample ``x_i`` within the influence radius ``ρ_j = r_j + margin + clearance`` o
 Here the support points are the only handles, so the displacement field is projected onto
 them: ``δY = argmin ‖W_F δY_F − v‖² + ε‖δY_F‖²`` (``W`` the linear support-point map of the
 reconstruction, ``F`` the free support points), and the path is re-deformed. This repeats
-until no sample is inside any influence ball; if the *arm* (not only the tool) still comes
-within the margin of a ball, the clearance grows by half its initial value and the rounds
+until no sample is inside any influence ball. Where another link (not the tool) still comes
+too close to a ball, :func:`arm_repulsion_field` moves the tool so that, through the IK
+sensitivity, the closest link point leaves the ball. If the arm
+still comes within the margin, the clearance grows by half its initial value and the rounds
 go on (the first round uses the initial clearance). Waypoints never move.
 """
 
@@ -15,10 +17,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from wamopt.errors import InfeasibleError
+from wamopt.errors import InfeasibleError, RobotError, SolverError
 from wamopt.optimize.problem import Evaluation, Problem
+from wamopt.robot import TrackingResult, path_sensitivity
 
-__all__ = ["collision_free_start", "repulsion_field"]
+__all__ = ["arm_repulsion_field", "collision_free_start", "repulsion_field"]
 
 
 def repulsion_field(problem: Problem, X: np.ndarray, rho: np.ndarray) -> np.ndarray:
@@ -40,6 +43,39 @@ def repulsion_field(problem: Problem, X: np.ndarray, rho: np.ndarray) -> np.ndar
     return np.einsum("nk,nkc->nc", push, U)
 
 
+def arm_repulsion_field(
+    problem: Problem, tracking: TrackingResult, target: float
+) -> np.ndarray | None:
+    """Tool displacements ``v (n, 3)`` [m] that move the arm out of the balls.
+
+    For each sample ``i`` and ball ``j`` with arm distance ``d_ij < target``: with the
+    distance gradient ``∂d_ij/∂q`` (:meth:`Problem.distance_gradients`) and the IK sensitivity
+    ``A_i = ∂q_i/∂x_i`` (:func:`wamopt.robot.path_sensitivity`), the distance changes by
+    ``γᵀ dx`` with ``γ = A_iᵀ ∂d_ij/∂q``, so ``dx = (target − d_ij) γ/‖γ‖²`` (the smallest
+    tool move that lifts the distance to the target to first order, capped at 5 cm).
+    Returns ``None`` if the sensitivity does not exist (tracking failed).
+    """
+    if not tracking.success or (tracking.converged is not None and not tracking.converged.all()):
+        return None
+    Q = tracking.q
+    pairs = np.argwhere(target > problem.arm_distances(Q))
+    v = np.zeros((Q.shape[0], 3))
+    if pairs.size == 0:
+        return v
+    try:
+        A = path_sensitivity(problem.robot, tracking).A  # (n, dof, 3)
+    except (RobotError, SolverError):
+        return None
+    for (i, _), (d, gq) in zip(pairs, problem.distance_gradients(Q, pairs), strict=True):
+        gamma = A[i].T @ gq
+        g2 = float(gamma @ gamma)
+        if g2 < 1e-12:
+            continue
+        dx = (target - d) * gamma / g2
+        v[i] += dx * min(1.0, 0.05 / max(float(np.linalg.norm(dx)), 1e-12))
+    return v
+
+
 def collision_free_start(
     problem: Problem, *, clearance: float = 0.05, rounds: int = 12, inner: int = 30
 ) -> tuple[Evaluation, int]:
@@ -53,8 +89,9 @@ def collision_free_start(
     Raises
     ------
     InfeasibleError
-        ``"untrackable_path"`` if the IK cannot follow a path on the way, or
-        ``"no_collision_free_path"`` after ``rounds`` rounds.
+        ``"untrackable_path"`` if the IK cannot follow the demonstrated path, or
+        ``"no_collision_free_path"`` if the repulsion makes the path unreachable or the arm
+        still collides after ``rounds`` rounds.
     """
     Y = problem.Y0.copy()
     Wf = problem.W[:, problem.free].toarray()
@@ -68,10 +105,15 @@ def collision_free_start(
         ev = problem.evaluate(Y, gradient=True)
         if not ev.ok:
             f = ev.tracking.failures
-            where = f"; {f[0]}" if f else " (a sample did not converge)"
+            where = f"{f[0]}" if f else "a sample did not converge"
+            if r == 0:
+                raise InfeasibleError(
+                    "untrackable_path", f"the IK cannot follow the demonstrated path ({where})"
+                )
             raise InfeasibleError(
-                "untrackable_path",
-                f"the IK cannot follow the path (initialisation round {r}){where}",
+                "no_collision_free_path",
+                "no collision-free path found: moving the path away from the obstacles made it "
+                f"unreachable for the arm (repulsion round {r}; {where})",
             )
         if ev.min_distance > problem.required_distance:
             return ev, r
@@ -83,9 +125,16 @@ def collision_free_start(
             v = repulsion_field(problem, X, rho)
             if np.abs(v).max() < 1e-5:
                 break
-            rhs = Wf.T @ v
-            dY = np.linalg.solve(chol.T, np.linalg.solve(chol, rhs))
-            Y[problem.free] += dY
+            Y[problem.free] += np.linalg.solve(chol.T, np.linalg.solve(chol, Wf.T @ v))
+            X = problem.path(Y)
+        # the tool is clear; push the samples where another link still hits a ball
+        target = problem.required_distance + 0.1 * clearance
+        for _ in range(inner):
+            tr = problem.track(X)
+            v = arm_repulsion_field(problem, tr, target)
+            if v is None or np.abs(v).max() < 1e-5:
+                break
+            Y[problem.free] += np.linalg.solve(chol.T, np.linalg.solve(chol, Wf.T @ v))
             X = problem.path(Y)
         if r > 0:
             clearance += step

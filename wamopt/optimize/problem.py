@@ -9,17 +9,23 @@ Lower level, for given ``Y``:
 1. ``X = deform(Y)``: the multiresolution deformation (§3.3–3.5) with every support point
    a hard constraint, so ``P̂ = Y`` and ``X`` is the reconstruction (§3.5);
 2. ``Q = track(X)``: damped IK (:func:`wamopt.robot.track_path`);
-3. ``f(Y) = c_τ(Q) + φ(X)``: the joint-velocity cost of Eq. (19) plus an end-effector
-   clearance penalty ``φ(X) = κ Σ_i Σ_j max(0, ρ_j − ‖x_i − c_j‖)²`` with
-   ``ρ_j = r_j + margin + clearance`` (keeps the gradient from driving the tool into a ball;
-   whole-arm safety is enforced by the line search, see :mod:`wamopt.optimize.descent`).
+3. ``f(Y) = c_τ(Q) + φ(X) + ψ(Q)``: the joint-velocity cost of Eq. (19) plus two
+   collision penalties that keep the gradient from driving the arm into a ball: the tool's
+   ``φ(X) = κ Σ_i Σ_j max(0, ρ_j − ‖x_i − c_j‖)²`` with ``ρ_j = r_j + margin + clearance``,
+   and the whole arm's ``ψ(Q) = κ Σ_i Σ_j max(0, margin + arm_clearance − d_ij(q_i))²`` with
+   ``d_ij`` the arm–ball signed distance. Safety itself (distance > margin at every sample)
+   is enforced by the line search, see :mod:`wamopt.optimize.descent`.
 
 Deviation: ``E′(Y) = E2(P', Y)`` — Eq. (8) on the downsampled trajectory.
 
-Gradient (analytic, no finite differences): ``∂f/∂X = Sᵀ ∂c_τ/∂Q + ∂φ/∂X`` where the
-tracking sensitivity ``S = ∂Q/∂X`` (implicit function theorem on the IK's KKT system,
-:func:`wamopt.robot.joint_velocity_cost_path_gradient`, exact) is applied by an adjoint
-recursion, then ``∂f/∂Y ≈ Wᵀ ∂f/∂X`` with ``W = MultiresPlan.support_weights()``:
+Gradient (analytic, no finite differences): ``∂f/∂X = Sᵀ (∂c_τ/∂Q + ∂ψ/∂Q) + ∂φ/∂X``
+where the tracking sensitivity ``S = ∂Q/∂X`` (implicit function theorem on the IK's KKT
+system, :func:`wamopt.robot.path_sensitivity`, exact) is applied by an adjoint recursion;
+``∂d_ij/∂q = uᵀ J_p(q)`` with ``p`` the closest link point (python-fcl nearest points),
+``u`` the unit vector from the ball's centre to ``p`` and ``J_p`` the link's point Jacobian
+(exact where the closest point is unique: a rigid motion changes a convex body's distance
+to a sphere by the normal velocity of its closest point). Then ``∂f/∂Y ≈ Wᵀ ∂f/∂X`` with
+``W = MultiresPlan.support_weights()``:
 the reconstruction is exactly linear in ``P̂`` for fixed rotations ``R̂`` (and stretch ŝ,
 tangents T̂). **Neglected**: how ``R̂, ŝ, T̂`` depend on ``Y``. The tests check the exact
 parts to 1e-5 and the cosine of the full gradient with finite differences (≥ 0.9).
@@ -43,7 +49,8 @@ from wamopt.robot import (
     Sphere,
     TrackingResult,
     joint_velocity_cost,
-    joint_velocity_cost_path_gradient,
+    joint_velocity_cost_and_gradient,
+    path_sensitivity,
     track_path,
 )
 
@@ -67,7 +74,7 @@ class Evaluation:
     c_tau : float
         Eq. (19) [rad²/s²] (``inf`` if not ``ok``).
     penalty : float
-        The clearance penalty φ(X).
+        The collision penalties φ(X) + ψ(Q).
     value : float
         ``c_tau + penalty``.
     min_distance : float
@@ -119,7 +126,11 @@ class Problem:
     penalty_weight : float
         κ of the clearance penalty.
     clearance : float
-        End-effector clearance beyond ``margin`` the penalty aims for [m].
+        End-effector clearance beyond ``margin`` below which φ acts [m].
+    arm_clearance : float
+        Arm clearance beyond ``margin`` below which ψ acts [m]; 0 switches ψ off at every
+        feasible point (it then acts only below the margin, where the line search never
+        goes).
     backend : str
         Collision backend used in the loop ("auto": the fast closed form where possible).
     """
@@ -140,6 +151,7 @@ class Problem:
         q0: Any = None,
         penalty_weight: float = 1e3,
         clearance: float = 0.08,
+        arm_clearance: float = 0.0,
         backend: str = "auto",
     ) -> None:
         self.robot = robot
@@ -184,11 +196,13 @@ class Problem:
         self.penalty_weight = float(penalty_weight)
         self.clearance = float(clearance)
         self.rho = self.radii + self.margin + self.clearance
+        self.arm_activation = self.margin + float(arm_clearance)
         self.ik_options = ik_options or IKOptions()
         self.q0 = robot.q_home if q0 is None else robot.check_configuration(q0, "robot.q0")
         self.checker = (
             CollisionChecker(robot, self.obstacles, backend=backend) if self.obstacles else None
         )
+        self._fcl = None  # python-fcl objects for nearest points, built on first use
 
     # --- the lower level ----------------------------------------------------------------------
 
@@ -204,11 +218,73 @@ class Problem:
         """IK of the path ``X`` from ``q0``."""
         return track_path(self.robot, X, self.times, q0=self.q0, options=self.ik_options)
 
-    def arm_distance(self, Q: np.ndarray) -> float:
-        """Minimum arm–obstacle signed distance over a joint trajectory [m]."""
+    def arm_distances(self, Q: np.ndarray) -> np.ndarray:
+        """Arm–ball signed distances ``(n, k)`` [m] (minimum over links) of a trajectory."""
         if self.checker is None:
-            return float("inf")
-        return float(self.checker.min_distance(Q).min())
+            return np.full((Q.shape[0], 0), np.inf)
+        return self.checker.distances(Q).distance
+
+    def arm_penalty(self, D: np.ndarray) -> float:
+        """ψ for the arm–ball distances ``D (n, k)``."""
+        gap = np.maximum(self.arm_activation - D, 0.0)
+        return self.penalty_weight * float(np.sum(gap * gap))
+
+    def distance_gradients(
+        self, Q: np.ndarray, pairs: np.ndarray
+    ) -> list[tuple[float, np.ndarray]]:
+        """``(d_ij, ∂d_ij/∂q_i (dof,))`` for sample–ball pairs ``(i, j)`` (module docstring;
+        python-fcl nearest points and Pinocchio joint Jacobians)."""
+        import fcl
+        import pinocchio as pin
+
+        if self._fcl is None:
+            fc = CollisionChecker(self.robot, self.obstacles, backend="fcl")
+            gm = self.robot.collision_model
+            joints = [
+                gm.geometryObjects[gm.getGeometryId(g)].parentJoint for g in fc.geometry_names
+            ]
+            balls = [
+                fcl.CollisionObject(
+                    fcl.Sphere(o.radius), fcl.Transform(np.eye(3), np.array(o.center))
+                )
+                for o in self.obstacles
+            ]
+            self._fcl = (fc, joints, balls, self.robot.model.createData())
+        fc, joints, balls, data = self._fcl
+        model = self.robot.model
+        out = []
+        for i, j in pairs:
+            best = None
+            for obj, jid in zip(fc.fcl_link_objects(Q[i]), joints, strict=True):
+                req = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
+                res = fcl.DistanceResult()
+                d = fcl.distance(obj, balls[j], req, res)
+                if best is None or d < best[0]:
+                    best = (
+                        d,
+                        np.array(res.nearest_points[0]),
+                        np.array(res.nearest_points[1]),
+                        jid,
+                    )
+            d, p, p_ball, jid = best
+            u = p - self.centers[j]
+            if np.linalg.norm(u) < 1e-9:  # the centre lies on the link's surface
+                u = p - p_ball
+            u = u / max(np.linalg.norm(u), 1e-12)
+            pin.computeJointJacobians(model, data, Q[i])
+            J = pin.getJointJacobian(model, data, jid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+            r = p - data.oMi[jid].translation
+            Jp = J[:3] - np.cross(r[None, :], J[3:].T).T  # v(p) = v_o + ω × r
+            out.append((float(d), Jp.T @ u))
+        return out
+
+    def arm_penalty_gradient(self, Q: np.ndarray, D: np.ndarray) -> np.ndarray:
+        """``∂ψ/∂Q (n, dof)``."""
+        g = np.zeros_like(Q)
+        pairs = np.argwhere(self.arm_activation > D)
+        for (i, _), (d, gd) in zip(pairs, self.distance_gradients(Q, pairs), strict=True):
+            g[i] -= 2.0 * self.penalty_weight * max(self.arm_activation - d, 0.0) * gd
+        return g
 
     def penalty(self, X: np.ndarray, gradient: bool = False) -> tuple[float, np.ndarray | None]:
         """The clearance penalty φ(X) and, optionally, ``∂φ/∂X (n, 3)``."""
@@ -230,7 +306,8 @@ class Problem:
         tr = self.track(X)
         ok = tr.success and (tr.converged is None or bool(tr.converged.all()))
         c_tau = joint_velocity_cost(tr.q, self.times) if ok else float("inf")
-        pen = self.penalty(X)[0] if ok else float("inf")
+        D = self.arm_distances(tr.q)
+        pen = self.penalty(X)[0] + self.arm_penalty(D) if ok else float("inf")
         ev = Evaluation(
             Y=Y,
             X=X,
@@ -239,7 +316,7 @@ class Problem:
             c_tau=float(c_tau),
             penalty=pen,
             value=float(c_tau) + pen,
-            min_distance=self.arm_distance(tr.q),
+            min_distance=float(D.min()) if D.size else float("inf"),
             e_prime=self.e_prime(Y),
         )
         return self.with_gradient(ev) if gradient else ev
@@ -250,19 +327,24 @@ class Problem:
         becomes False if the tracking sensitivity does not exist (singular KKT system)."""
         if not ev.ok:
             return ev
+        tr = ev.tracking
         try:
-            _, gX = joint_velocity_cost_path_gradient(self.robot, ev.tracking)
+            sens = path_sensitivity(self.robot, tr)
         except (RobotError, SolverError):
             return dataclasses.replace(ev, ok=False, value=float("inf"))
-        grad = self.W.T @ (gX + self.penalty(ev.X, gradient=True)[1])
+        _, gQ = joint_velocity_cost_and_gradient(tr.q, self.times)
+        if self.obstacles and self.penalty_weight:
+            gQ = gQ + self.arm_penalty_gradient(tr.q, self.arm_distances(tr.q))
+        grad = self.W.T @ (sens.vjp(gQ) + self.penalty(ev.X, gradient=True)[1])
         grad[self.fixed] = 0.0
         return dataclasses.replace(ev, grad=grad)
 
     def value(self, Y: np.ndarray) -> float:
-        """``f(Y) = c_τ + φ`` (no gradient, no collision check): for finite differences."""
+        """``f(Y) = c_τ + φ + ψ`` (no gradient): for finite differences."""
         X = self.path(Y)
         tr = self.track(X)
-        return joint_velocity_cost(tr.q, self.times) + self.penalty(X)[0]
+        pen = self.penalty(X)[0] + self.arm_penalty(self.arm_distances(tr.q))
+        return joint_velocity_cost(tr.q, self.times) + pen
 
 
 def finite_difference_gradient(problem: Problem, Y: np.ndarray, h: float = 1e-6) -> np.ndarray:

@@ -234,13 +234,22 @@ class OptimizerConfig(_Section):
     )
     min_step: float = _opt(1e-7, "float", "stop when the step is below this [m]", lo=0.0)
     penalty_weight: float = _opt(
-        1e3, "float", "weight of the end-effector clearance penalty [rad^2/s^2/m^2]", lo=0.0
+        1e3, "float", "weight of the tool and arm clearance penalties [rad^2/s^2/m^2]", lo=0.0
     )
     clearance: float = _opt(
         0.08,
         "float",
         "end-effector clearance from a ball's surface (beyond the safety margin) below "
         "which the penalty acts [m]",
+        lo=0.0,
+        hi=10.0,
+    )
+    arm_clearance: float = _opt(
+        0.0,
+        "float",
+        "arm-ball distance beyond the safety margin below which the arm penalty acts [m]; "
+        "0 = off (the line search alone keeps the margin; the penalty's python-fcl "
+        "nearest-point queries cost time)",
         lo=0.0,
         hi=10.0,
     )

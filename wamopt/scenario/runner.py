@@ -156,6 +156,7 @@ def prepare(cfg: ScenarioConfig) -> Setup:
         q0=q0,
         penalty_weight=o.penalty_weight,
         clearance=o.clearance,
+        arm_clearance=o.arm_clearance,
     )
     return Setup(robot, problem, times, P_world, wps, obstacles_world, spheres, ik, to_base,
                  to_world)  # fmt: skip
