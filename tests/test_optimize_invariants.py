@@ -92,3 +92,19 @@ def test_unescapable_obstacle_is_infeasible(robot):
     with pytest.raises(InfeasibleError) as e:
         collision_free_start(pb, rounds=3)
     assert e.value.reason in ("no_collision_free_path", "untrackable_path")
+
+
+def test_forearm_collision_is_resolved(robot):
+    """A ball above the path's middle hits the forearm, not the tool: pushing the tool
+    radially away from the ball cannot help; the arm repulsion (IK sensitivity of the
+    closest link point) does."""
+    ball = Sphere((0.55, 0.0, 0.62), 0.06)
+    pb = _problem(robot, obstacles=(ball,))
+    demo = pb.evaluate(pb.Y0)
+    assert demo.min_distance < 0
+    tool_gap = np.min(np.linalg.norm(demo.X - ball.center, axis=1)) - ball.radius
+    assert tool_gap > pb.margin + 0.05  # the tool point (and its 5 cm link radius) is clear
+    start, rounds = collision_free_start(pb, clearance=0.06)
+    assert rounds >= 1
+    fcl_check = CollisionChecker(robot, [ball], backend="fcl")
+    assert fcl_check.is_collision_free(start.tracking.q, margin=pb.margin)
