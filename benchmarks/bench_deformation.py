@@ -62,23 +62,31 @@ def interleaved(fns: dict, budget_s: float, max_repeats: int) -> dict:
 
 
 _MEM_PROBE = """
-import resource, sys
+import sys
 import numpy as np
 sys.path.insert(0, {here!r})
 from bench_deformation import problem
 from wamopt import arap, lte, multires
+
+def status(key):
+    for line in open("/proc/self/status"):
+        if line.startswith(key):
+            return int(line.split()[1]) * 1024
+
 fn = {{"lte": lte, "multires": multires, "arap": arap}}[{method!r}]
 fn(*problem(1000))  # compile before measuring
 P, idx, pos = problem({n})
-before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+with open("/proc/self/clear_refs", "w") as fh:
+    fh.write("5")  # reset the peak-RSS counter (VmHWM) to the current RSS
+before = status("VmRSS:")
 X = fn(P, idx, pos)
-after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-print((after - before) * 1024)
+print(status("VmHWM:") - before)
 """
 
 
 def peak_memory_bytes(method: str, n: int) -> int:
-    """Peak resident-memory growth [B] of one call, measured in a fresh interpreter."""
+    """Peak resident-memory growth [B] of one call, measured in a fresh interpreter (Linux:
+    the peak counter is reset right before the call, so import/JIT peaks do not mask it)."""
     import subprocess
 
     code = _MEM_PROBE.format(here=str(Path(__file__).parent), method=method, n=n)
@@ -170,8 +178,7 @@ def main() -> int:
     print("\n".join(lines[-4:]), flush=True)
 
     # Memory: peak RSS growth of one call; linear in n means constant bytes per sample.
-    # (sizes large enough that the arrays, not the JIT compiler, set the peak)
-    mem_sizes = [1_000_000, 3_000_000] if not args.quick else [1_000_000, 2_000_000]
+    mem_sizes = [100_000, 1_000_000] if not args.quick else [100_000, 300_000]
     lines += ["", "peak memory growth of one call [bytes per sample] (fresh process each):"]
     for method in ("lte", "multires", "arap"):
         per = [peak_memory_bytes(method, n) / n for n in mem_sizes]

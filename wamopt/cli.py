@@ -57,6 +57,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
     print()
     print(format_summary(run.result))
     print(f"results written to {out}/")
+    if args.view:
+        from wamopt.viz.cli import show_result
+
+        show_result(out)
     return 0
 
 
@@ -102,7 +106,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument("--no-plot", action="store_true", help="skip the PNG plot")
     run.add_argument("--quiet", action="store_true", help="no per-iteration progress")
+    run.add_argument(
+        "--view", action="store_true", help="show the result in the meshcat viewer when it ends"
+    )
     run.set_defaults(func=_cmd_run)
+    from wamopt.viz.cli import add_view_parser  # lazy: loads neither meshcat nor Pinocchio
+
+    add_view_parser(sub)
     return parser
 
 

@@ -30,6 +30,9 @@ from wamopt.scenario.path import demonstrated_path
 
 __all__ = ["ScenarioRun", "Setup", "format_summary", "prepare", "run_scenario", "write_results"]
 
+#: Layout version of ``result.json`` (readers check it).
+RESULT_FORMAT = "wamopt-result/1"
+
 
 def _rpy_matrix(rpy: tuple[float, float, float]) -> np.ndarray:
     r, p, y = rpy
@@ -268,6 +271,8 @@ def run_scenario(
 
     X_init_world = to_world(start.X)
     result = {
+        # Versioned so that readers (wamopt.viz) can reject files of another layout.
+        "format": RESULT_FORMAT,
         "scenario": cfg.name,
         "description": cfg.description,
         "robot": robot.name,
