@@ -8,7 +8,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from wamopt.scenario import parse_scenario, run_scenario
-from wamopt.scenario.runner import _rpy_matrix
+from wamopt.so3 import rpy_matrix
 
 BASE = {
     "path": {"samples": 60, "start": [0.55, -0.35, 0.45], "end": [0.55, 0.35, 0.45]},
@@ -25,13 +25,13 @@ def _moved(p, R, t):
 def test_rpy_is_the_urdf_convention():
     # URDF roll-pitch-yaw: fixed axes x, y, z, i.e. R = Rz(yaw) Ry(pitch) Rx(roll)
     rpy = (0.1, -0.2, 0.3)
-    assert np.allclose(_rpy_matrix(rpy), Rotation.from_euler("xyz", rpy).as_matrix())
+    assert np.allclose(rpy_matrix(rpy), Rotation.from_euler("xyz", rpy).as_matrix())
 
 
 @pytest.mark.parametrize("rpy", [(0.0, 0.0, 0.0), (0.0, 0.0, 0.7), (0.2, -0.1, 0.4)])
 def test_base_pose_invariance(rpy):
     ref = run_scenario(parse_scenario(BASE, name="ref")).result
-    R, t = _rpy_matrix(rpy), np.array([1.0, -2.0, 0.3])
+    R, t = rpy_matrix(rpy), np.array([1.0, -2.0, 0.3])
     moved = {
         "robot": {"base_position": t.tolist(), "base_rpy": list(rpy)},
         "path": {

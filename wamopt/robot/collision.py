@@ -596,6 +596,27 @@ def _sphere_signed_distance(kind, par, R, p, c, r):
     return math.sqrt(ax * ax + ay * ay + az * az) + min(max(qx, max(qy, qz)), 0.0) - r
 
 
+@njit(cache=True, inline="always")
+def _place_geometry(R_f, p_f, c, gR, gp, R_out, p_out):
+    """World pose of a geometry fixed in chain frame ``c`` (``c < 0``: the world) at local
+    pose ``(gR, gp)``: ``R_out = R_f[c] gR``, ``p_out = p_f[c] + R_f[c] gp``."""
+    for a in range(3):
+        if c < 0:
+            p_out[a] = gp[a]
+            for b in range(3):
+                R_out[a, b] = gR[a, b]
+        else:
+            s = p_f[c, a]
+            for t in range(3):
+                s += R_f[c, a, t] * gp[t]
+            p_out[a] = s
+            for b in range(3):
+                s = 0.0
+                for t in range(3):
+                    s += R_f[c, a, t] * gR[t, b]
+                R_out[a, b] = s
+
+
 @njit(cache=True)
 def _geometry_poses_kernel(Q, Rj, pj, axis, kind, qi, Re, pe, g_chain, g_R, g_p, R_out, p_out):
     """World poses ``R_out (n, G, 3, 3)``, ``p_out (n, G, 3)`` of the collision geometries."""
@@ -606,22 +627,7 @@ def _geometry_poses_kernel(Q, Rj, pj, axis, kind, qi, Re, pe, g_chain, g_R, g_p,
     for i in range(Q.shape[0]):
         K.chain_frames(Q[i], Rj, pj, axis, kind, qi, Re, pe, R_f, p_f)
         for g in range(G):
-            c = g_chain[g]
-            for a in range(3):
-                if c < 0:
-                    p_out[i, g, a] = g_p[g, a]
-                    for b in range(3):
-                        R_out[i, g, a, b] = g_R[g, a, b]
-                else:
-                    s = p_f[c, a]
-                    for t in range(3):
-                        s += R_f[c, a, t] * g_p[g, t]
-                    p_out[i, g, a] = s
-                    for b in range(3):
-                        s = 0.0
-                        for t in range(3):
-                            s += R_f[c, a, t] * g_R[g, t, b]
-                        R_out[i, g, a, b] = s
+            _place_geometry(R_f, p_f, g_chain[g], g_R[g], g_p[g], R_out[i, g], p_out[i, g])
 
 
 @njit(cache=True)
@@ -639,22 +645,7 @@ def _closed_form_kernel(
     for i in range(Q.shape[0]):
         K.chain_frames(Q[i], Rj, pj, axis, kind, qi, Re, pe, R_f, p_f)
         for g in range(G):
-            c = g_chain[g]
-            for a in range(3):
-                if c < 0:
-                    pw[a] = g_p[g, a]
-                    for b in range(3):
-                        Rw[a, b] = g_R[g, a, b]
-                else:
-                    s = p_f[c, a]
-                    for t in range(3):
-                        s += R_f[c, a, t] * g_p[g, t]
-                    pw[a] = s
-                    for b in range(3):
-                        s = 0.0
-                        for t in range(3):
-                            s += R_f[c, a, t] * g_R[g, t, b]
-                        Rw[a, b] = s
+            _place_geometry(R_f, p_f, g_chain[g], g_R[g], g_p[g], Rw, pw)
             for j in range(m):
                 out[i, g, j] = _sphere_signed_distance(
                     g_kind[g], g_par[g], Rw, pw, centers[j], radii[j]

@@ -27,20 +27,12 @@ from wamopt.errors import InfeasibleError, InputError
 from wamopt.io import write_csv, write_json
 from wamopt.scenario.config import ScenarioConfig
 from wamopt.scenario.path import demonstrated_path
+from wamopt.so3 import rpy_matrix
 
 __all__ = ["ScenarioRun", "Setup", "format_summary", "prepare", "run_scenario", "write_results"]
 
 #: Layout version of ``result.json`` (readers check it).
 RESULT_FORMAT = "wamopt-result/1"
-
-
-def _rpy_matrix(rpy: tuple[float, float, float]) -> np.ndarray:
-    r, p, y = rpy
-    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
-    Rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
-    Ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
-    Rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
-    return Rz @ Ry @ Rx
 
 
 def load_robot(cfg: ScenarioConfig):
@@ -97,7 +89,7 @@ def prepare(cfg: ScenarioConfig) -> Setup:
     robot = load_robot(cfg)
     times, P_world = demonstrated_path(cfg)
     n = times.size
-    R_base = _rpy_matrix(cfg.robot.base_rpy)
+    R_base = rpy_matrix(cfg.robot.base_rpy)
     p_base = np.array(cfg.robot.base_position)
 
     def to_base(X: np.ndarray) -> np.ndarray:

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from wamopt.errors import InputError
+from wamopt.so3 import rpy_matrix
 
 __all__ = [
     "RESULT_FILE",
@@ -280,7 +281,7 @@ def parse_result(doc: Any, source: str | os.PathLike[str] = RESULT_FILE) -> Resu
     if "base_position" in doc:
         base[:3, 3] = array("base_position", (3,))
     if "base_rpy" in doc:
-        base[:3, :3] = _rpy_matrix(array("base_rpy", (3,)))
+        base[:3, :3] = rpy_matrix(array("base_rpy", (3,)))
 
     path_start = q_start = None
     if "path_collision_free_start" in doc and "q_collision_free_start" in doc:
@@ -309,16 +310,6 @@ def parse_result(doc: Any, source: str | os.PathLike[str] = RESULT_FILE) -> Resu
         q_start=q_start,
         metrics=metrics,
     )
-
-
-def _rpy_matrix(rpy: np.ndarray) -> np.ndarray:
-    """``R = Rz(yaw) Ry(pitch) Rx(roll)`` for ``rpy = (roll, pitch, yaw)`` [rad] (URDF)."""
-    r, p, y = rpy
-    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
-    Rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
-    Ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
-    Rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
-    return Rz @ Ry @ Rx
 
 
 def _shape_text(shape: tuple[int | None, ...]) -> str:
