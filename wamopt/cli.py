@@ -1,8 +1,8 @@
 """The ``wamopt`` command line.
 
 Errors end the command with one clear line on stderr, never a traceback: exit status 2 for
-bad input (missing file, TOML syntax, unknown key, bad value), 1 when a scenario is
-infeasible or the optimiser fails.
+bad input (missing file, TOML syntax, unknown key, bad value, unreachable Dask scheduler),
+1 when a scenario is infeasible or the optimiser fails.
 """
 
 from __future__ import annotations
@@ -64,6 +64,44 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from wamopt.sweep import load_sweep, run_sweep
+
+    specs = [load_sweep(f) for f in args.sweep]  # validate every file before running any
+    for spec in specs:
+        if args.out is None:
+            out = Path("results/sweeps") / spec.name
+        else:
+            out = Path(args.out) / spec.name if len(specs) > 1 else Path(args.out)
+        res = run_sweep(
+            spec,
+            out,
+            resume=args.resume,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            scheduler_timeout=args.scheduler_timeout,
+            progress=not args.quiet,
+        )
+        print(
+            f"sweep {spec.name}: {res.total} points, {res.ran} run, {res.skipped} already "
+            f"recorded, {res.failed} failed; report: {out / 'report.html'}",
+            flush=True,
+        )
+    return 0
+
+
+def _workers(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {value}")
+    return value
+
+
 def _positive_int(text: str) -> int:
     try:
         value = int(text)
@@ -110,6 +148,36 @@ def build_parser() -> argparse.ArgumentParser:
         "--view", action="store_true", help="show the result in the meshcat viewer when it ends"
     )
     run.set_defaults(func=_cmd_run)
+    sweep = sub.add_parser(
+        "sweep",
+        help="run a parameter sweep (records per point, resume, process pool or Dask, report)",
+    )
+    sweep.add_argument(
+        "sweep", nargs="+", help="sweep TOML file(s) (e.g. scenarios/sweeps/fig4_timing.toml)"
+    )
+    sweep.add_argument(
+        "--out",
+        default=None,
+        help="output folder (default: results/sweeps/<name>; with several files OUT/<name>)",
+    )
+    sweep.add_argument(
+        "--resume", action="store_true", help="keep existing records, run only missing points"
+    )
+    sweep.add_argument(
+        "--scheduler", metavar="ADDRESS", help="run on a Dask scheduler (tcp://HOST:PORT)"
+    )
+    sweep.add_argument(
+        "--workers", type=_workers, default=None, help="local processes (default: all cores)"
+    )
+    sweep.add_argument(
+        "--scheduler-timeout",
+        type=float,
+        default=10.0,
+        metavar="S",
+        help="seconds to wait for the Dask scheduler (default: %(default)s)",
+    )
+    sweep.add_argument("--quiet", action="store_true", help="no progress bar")
+    sweep.set_defaults(func=_cmd_sweep)
     from wamopt.viz.cli import add_view_parser  # lazy: loads neither meshcat nor Pinocchio
 
     add_view_parser(sub)

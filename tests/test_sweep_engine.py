@@ -1,0 +1,190 @@
+"""Running sweeps: one atomic record per point, failures recorded, resume after SIGKILL, the
+local process pool and the ``wamopt sweep`` command line."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from wamopt.cli import main
+from wamopt.sweep import SweepStateError, load_records, parse_sweep, run_sweep
+
+ROOT = Path(__file__).resolve().parents[1]
+BASE = str(ROOT / "scenarios" / "wam4_ball.toml")
+
+
+def _deformation_spec(**grid):
+    return parse_sweep(
+        {"kind": "deformation", "fixed": {"inner": 1}, "grid": grid or {"n": [40, 60]}},
+        name="tiny",
+    )
+
+
+def _write(path: Path, text: str) -> Path:
+    path.write_text(text)
+    return path
+
+
+def test_records_hold_parameters_results_and_are_named_by_point_id(tmp_path):
+    spec = _deformation_spec(method=["lte", "multires"], n=[40, 80])
+    seen = []
+    res = run_sweep(spec, tmp_path, workers=1, progress=False, on_record=seen.append)
+    assert (res.total, res.ran, res.skipped, res.failed) == (4, 4, 0, 0)
+    records = load_records(tmp_path)
+    assert set(records) == {p.id for p in spec.points}
+    assert len(seen) == 4
+    for p in spec.points:
+        rec = records[p.id]
+        assert rec["params"] == p.params and rec["status"] == "ok" and rec["error"] is None
+        r = rec["result"]
+        assert r["time_median_s"] > 0
+        assert r["constraint_error_m"] < 1e-9  # hard constraints are met
+        assert all(r[m] >= 0 for m in ("E1", "E2", "E3", "E4"))
+        assert ("n_support" in r) == (p.params["method"] == "multires")
+    doc = json.loads((tmp_path / "sweep.json").read_text())
+    assert [q["id"] for q in doc["points"]] == [p.id for p in spec.points]
+    assert not list((tmp_path / "records").glob(".*"))  # no temporary files left
+
+
+def test_a_failed_point_is_recorded_and_the_sweep_goes_on(tmp_path):
+    sweep = _write(
+        tmp_path / "s.toml",
+        f'kind = "scenario"\nbase = "{BASE}"\n[fixed]\n"optimizer.max_iterations" = 2\n'
+        '[grid]\n"optimizer.e_prime_limit" = [1e-6, 0.01]\n',
+    )
+    out = tmp_path / "out"
+    assert main(["sweep", str(sweep), "--out", str(out), "--workers", "2", "--quiet"]) == 0
+    records = sorted(load_records(out).values(), key=lambda r: r["index"])
+    assert [r["status"] for r in records] == ["failed", "ok"]
+    assert records[0]["error"]["type"] == "InfeasibleError"
+    assert records[0]["error"]["reason"] == "e_prime_limit"
+    ok = records[1]["result"]
+    assert ok["e_prime"] <= 0.01 and ok["collision_free"] is True
+    assert ok["iterations"] <= 2
+    assert "path_optimized" not in ok  # summaries only, unless store_paths
+    assert all(r["pid"] != os.getpid() for r in records)  # ran in the process pool
+
+
+def test_existing_records_need_resume_and_resume_runs_only_missing_points(tmp_path):
+    spec = _deformation_spec(n=[40, 50, 60])
+    run_sweep(spec, tmp_path, workers=1, progress=False, report=False)
+    with pytest.raises(SweepStateError, match="3 records"):
+        run_sweep(spec, tmp_path, workers=1, progress=False)
+    victim = spec.points[1]
+    (tmp_path / "records" / f"{victim.id}.json").unlink()
+    before = {k: v["finished_at"] + str(v["seconds"]) for k, v in load_records(tmp_path).items()}
+    ran = []
+    res = run_sweep(spec, tmp_path, resume=True, workers=1, progress=False, on_record=ran.append)
+    assert (res.ran, res.skipped) == (1, 2)
+    assert [r["id"] for r in ran] == [victim.id]
+    after = load_records(tmp_path)
+    assert set(after) == {p.id for p in spec.points}
+    assert all(after[k]["finished_at"] + str(after[k]["seconds"]) == v for k, v in before.items())
+
+
+def test_resume_refuses_the_folder_of_another_sweep(tmp_path):
+    run_sweep(_deformation_spec(), tmp_path, workers=1, progress=False, report=False)
+    other = parse_sweep({"kind": "deformation", "grid": {"n": [40]}}, name="other")
+    with pytest.raises(SweepStateError, match="tiny"):
+        run_sweep(other, tmp_path, resume=True, workers=1, progress=False)
+
+
+SLOW_SWEEP = """
+name = "slow"
+kind = "deformation"
+[fixed]
+method = "arap"
+n = 20000
+inner = 12
+[grid]
+angle_deg = [10, 20, 30, 40, 50, 60, 70, 80]
+"""
+
+
+def test_a_sweep_killed_by_sigkill_resumes_to_exactly_one_record_per_point(tmp_path):
+    sweep = _write(tmp_path / "slow.toml", SLOW_SWEEP)
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "wamopt.cli", "sweep", str(sweep), "--out", str(out)]
+    proc = subprocess.Popen(
+        [*cmd, "--workers", "2", "--quiet"],
+        cwd=ROOT,
+        start_new_session=True,  # its own process group: the pool workers die with it
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+    )
+    records_dir = out / "records"
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and proc.poll() is None:
+            if records_dir.is_dir() and len(list(records_dir.glob("*.json"))) >= 2:
+                break
+            time.sleep(0.02)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=30)
+    assert proc.returncode == -signal.SIGKILL, proc.stderr.read().decode()
+    before = {f.name: f.read_bytes() for f in records_dir.glob("*.json")}
+    assert 2 <= len(before) < 8, "killed mid-way"
+    done = subprocess.run(
+        [*cmd, "--resume", "--workers", "1", "--quiet"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=180,
+    )
+    assert done.returncode == 0, done.stderr
+    assert f"{8 - len(before)} run, {len(before)} already recorded" in done.stdout
+    doc = json.loads((out / "sweep.json").read_text())
+    files = sorted(f.name for f in records_dir.iterdir())
+    assert files == sorted(f"{p['id']}.json" for p in doc["points"])  # no temp files either
+    for name, content in before.items():  # records from before the kill were not redone
+        assert (records_dir / name).read_bytes() == content
+    angles = sorted(r["params"]["angle_deg"] for r in load_records(out).values())
+    assert angles == [10, 20, 30, 40, 50, 60, 70, 80]
+
+
+def _cli_error(capsys, argv) -> str:
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("wamopt: error: ") and "\n" not in err and "Traceback" not in err
+    return err
+
+
+def test_cli_bad_sweep_files_exit_2_with_one_line(tmp_path, capsys):
+    unknown = _write(
+        tmp_path / "u.toml",
+        f'kind = "scenario"\nbase = "{BASE}"\n[grid]\n"optimizer.e_prime_limt" = [0.1]\n',
+    )
+    err = _cli_error(capsys, ["sweep", str(unknown), "--out", str(tmp_path / "o")])
+    assert "optimizer.e_prime_limt" in err and "did you mean" in err
+    empty = _write(tmp_path / "e.toml", 'kind = "deformation"\n[grid]\nn = []\n')
+    assert "empty grid" in _cli_error(capsys, ["sweep", str(empty)])
+    assert "not found" in _cli_error(capsys, ["sweep", str(tmp_path / "missing.toml")])
+    assert not (tmp_path / "o").exists()  # nothing ran
+
+
+def test_cli_unreachable_scheduler_exits_2(tmp_path, capsys):
+    ok = _write(tmp_path / "ok.toml", 'kind = "deformation"\n[grid]\nn = [40]\n')
+    argv = ["sweep", str(ok), "--out", str(tmp_path / "o"), "--scheduler", "tcp://127.0.0.1:9"]
+    err = _cli_error(capsys, [*argv, "--scheduler-timeout", "1"])
+    assert "--scheduler" in err and "tcp://127.0.0.1:9" in err
+    assert not (tmp_path / "o" / "records").exists()
+
+
+def test_cli_existing_records_without_resume_exit_2(tmp_path, capsys):
+    ok = _write(
+        tmp_path / "ok.toml", 'kind = "deformation"\n[fixed]\ninner = 1\n[grid]\nn = [40]\n'
+    )
+    out = str(tmp_path / "o")
+    assert main(["sweep", str(ok), "--out", out, "--workers", "1", "--quiet"]) == 0
+    capsys.readouterr()
+    assert "--resume" in _cli_error(capsys, ["sweep", str(ok), "--out", out, "--quiet"])
+    assert main(["sweep", str(ok), "--out", out, "--resume", "--quiet"]) == 0
+    assert "0 run, 1 already recorded" in capsys.readouterr().out

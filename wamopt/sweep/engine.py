@@ -1,0 +1,346 @@
+"""Running a sweep: one record per point, resume, a local process pool or Dask, progress.
+
+Output folder layout::
+
+    OUT/sweep.json              the expanded sweep (points, ids, parameters)
+    OUT/records/<id>.json       one record per finished point (ok or failed)
+    OUT/report.md, report.html  written by :mod:`wamopt.sweep.report`
+    OUT/figures/*.png
+
+A record is written atomically (temporary file + ``os.replace``) by the coordinating
+process as soon as its point finishes, and its name is the point's stable id
+(:func:`wamopt.sweep.spec.point_id`). A sweep killed at any moment, even by SIGKILL, holds
+only complete records; ``resume=True`` runs exactly the points without one.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import os
+import sys
+from collections.abc import Callable, Iterator
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from wamopt.errors import InputError, WamoptError
+from wamopt.io import write_json
+from wamopt.sweep.spec import Point, SweepSpec
+from wamopt.sweep.tasks import run_point
+
+__all__ = [
+    "RECORD_FORMAT",
+    "SchedulerError",
+    "SweepOutcome",
+    "SweepStateError",
+    "connect",
+    "load_records",
+    "run_sweep",
+]
+
+#: Layout version of a record file.
+RECORD_FORMAT = "wamopt-sweep-record/1"
+SWEEP_FORMAT = "wamopt-sweep/1"
+
+
+class SchedulerError(InputError):
+    """The Dask scheduler given by ``--scheduler`` cannot be reached."""
+
+
+class SweepStateError(InputError):
+    """The output folder holds records of a sweep, but ``resume`` was not asked for (or it
+    holds another sweep)."""
+
+
+@dataclass(frozen=True)
+class SweepOutcome:
+    """What :func:`run_sweep` did: points in the sweep, run now, skipped (had a record),
+    failed (of those run now and before, per the records), and the output folder."""
+
+    total: int
+    ran: int
+    skipped: int
+    failed: int
+    out: Path
+
+    def __post_init__(self) -> None:
+        if not 0 <= self.ran + self.skipped <= self.total:
+            raise ValueError("ran + skipped must be in [0, total]")
+
+
+def _context(spec: SweepSpec) -> dict[str, Any]:
+    ctx: dict[str, Any] = {"store_paths": spec.store_paths}
+    if spec.kind == "scenario":
+        assert spec.base is not None
+        ctx.update(
+            base_data=spec.base_data, base_dir=str(spec.base.parent), base_name=spec.base.stem
+        )
+    return ctx
+
+
+def _record(spec: SweepSpec, point: Point, body: dict[str, Any]) -> dict[str, Any]:
+    return {
+        "format": RECORD_FORMAT,
+        "sweep": spec.name,
+        "id": point.id,
+        "index": point.index,
+        "kind": point.kind,
+        "params": point.params,
+        **body,
+        "finished_at": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+    }
+
+
+def _sweep_document(spec: SweepSpec) -> dict[str, Any]:
+    return {
+        "format": SWEEP_FORMAT,
+        "name": spec.name,
+        "description": spec.description,
+        "kind": spec.kind,
+        "source": str(spec.source) if spec.source else None,
+        "base": str(spec.base) if spec.base else None,
+        "repeats": spec.repeats,
+        "store_paths": spec.store_paths,
+        "max_workers": spec.max_workers,
+        "figures": list(spec.figures),
+        "varying": list(spec.varying),
+        "points": [{"index": p.index, "id": p.id, "params": p.params} for p in spec.points],
+    }
+
+
+def load_records(out: str | os.PathLike) -> dict[str, dict[str, Any]]:
+    """The records in ``out/records`` by point id (unreadable or foreign files skipped)."""
+    records = {}
+    folder = Path(out) / "records"
+    if not folder.is_dir():
+        return records
+    for f in sorted(folder.glob("*.json")):
+        try:
+            rec = json.loads(f.read_text(encoding="utf-8"))
+        except (OSError, json.JSONDecodeError):  # pragma: no cover - records are atomic
+            continue
+        if isinstance(rec, dict) and rec.get("format") == RECORD_FORMAT and rec["id"] == f.stem:
+            records[f.stem] = rec
+    return records
+
+
+def _prepare_out(spec: SweepSpec, out: Path, resume: bool) -> dict[str, dict[str, Any]]:
+    """Check the output folder against ``spec``; remove stale temporary files (of writes a
+    kill interrupted); return the existing records."""
+    records_dir = out / "records"
+    records = load_records(out)
+    doc_path = out / "sweep.json"
+    if records and not resume:
+        raise SweepStateError(
+            "--out",
+            "an empty or new folder, or --resume",
+            str(out),
+            detail=f"it holds {len(records)} records of a sweep",
+        )
+    if resume and doc_path.is_file():
+        old = json.loads(doc_path.read_text(encoding="utf-8"))
+        if old.get("name") != spec.name or old.get("kind") != spec.kind:
+            raise SweepStateError(
+                "--out",
+                f"the folder of sweep {spec.name!r}",
+                str(out),
+                detail=f"it holds sweep {old.get('name')!r}",
+            )
+    records_dir.mkdir(parents=True, exist_ok=True)
+    for tmp in records_dir.glob(".*.tmp"):
+        tmp.unlink(missing_ok=True)
+    write_json(doc_path, _sweep_document(spec))
+    return records
+
+
+def _local(todo: list[Point], ctx: dict[str, Any], workers: int) -> Iterator[tuple[Point, dict]]:
+    """Run points in a process pool (spawned workers: no forked numba/BLAS threads)."""
+    import multiprocessing as mp
+
+    if workers == 1:  # in process: no start-up cost, easier debugging
+        for p in todo:
+            yield p, run_point(p.kind, p.params, ctx)
+        return
+    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
+        futures = {pool.submit(run_point, p.kind, p.params, ctx): p for p in todo}
+        try:
+            for fut in as_completed(futures):
+                yield futures[fut], fut.result()
+        finally:
+            for fut in futures:
+                fut.cancel()
+
+
+def connect(address: str, timeout: float = 10.0):
+    """A :class:`distributed.Client` of the Dask scheduler at ``address``.
+
+    Raises
+    ------
+    SchedulerError
+        No scheduler answers there within ``timeout`` seconds (or the address is invalid).
+    """
+    from distributed import Client
+
+    try:
+        return Client(address, timeout=timeout)
+    except (OSError, TimeoutError, ValueError, TypeError) as exc:
+        raise SchedulerError(
+            "--scheduler",
+            "the address of a running Dask scheduler (tcp://HOST:PORT)",
+            address,
+            detail=f"cannot connect: {type(exc).__name__}: {exc}",
+        ) from None
+
+
+def _dask(todo: list[Point], ctx: dict[str, Any], client) -> Iterator[tuple[Point, dict]]:
+    """Run points on a Dask distributed cluster through ``client``."""
+    from distributed import as_completed as dask_completed
+
+    futures = {
+        client.submit(run_point, p.kind, p.params, ctx, key=f"wamopt-{p.id}", pure=False): p
+        for p in todo
+    }
+    try:
+        for fut in dask_completed(list(futures)):
+            p = futures[fut]
+            try:
+                body = fut.result()
+            except Exception as exc:  # the worker died or the task could not run there
+                body = {
+                    "status": "failed",
+                    "result": None,
+                    "error": {
+                        "type": type(exc).__name__,
+                        "message": str(exc),
+                        "reason": "dask",
+                        "traceback": None,
+                    },
+                    "seconds": None,
+                    "host": None,
+                    "pid": None,
+                }
+            yield p, body
+    finally:
+        client.cancel(list(futures))
+
+
+def run_sweep(
+    spec: SweepSpec,
+    out: str | os.PathLike,
+    *,
+    resume: bool = False,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress: bool = True,
+    report: bool = True,
+    scheduler_timeout: float = 10.0,
+    on_record: Callable[[dict[str, Any]], None] | None = None,
+) -> SweepOutcome:
+    """Run every point of ``spec`` without a record in ``out`` and write its record.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+    out : path
+        Output folder (created).
+    resume : bool
+        Keep existing records and run only the missing points. Without it, a folder that
+        already holds records is an error (:class:`SweepStateError`).
+    workers : int or None
+        Local process pool size; ``None`` = the sweep's ``max_workers``, else all cores
+        (``os.cpu_count()``); 1 = in process.
+    scheduler : str or None
+        Address of a Dask scheduler (``tcp://127.0.0.1:8786``): run the points there.
+    progress : bool
+        A tqdm bar on stderr (points done, failures, ETA).
+    report : bool
+        Write ``report.md``/``report.html`` when the sweep ends.
+    scheduler_timeout : float
+        Seconds to wait for the scheduler connection.
+    on_record : callable, optional
+        Called with each record after it is written.
+
+    Raises
+    ------
+    SchedulerError
+        The scheduler cannot be reached.
+    SweepStateError
+        Records exist and ``resume`` is false.
+    """
+    out = Path(out)
+    if workers is not None and workers < 1:
+        raise InputError("--workers", "an integer >= 1", workers)
+    client = connect(scheduler, scheduler_timeout) if scheduler else None
+    try:
+        return _run(spec, out, resume, workers, client, progress, report, on_record)
+    finally:
+        if client is not None:
+            client.close()
+
+
+def _run(
+    spec: SweepSpec,
+    out: Path,
+    resume: bool,
+    workers: int | None,
+    client: Any,
+    progress: bool,
+    report: bool,
+    on_record: Callable[[dict[str, Any]], None] | None,
+) -> SweepOutcome:
+    """The body of :func:`run_sweep` once the scheduler (if any) is connected."""
+    records = _prepare_out(spec, out, resume)
+    todo = [p for p in spec.points if p.id not in records]
+    failed_before = sum(1 for p in spec.points if records.get(p.id, {}).get("status") == "failed")
+    ctx = _context(spec)
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(
+            total=len(spec.points),
+            initial=len(spec.points) - len(todo),
+            desc=spec.name,
+            unit="pt",
+            file=sys.stderr,
+            dynamic_ncols=True,
+        )
+        bar.set_postfix(failed=failed_before)
+    failed = failed_before
+    ran = 0
+    if todo:
+        if client is not None:
+            stream = _dask(todo, ctx, client)
+        else:
+            n_workers = workers or min(spec.max_workers or 10**6, os.cpu_count() or 1)
+            stream = _local(todo, ctx, min(n_workers, len(todo)))
+        try:
+            for point, body in stream:
+                rec = _record(spec, point, body)
+                write_json(out / "records" / f"{point.id}.json", rec)
+                ran += 1
+                failed += rec["status"] == "failed"
+                if bar is not None:
+                    bar.set_postfix(failed=failed)
+                    bar.update(1)
+                if on_record is not None:
+                    on_record(rec)
+        except WamoptError:
+            raise
+        except Exception as exc:  # a crashed pool: records so far are kept
+            raise WamoptError(
+                f"the sweep stopped: {type(exc).__name__}: {exc}; finished points are "
+                f"recorded in {out / 'records'}, rerun with --resume"
+            ) from exc
+        finally:
+            if bar is not None:
+                bar.close()
+    elif bar is not None:
+        bar.close()
+    if report:
+        from wamopt.sweep.report import write_report
+
+        write_report(out)
+    return SweepOutcome(len(spec.points), ran, len(spec.points) - len(todo), failed, out)

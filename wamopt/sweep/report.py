@@ -1,0 +1,522 @@
+"""Sweep reports: the parameter table, the result table and figures, as Markdown and HTML.
+
+:func:`write_report` reads ``OUT/sweep.json`` and ``OUT/records/`` and writes
+``OUT/report.md``, ``OUT/report.html`` and ``OUT/figures/<figure>.png`` (the pages refer to
+the PNGs by relative path, so the folder can be moved or published as is).
+
+Figures (the sweep file's ``figures``; the paper's figure numbers):
+
+``downsampling`` (Fig. 1)  E2 and the support points' spacing (coefficient of variation)
+                           over the number of support points, per downsampling method
+                           ("every" q-th point versus the low-pass "sma"/"fft" choice).
+``scaling`` (Fig. 3)       E1–E4 of the scaling variants (none / Scaling1 =
+                           "reconstruction" / Scaling2 = "both"), normalised per measure.
+``timing`` (Fig. 4)        median time over n (log–log) per method, and the speed-up of
+                           multires over ARAP and over LTE.
+``spatial`` (Fig. 5)       E1–E4 per method as bars normalised per measure (and the paths
+                           when stored).
+``tradeoff`` (Fig. 6)      optimised paths for each E′ limit, their summed absolute joint
+                           velocity over time, and c_τ against E′.
+``auto``                   every numeric result against the first varying parameter.
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import math
+import os
+import statistics
+from collections import defaultdict
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from wamopt.errors import InputError
+from wamopt.io import write_atomic, write_text
+
+__all__ = ["FIGURES", "aggregate", "write_report"]
+
+#: Result columns shown in the result table, per point kind (when present).
+RESULT_COLUMNS = {
+    "deformation": (
+        "time_median_s",
+        "E1",
+        "E2",
+        "E3",
+        "E4",
+        "constraint_error_m",
+        "n_support",
+        "support_spacing_cv",
+    ),
+    "scenario": (
+        "cost_demonstrated",
+        "cost_initial",
+        "cost_final",
+        "e_prime",
+        "e_prime_limit",
+        "min_distance",
+        "iterations",
+        "stop_reason",
+        "time_total_s",
+    ),
+}
+MEASURES = ("E1", "E2", "E3", "E4")
+DPI = 80
+
+
+def _fmt(v: Any) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, bool):
+        return str(v).lower()
+    if isinstance(v, float):
+        return "inf" if math.isinf(v) else f"{v:.4g}"
+    return str(v)
+
+
+def _key(params: dict[str, Any]) -> str:
+    return json.dumps({k: v for k, v in params.items() if k != "repeat"}, sort_keys=True)
+
+
+def aggregate(points: list[dict], records: dict[str, dict]) -> list[dict[str, Any]]:
+    """Group successful records over repeats: one row per distinct parameter set, in point
+    order, with ``params``, ``n`` (successful repeats) and ``result`` (each numeric field's
+    median over the repeats; non-numeric and array fields from the first repeat)."""
+    groups: dict[str, list[dict]] = defaultdict(list)
+    order: dict[str, dict] = {}
+    for p in points:
+        k = _key(p["params"])
+        order.setdefault(k, {k2: v for k2, v in p["params"].items() if k2 != "repeat"})
+        rec = records.get(p["id"])
+        if rec is not None and rec["status"] == "ok":
+            groups[k].append(rec["result"])
+    rows = []
+    for k, params in order.items():
+        results = groups.get(k, [])
+        if not results:
+            continue
+        merged = dict(results[0])
+        for field_name in results[0]:
+            vals = [r.get(field_name) for r in results]
+            if all(isinstance(v, int | float) and not isinstance(v, bool) for v in vals):
+                merged[field_name] = statistics.median(vals)
+        rows.append({"params": params, "n": len(results), "result": merged})
+    return rows
+
+
+# --- figures -------------------------------------------------------------------------------
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig, path: Path) -> None:
+    write_atomic(path, lambda fh: fig.savefig(fh, format="png", dpi=DPI), binary=True)
+    _plt().close(fig)
+
+
+def _series(rows: list[dict], by: str, x: str) -> dict[Any, list[tuple[Any, dict]]]:
+    """Rows split by parameter ``by`` and sorted by parameter ``x``."""
+    out: dict[Any, list[tuple[Any, dict]]] = defaultdict(list)
+    for r in rows:
+        out[r["params"].get(by)].append((r["params"].get(x), r["result"]))
+    for v in out.values():
+        v.sort(key=lambda t: (t[0] is None, t[0]))
+    return out
+
+
+def _normalised_bars(ax, labels: list[str], results: list[dict]) -> None:
+    """E1–E4 as grouped bars, each measure divided by its largest value over ``labels``."""
+    width = 0.8 / max(len(labels), 1)
+    for i, (label, res) in enumerate(zip(labels, results, strict=True)):
+        vals = []
+        for m in MEASURES:
+            top = max(abs(r[m]) for r in results) or 1.0
+            vals.append(res[m] / top)
+        ax.bar(
+            np.arange(len(MEASURES)) + (i - (len(labels) - 1) / 2) * width, vals, width, label=label
+        )
+    ax.set_xticks(range(len(MEASURES)), MEASURES)
+    ax.set_ylabel("measure / largest of the variants")
+    ax.legend(fontsize=8)
+
+
+def _fig_downsampling(rows: list[dict], path: Path) -> None:
+    plt = _plt()
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(9, 3.6))
+    for method, s in _series(rows, "downsample", "n_support").items():
+        xs = [r["n_support"] for _, r in s]
+        label = {
+            "every": "every q-th point",
+            "sma": "low-pass (moving average)",
+            "fft": "low-pass (FFT)",
+        }.get(method, str(method))
+        a1.semilogy(xs, [r["E2"] for _, r in s], "o-", label=label)
+        a2.plot(xs, [r["support_spacing_cv"] for _, r in s], "o-", label=label)
+    a1.set_xlabel("support points m")
+    a1.set_ylabel("E2 (Eq. 8)")
+    a1.set_title("similarity after deformation")
+    a2.set_xlabel("support points m")
+    a2.set_ylabel("std / mean of coarse edge lengths")
+    a2.set_title("evenness of the support points")
+    a1.legend(fontsize=8)
+    fig.suptitle("Fig. 1: downsampling")
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def _fig_scaling(rows: list[dict], path: Path) -> None:
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6, 3.6))
+    names = {"none": "none", "reconstruction": "Scaling1", "both": "Scaling2"}
+    rows = sorted(rows, key=lambda r: list(names).index(r["params"].get("scaling", "none")))
+    labels = [names.get(r["params"].get("scaling", "none"), "?") for r in rows]
+    _normalised_bars(ax, labels, [r["result"] for r in rows])
+    ax.set_title("Fig. 3: effect of scaling")
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def _fig_timing(rows: list[dict], path: Path) -> None:
+    plt = _plt()
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(9, 3.6))
+    series = _series(rows, "method", "n")
+    for method, s in series.items():
+        a1.loglog([n for n, _ in s], [1e3 * r["time_median_s"] for _, r in s], "o-", label=method)
+    a1.set_xlabel("samples n")
+    a1.set_ylabel("median time [ms]")
+    a1.set_title("processing time")
+    a1.legend(fontsize=8)
+    for speed in _speedups(rows):
+        a2.semilogx(speed["n"], speed["ratio"], "o-", label=speed["label"])
+    a2.axhline(1.0, color="0.6", lw=0.8)
+    a2.set_xlabel("samples n")
+    a2.set_ylabel("time ratio")
+    a2.set_title("speed-up of multires")
+    a2.legend(fontsize=8)
+    fig.suptitle("Fig. 4: processing time")
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def _speedups(rows: list[dict]) -> list[dict[str, Any]]:
+    """Time ratios other method / multires at each n where both ran."""
+    series = _series(rows, "method", "n")
+    mr = {n: r["time_median_s"] for n, r in series.get("multires", [])}
+    out = []
+    for other in ("arap", "lte"):
+        pairs = [(n, r["time_median_s"] / mr[n]) for n, r in series.get(other, []) if n in mr]
+        if pairs:
+            out.append(
+                {
+                    "label": f"{other} / multires",
+                    "n": [p[0] for p in pairs],
+                    "ratio": [p[1] for p in pairs],
+                }
+            )
+    return out
+
+
+def _fig_spatial(rows: list[dict], path: Path) -> None:
+    plt = _plt()
+    with_paths = [r for r in rows if "path" in r["result"]]
+    fig = plt.figure(figsize=(10 if with_paths else 6, 3.8))
+    ax = fig.add_subplot(1, 2 if with_paths else 1, 1)
+    _normalised_bars(ax, [str(r["params"]["method"]) for r in rows], [r["result"] for r in rows])
+    ax.set_title("similarity measures")
+    if with_paths:
+        from wamopt.demo import spatial_comparison_problem
+
+        p0 = with_paths[0]["params"]
+        P, _, pos = spatial_comparison_problem(int(p0["n"]), float(p0["angle_deg"]))
+        a3 = fig.add_subplot(1, 2, 2, projection="3d")
+        a3.plot(*P.T, color="0.6", lw=1.2, label="original")
+        for r in with_paths:
+            a3.plot(*np.asarray(r["result"]["path"]).T, lw=1.0, label=r["params"]["method"])
+        a3.scatter(*pos.T, color="k", marker="x", s=30, label="constraints")
+        a3.legend(fontsize=7, loc="upper left")
+    fig.suptitle("Fig. 5: spatial comparison (helix, four constraints)")
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def _fig_tradeoff(rows: list[dict], path: Path) -> None:
+    plt = _plt()
+    rows = sorted(rows, key=lambda r: r["result"]["e_prime_limit"])
+    fig = plt.figure(figsize=(13, 3.9))
+    a1 = fig.add_subplot(1, 3, 1, projection="3d")
+    a2 = fig.add_subplot(1, 3, 2)
+    a3 = fig.add_subplot(1, 3, 3)
+    stored = [r for r in rows if "path_optimized" in r["result"]]
+    if stored:
+        r0 = stored[0]["result"]
+        a1.plot(*np.asarray(r0["path_initial"]).T, "k--", lw=1.2, label="demonstrated")
+        t = np.asarray(r0["times"])
+        a2.plot(t, r0["qdot_abs_sum_demonstrated"], "k--", lw=1.0, label="demonstrated")
+        u, v = np.mgrid[0 : 2 * np.pi : 20j, 0 : np.pi : 10j]
+        for ob in r0["obstacles"]:
+            c, rad = np.asarray(ob["center"]), ob["radius"]
+            a1.plot_surface(
+                c[0] + rad * np.cos(u) * np.sin(v),
+                c[1] + rad * np.sin(u) * np.sin(v),
+                c[2] + rad * np.cos(v),
+                color="green",
+                alpha=0.3,
+                linewidth=0,
+            )
+    for r in stored:
+        res = r["result"]
+        label = f"E' ≤ {res['e_prime_limit']:g}"
+        a1.plot(*np.asarray(res["path_optimized"]).T, lw=1.2, label=label)
+        a2.plot(res["times"], res["qdot_abs_sum_optimized"], lw=1.0, label=label)
+    a1.set_title("optimised end-effector paths")
+    a1.legend(fontsize=7, loc="upper left")
+    a2.set_xlabel("t [s]")
+    a2.set_ylabel("summed |joint velocity| [rad/s]")
+    a2.set_title("joint motion")
+    a2.legend(fontsize=7)
+    a3.plot(
+        [r["result"]["e_prime"] for r in rows],
+        [r["result"]["cost_final"] for r in rows],
+        "o-",
+        label="optimised",
+    )
+    a3.plot(
+        [r["result"]["e_prime_initial"] for r in rows[:1]],
+        [r["result"]["cost_initial"] for r in rows[:1]],
+        "s",
+        color="C1",
+        label="collision-free start",
+    )
+    a3.set_xlabel("E' reached [m²]")
+    a3.set_ylabel("c_τ (Eq. 19)")
+    a3.set_title("trade-off")
+    a3.legend(fontsize=8)
+    fig.suptitle("Fig. 6: optimised WAM4 paths for several E′ limits")
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def _fig_auto(rows: list[dict], path: Path, varying: list[str]) -> None:
+    plt = _plt()
+    x = next(
+        (k for k in varying if all(isinstance(r["params"].get(k), int | float) for r in rows)), None
+    )
+    numeric = [
+        k
+        for k, v in rows[0]["result"].items()
+        if isinstance(v, int | float) and not isinstance(v, bool)
+    ][:6]
+    fig, axes = plt.subplots(1, max(len(numeric), 1), figsize=(3 * max(len(numeric), 1), 3))
+    axes = np.atleast_1d(axes)
+    xs = [r["params"].get(x) for r in rows] if x else list(range(len(rows)))
+    for ax, k in zip(axes, numeric, strict=False):
+        ax.plot(xs, [r["result"].get(k) for r in rows], "o-")
+        ax.set_xlabel(x or "point")
+        ax.set_title(k, fontsize=9)
+    fig.tight_layout()
+    _save(fig, path)
+
+
+#: Figure name → (title, function(rows, path)).
+FIGURES: dict[str, tuple[str, Callable[..., None]]] = {
+    "downsampling": ("Fig. 1 – downsampling: every q-th point versus low-pass", _fig_downsampling),
+    "scaling": ("Fig. 3 – effect of scaling (none / Scaling1 / Scaling2)", _fig_scaling),
+    "timing": ("Fig. 4 – processing time over n (log–log) and speed-up", _fig_timing),
+    "spatial": ("Fig. 5 – spatial comparison on the helix, E1–E4 normalised", _fig_spatial),
+    "tradeoff": (
+        "Fig. 6 – optimised WAM4 paths, joint motion and the c_τ–E′ trade-off",
+        _fig_tradeoff,
+    ),
+    "auto": ("results against the varying parameter", _fig_auto),
+}
+
+
+# --- tables and pages ---------------------------------------------------------------------
+
+
+def _tables(
+    doc: dict, records: dict[str, dict]
+) -> tuple[list[str], list[list[str]], list[str], list[list[str]]]:
+    varying = list(doc["varying"])
+    keys = list(dict.fromkeys(k for p in doc["points"] for k in p["params"]))
+    pcols = ["#", "id", *keys]
+    prow = [
+        [str(p["index"]), p["id"], *(_fmt(p["params"].get(k)) for k in keys)] for p in doc["points"]
+    ]
+    shown = [k for k in ([*varying, "repeat"] if doc["repeats"] > 1 else varying)]
+    res_cols = [
+        c
+        for c in RESULT_COLUMNS[doc["kind"]]
+        if any(c in (r.get("result") or {}) for r in records.values())
+    ]
+    rcols = ["#", *shown, "status", *res_cols, "seconds", "error"]
+    rrow = []
+    for p in doc["points"]:
+        rec = records.get(p["id"])
+        params = [_fmt(p["params"].get(k)) for k in shown]
+        if rec is None:
+            rrow.append([str(p["index"]), *params, "missing", *[""] * len(res_cols), "", ""])
+            continue
+        res = rec.get("result") or {}
+        err = rec.get("error") or {}
+        msg = f"{err.get('type')}: {err.get('message')}" if err else ""
+        rrow.append(
+            [
+                str(p["index"]),
+                *params,
+                rec["status"],
+                *(_fmt(res.get(c)) for c in res_cols),
+                _fmt(rec.get("seconds")),
+                msg[:160],
+            ]
+        )
+    return pcols, prow, rcols, rrow
+
+
+def _md_table(cols: list[str], rows: list[list[str]]) -> str:
+    esc = [[c.replace("|", "\\|") for c in r] for r in rows]
+    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    lines += ["| " + " | ".join(r) + " |" for r in esc]
+    return "\n".join(lines)
+
+
+def _html_table(cols: list[str], rows: list[list[str]]) -> str:
+    head = "".join(f"<th>{html.escape(c)}</th>" for c in cols)
+    body = "".join(
+        "<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in r) + "</tr>" for r in rows
+    )
+    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+
+
+_CSS = (
+    "body{font-family:sans-serif;margin:2em;max-width:1300px}"
+    "table{border-collapse:collapse;font-size:13px;margin:1em 0}"
+    "td,th{border:1px solid #ccc;padding:2px 6px;text-align:right}"
+    "img{max-width:100%;border:1px solid #eee}"
+)
+#: Sets ``data-images`` on <body> to "N/M" (N of M images decoded) once the page has loaded.
+_IMAGE_CHECK = (
+    "<script>window.addEventListener('load',function(){var im=document.images,ok=0;"
+    "for(var i=0;i<im.length;i++){if(im[i].complete&&im[i].naturalWidth>0)ok++;}"
+    "document.body.setAttribute('data-images',ok+'/'+im.length);});</script>"
+)
+
+
+def _summary(doc: dict, records: dict[str, dict]) -> str:
+    have = [records[p["id"]] for p in doc["points"] if p["id"] in records]
+    failed = sum(r["status"] == "failed" for r in have)
+    return (
+        f"{len(doc['points'])} points, {len(have)} recorded, {failed} failed, "
+        f"{len(doc['points']) - len(have)} missing"
+    )
+
+
+def _headline(doc: dict, rows: list[dict]) -> list[str]:
+    """Numbers worth a sentence: speed-ups (timing), the E′–c_τ pairs (trade-off)."""
+    lines = []
+    if "timing" in doc["figures"]:
+        for s in _speedups(rows):
+            lines.append(
+                f"{s['label']}: "
+                + ", ".join(f"n = {n}: {r:.2g}×" for n, r in zip(s["n"], s["ratio"], strict=True))
+            )
+    if "tradeoff" in doc["figures"]:
+        for r in sorted(rows, key=lambda r: r["result"]["e_prime_limit"]):
+            res = r["result"]
+            lines.append(
+                f"E' limit {res['e_prime_limit']:g}: E' = {res['e_prime']:.3g}, "
+                f"c_τ {res['cost_initial']:.4g} → {res['cost_final']:.4g}"
+            )
+    return lines
+
+
+def write_report(out: str | os.PathLike) -> tuple[Path, Path]:
+    """Write ``report.md`` and ``report.html`` (and the figures) for the sweep in ``out``.
+
+    Returns
+    -------
+    (Path, Path)
+        The Markdown and HTML files.
+    """
+    from wamopt.sweep.engine import load_records
+
+    out = Path(out)
+    doc_path = out / "sweep.json"
+    if not doc_path.is_file():
+        raise InputError("out", "a sweep output folder (with sweep.json)", str(out), detail="none")
+    doc = json.loads(doc_path.read_text(encoding="utf-8"))
+    records = load_records(out)
+    rows = aggregate(doc["points"], records)
+    names = list(doc["figures"]) or ["auto"]
+    figures: list[tuple[str, str]] = []
+    for name in names:
+        if not rows:
+            break
+        title, fn = FIGURES[name]
+        rel = f"figures/{name}.png"
+        if name == "auto":
+            fn(rows, out / rel, list(doc["varying"]))
+        else:
+            fn(rows, out / rel)
+        figures.append((title, rel))
+    pcols, prow, rcols, rrow = _tables(doc, records)
+    summary = _summary(doc, records)
+    head = _headline(doc, rows)
+    title = f"Sweep {doc['name']}"
+    md = [f"# {title}", ""]
+    if doc.get("description"):
+        md += [doc["description"], ""]
+    md += [
+        f"Kind: {doc['kind']}"
+        + (f", base scenario `{Path(doc['base']).name}`" if doc.get("base") else "")
+        + f". {summary}.",
+        "",
+    ]
+    if head:
+        md += [*(f"* {h}" for h in head), ""]
+    for ftitle, rel in figures:
+        md += [f"## {ftitle}", "", f"![{ftitle}]({rel})", ""]
+    md += [
+        "## Results",
+        "",
+        _md_table(rcols, rrow),
+        "",
+        "## Parameters",
+        "",
+        _md_table(pcols, prow),
+        "",
+    ]
+    md_path = write_text(out / "report.md", "\n".join(md))
+    body = [f"<h1>{html.escape(title)}</h1>"]
+    if doc.get("description"):
+        body.append(f"<p>{html.escape(doc['description'])}</p>")
+    body.append(f"<p>Kind: {html.escape(doc['kind'])}. {html.escape(summary)}.</p>")
+    if head:
+        body.append("<ul>" + "".join(f"<li>{html.escape(h)}</li>" for h in head) + "</ul>")
+    for ftitle, rel in figures:
+        body.append(
+            f'<h2>{html.escape(ftitle)}</h2><img src="{html.escape(rel)}" '
+            f'alt="{html.escape(ftitle)}">'
+        )
+    body += [
+        "<h2>Results</h2>",
+        _html_table(rcols, rrow),
+        "<h2>Parameters</h2>",
+        _html_table(pcols, prow),
+    ]
+    page = (
+        f'<!DOCTYPE html><html><head><meta charset="utf-8"><title>{html.escape(title)}</title>'
+        f"<style>{_CSS}</style>{_IMAGE_CHECK}</head><body>{''.join(body)}</body></html>\n"
+    )
+    html_path = write_text(out / "report.html", page)
+    return md_path, html_path

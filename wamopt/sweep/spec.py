@@ -1,0 +1,370 @@
+"""Sweep files: schema, validation and the deterministic grid expansion.
+
+A sweep file (TOML, see ``scenarios/sweeps/``) names what every point runs and the
+parameters that vary::
+
+    name = "tradeoff"                 # default output folder results/sweeps/<name>
+    kind = "scenario"                 # or "deformation"
+    base = "../wam4_ball.toml"        # scenario kind: base scenario (relative to this file)
+    repeats = 1                       # each point is run this many times (timing sweeps)
+    max_workers = 1                   # cap on local processes (timing sweeps: 1)
+    store_paths = true                # keep the paths / summed |joint velocity| in records
+    figures = ["tradeoff"]            # report figures (see wamopt.sweep.report.FIGURES)
+
+    [fixed]                           # applied to every point
+    "optimizer.max_iterations" = 100
+
+    [grid]                            # Cartesian product, first key varies slowest
+    "optimizer.e_prime_limit" = [0.001, 0.002, 0.004]
+
+    [[points]]                        # optional explicit list, each combined with the grid
+    "deformation.n_support" = 20
+
+Scenario points take any scenario key (dotted, as ``wamopt run --set``), checked against
+the scenario schema by applying them to the base scenario. Deformation points take the keys
+of :data:`DEFORMATION_KEYS` (the helix spatial-comparison problem of :mod:`wamopt.demo`).
+
+Errors are :class:`SweepFileError` (an :class:`~wamopt.errors.InputError`) naming the key.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from wamopt.errors import InputError, UnknownNameError
+
+try:  # Python >= 3.11
+    import tomllib
+except ModuleNotFoundError:  # pragma: no cover - Python 3.10
+    import tomli as tomllib  # type: ignore[no-redef]
+
+__all__ = [
+    "DEFORMATION_KEYS",
+    "KINDS",
+    "Point",
+    "SweepFileError",
+    "SweepSpec",
+    "load_sweep",
+    "parse_sweep",
+    "point_id",
+]
+
+KINDS = ("scenario", "deformation")
+
+#: Keys of a deformation point and their defaults: the helix problem (``n`` samples [-],
+#: ``angle_deg`` rotation of the far half [deg]), the ``method`` and its options (passed to
+#: :func:`wamopt.lte`, :func:`wamopt.arap` or :func:`wamopt.multires`; ``None`` = the
+#: method's default), and ``inner``: timed calls per point (the point records their median).
+DEFORMATION_KEYS: dict[str, Any] = {
+    "method": "multires",
+    "n": 500,
+    "angle_deg": 60.0,
+    "inner": 5,
+    "n_support": None,
+    "downsample": None,
+    "adaption": None,
+    "iterations": None,
+    "scaling": None,
+    "omega": None,
+    "weights": None,
+}
+_METHOD_OPTIONS = {
+    "lte": ("omega", "weights"),
+    "arap": ("iterations", "weights"),
+    "multires": (
+        "n_support",
+        "downsample",
+        "adaption",
+        "iterations",
+        "scaling",
+        "omega",
+        "weights",
+    ),
+}
+_TOP = (
+    "name",
+    "description",
+    "kind",
+    "base",
+    "repeats",
+    "max_workers",
+    "store_paths",
+    "figures",
+    "fixed",
+    "grid",
+    "points",
+)
+
+
+class SweepFileError(InputError):
+    """A sweep file is missing, not TOML, or has an unknown key or a bad value."""
+
+
+def _err(argument: str, expected: str, value: Any = None, detail: str | None = None):
+    return SweepFileError(argument, expected, value, detail=detail)
+
+
+def point_id(kind: str, params: dict[str, Any]) -> str:
+    """Stable identifier of a point: the first 16 hex digits of the SHA-256 of its kind and
+    parameters as canonical JSON (sorted keys), so the same point always gets the same
+    record file name."""
+    text = json.dumps({"kind": kind, "params": params}, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
+
+
+@dataclass(frozen=True)
+class Point:
+    """One task of a sweep.
+
+    Attributes
+    ----------
+    index : int
+        Position in the deterministic expansion order.
+    kind : str
+        ``"scenario"`` or ``"deformation"``.
+    params : dict
+        The point's parameters: the varying keys, the fixed keys and ``repeat`` (0-based).
+    id : str
+        :func:`point_id` of ``kind`` and ``params`` (the record's file stem).
+    """
+
+    index: int
+    kind: str
+    params: dict
+    id: str = ""
+
+    def __post_init__(self) -> None:
+        if self.kind not in KINDS:
+            raise UnknownNameError("kind", self.kind, KINDS)
+        if self.index < 0:
+            raise _err("index", "a non-negative integer", self.index)
+        object.__setattr__(self, "id", point_id(self.kind, self.params))
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """A validated sweep: what to run (``kind``, ``base``), over which points.
+
+    ``varying`` lists the keys that take more than one value (the report's table columns);
+    ``points`` is the deterministic expansion (repeat outermost, then the list entries,
+    then the grid with its first key varying slowest), so repeats of different points
+    interleave in time.
+    """
+
+    name: str
+    kind: str
+    points: tuple[Point, ...]
+    varying: tuple[str, ...]
+    description: str = ""
+    base: Path | None = None
+    base_data: dict = field(default_factory=dict, compare=False, repr=False)
+    repeats: int = 1
+    store_paths: bool = False
+    figures: tuple[str, ...] = ()
+    max_workers: int | None = None
+    source: Path | None = None
+
+    def __post_init__(self) -> None:
+        if self.kind not in KINDS:
+            raise UnknownNameError("kind", self.kind, KINDS)
+        if not self.points:
+            raise _err("grid", "at least one point")
+        if self.kind == "scenario" and self.base is None:
+            raise _err("base", "a base scenario file for kind = 'scenario'", detail="missing")
+        if len({p.id for p in self.points}) != len(self.points):
+            raise _err("points", "distinct points", detail="two points have equal parameters")
+
+
+def _toml_literal(value: Any) -> str:
+    """``value`` as a TOML literal for :func:`wamopt.scenario.apply_overrides`."""
+    if isinstance(value, float) and math.isinf(value):
+        return "inf" if value > 0 else "-inf"
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(_toml_literal(v) for v in value) + "]"
+    return json.dumps(value)
+
+
+def scenario_config(spec_or_base: dict, params: dict[str, Any], base_dir: Path, name: str):
+    """The :class:`~wamopt.scenario.ScenarioConfig` of a scenario point: the base data with
+    ``params`` applied by :func:`~wamopt.scenario.apply_overrides` (``repeat`` ignored)."""
+    from wamopt.scenario import apply_overrides, parse_scenario
+
+    overrides = [f"{k}={_toml_literal(v)}" for k, v in params.items() if k != "repeat"]
+    data = apply_overrides(spec_or_base, overrides)
+    return parse_scenario(data, name=name, base_dir=base_dir)
+
+
+def _check_deformation(params: dict[str, Any]) -> dict[str, Any]:
+    """Fill defaults and validate one deformation point's parameters."""
+    from wamopt.deformation import ArapOptions, LteOptions, MultiresOptions
+
+    for key in params:
+        if key != "repeat" and key not in DEFORMATION_KEYS:
+            raise UnknownNameError(key, key, DEFORMATION_KEYS)
+    full = {**{k: v for k, v in DEFORMATION_KEYS.items() if v is not None}, **params}
+    method = full["method"]
+    if method not in _METHOD_OPTIONS:
+        raise UnknownNameError("method", method, _METHOD_OPTIONS)
+    n = full["n"]
+    if isinstance(n, bool) or not isinstance(n, int) or not 10 <= n <= 10_000_000:
+        raise _err("n", "an integer in [10, 1e7]", n)
+    inner = full["inner"]
+    if isinstance(inner, bool) or not isinstance(inner, int) or not 1 <= inner <= 10_000:
+        raise _err("inner", "an integer in [1, 10000]", inner)
+    a = full["angle_deg"]
+    if isinstance(a, bool) or not isinstance(a, int | float) or not -360 <= a <= 360:
+        raise _err("angle_deg", "a number in [-360, 360]", a)
+    opts = {k: full[k] for k in _METHOD_OPTIONS["multires"] if full.get(k) is not None}
+    for k in opts:
+        if k not in _METHOD_OPTIONS[method]:
+            raise _err(
+                k,
+                f"no {k!r} for method {method!r} (its options: "
+                f"{', '.join(_METHOD_OPTIONS[method])})",
+                opts[k],
+            )
+    cls = {"lte": LteOptions, "arap": ArapOptions, "multires": MultiresOptions}[method]
+    try:
+        cls(**opts)
+    except InputError as exc:
+        raise _err(exc.argument, exc.expected, exc.value) from None
+    return full
+
+
+def _as_table(data: dict, key: str) -> dict:
+    value = data.get(key, {})
+    if not isinstance(value, dict):
+        raise _err(key, "a table", value)
+    return value
+
+
+def parse_sweep(data: dict, *, name: str, base_dir: Path | None = None) -> SweepSpec:
+    """Validate a (TOML-decoded) sweep and expand its points; ``name`` is the default name,
+    ``base_dir`` resolves ``base``. Every point is checked here (scenario points by building
+    their scenario), so a bad key fails before anything runs."""
+    base_dir = Path(base_dir) if base_dir is not None else Path.cwd()
+    for key in data:
+        if key not in _TOP:
+            raise UnknownNameError(key, key, _TOP)
+    sweep_name = data.get("name", name)
+    if not isinstance(sweep_name, str) or not sweep_name or "/" in sweep_name:
+        raise _err("name", "a non-empty string without '/'", sweep_name)
+    description = data.get("description", "")
+    if not isinstance(description, str):
+        raise _err("description", "a string", description)
+    kind = data.get("kind", "scenario")
+    if kind not in KINDS:
+        raise UnknownNameError("kind", kind, KINDS)
+    repeats = data.get("repeats", 1)
+    if isinstance(repeats, bool) or not isinstance(repeats, int) or not 1 <= repeats <= 1000:
+        raise _err("repeats", "an integer in [1, 1000]", repeats)
+    max_workers = data.get("max_workers")
+    if max_workers is not None and (
+        isinstance(max_workers, bool) or not isinstance(max_workers, int) or max_workers < 1
+    ):
+        raise _err("max_workers", "an integer >= 1", max_workers)
+    store_paths = data.get("store_paths", False)
+    if not isinstance(store_paths, bool):
+        raise _err("store_paths", "true or false", store_paths)
+    figures = data.get("figures", [])
+    from wamopt.sweep.report import FIGURES
+
+    if not isinstance(figures, list):
+        raise _err("figures", "a list of figure names", figures)
+    for i, f in enumerate(figures):
+        if f not in FIGURES:
+            raise UnknownNameError(f"figures[{i}]", f, FIGURES)
+    fixed = _as_table(data, "fixed")
+    grid = _as_table(data, "grid")
+    for key, values in grid.items():
+        if not isinstance(values, list):
+            raise _err(f"grid.{key}", "a list of values", values)
+        if not values:
+            raise _err(f"grid.{key}", "a non-empty list of values", values, detail="empty grid")
+    listed = data.get("points", [])
+    if not isinstance(listed, list) or not all(isinstance(p, dict) for p in listed):
+        raise _err("points", "an array of tables [[points]]", listed)
+    if not grid and not listed and not fixed:
+        raise _err("grid", "a [grid] table or [[points]] tables", detail="empty sweep")
+    base = base_data = None
+    if kind == "scenario":
+        if "base" not in data or not isinstance(data["base"], str):
+            raise _err("base", "a base scenario file (string)", data.get("base"), "missing")
+        base = Path(data["base"])
+        base = base if base.is_absolute() else (base_dir / base)
+        if not base.is_file():
+            raise _err("base", "an existing scenario file", str(base), detail="not found")
+        try:
+            base_data = tomllib.loads(base.read_text(encoding="utf-8"))
+        except tomllib.TOMLDecodeError as exc:
+            raise _err(str(base), "valid TOML", detail=str(exc)) from None
+    elif "base" in data:
+        raise _err("base", "no base for kind = 'deformation' (the helix problem)", data["base"])
+
+    keys = list(grid)
+    combos = [dict(zip(keys, vals, strict=True)) for vals in itertools.product(*grid.values())]
+    points: list[Point] = []
+    for r in range(repeats):
+        for entry in listed or [{}]:
+            for combo in combos:
+                params = {**fixed, **entry, **combo}
+                if kind == "deformation":
+                    params = _check_deformation(params)
+                if repeats > 1:
+                    params["repeat"] = r
+                points.append(Point(len(points), kind, params))
+    if kind == "scenario":
+        assert base is not None and base_data is not None
+        checked: set[str] = set()
+        for p in points:
+            key = json.dumps({k: v for k, v in p.params.items() if k != "repeat"}, sort_keys=True)
+            if key not in checked:  # repeats share a scenario
+                checked.add(key)
+                scenario_config(base_data, p.params, base.resolve().parent, base.stem)
+    varying = tuple(
+        k
+        for k in dict.fromkeys(key for p in points for key in p.params)
+        if k != "repeat" and len({json.dumps(p.params.get(k)) for p in points}) > 1
+    )
+    return SweepSpec(
+        name=sweep_name,
+        kind=kind,
+        points=tuple(points),
+        varying=varying,
+        description=description,
+        base=base.resolve() if base is not None else None,
+        base_data=base_data or {},
+        repeats=repeats,
+        store_paths=store_paths,
+        figures=tuple(figures),
+        max_workers=max_workers,
+    )
+
+
+def load_sweep(path: str | Path) -> SweepSpec:
+    """Read and validate a sweep file.
+
+    Raises
+    ------
+    SweepFileError
+        Missing file, TOML syntax error, unknown key, empty grid, bad value; scenario keys
+        are checked by the scenario loader (its :class:`~wamopt.errors.InputError`).
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise _err("sweep", "an existing sweep TOML file", str(p), detail="not found")
+    try:
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise _err(str(p), "valid TOML", detail=str(exc)) from None
+    except UnicodeDecodeError:
+        raise _err(str(p), "a UTF-8 text file", detail="cannot decode") from None
+    spec = parse_sweep(data, name=p.stem, base_dir=p.resolve().parent)
+    object.__setattr__(spec, "source", p.resolve())
+    return spec
