@@ -89,6 +89,12 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             f"recorded, {res.failed} failed; report: {out / 'report.html'}",
             flush=True,
         )
+    if len(specs) > 1 and args.out is not None:
+        from wamopt.sweep.report import write_index
+
+        command = " ".join(["wamopt sweep", *args.sweep, "--out", args.out])
+        index = write_index(args.out, [spec.name for spec in specs], command)
+        print(f"index of the reports: {index}")
     return 0
 
 
