@@ -142,3 +142,23 @@ def test_image_check_reports_a_broken_image(timing_report, tmp_path):
         (timing_report / "figures" / "timing.png").read_bytes()
     )
     assert '<body data-images="1/2"' in dump_dom(broken)
+
+
+def test_several_sweeps_get_one_index_with_their_figures(tmp_path, capsys):
+    from wamopt.cli import main
+
+    a = tmp_path / "a.toml"
+    a.write_text(
+        'name = "a"\nkind = "deformation"\nfigures = ["spatial"]\n[fixed]\ninner = 1\n'
+        'n = 60\n[grid]\nmethod = ["lte", "multires"]\n'
+    )
+    b = tmp_path / "b.toml"
+    b.write_text('name = "b"\nkind = "deformation"\n[fixed]\ninner = 1\n[grid]\nn = [40, 60]\n')
+    out = tmp_path / "paper"
+    assert main(["sweep", str(a), str(b), "--out", str(out), "--workers", "1", "--quiet"]) == 0
+    index = (out / "README.md").read_text()
+    assert "## a" in index and "## b" in index
+    links = re.findall(r"!\[[^]]*\]\(([^)]+)\)", index)
+    assert links == ["a/figures/spatial.png", "b/figures/auto.png"]
+    assert all((out / rel).is_file() for rel in links)
+    assert "method multires: E1 = " in index

@@ -67,7 +67,7 @@ class SweepOutcome:
 
     def __post_init__(self) -> None:
         if not 0 <= self.ran + self.skipped <= self.total:
-            raise ValueError("ran + skipped must be in [0, total]")
+            raise InputError("ran + skipped", f"a count in [0, {self.total}]", self.ran)
 
 
 def _context(spec: SweepSpec) -> dict[str, Any]:
@@ -163,14 +163,13 @@ def _local(todo: list[Point], ctx: dict[str, Any], workers: int) -> Iterator[tup
         for p in todo:
             yield p, run_point(p.kind, p.params, ctx)
         return
-    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"))
+    try:
         futures = {pool.submit(run_point, p.kind, p.params, ctx): p for p in todo}
-        try:
-            for fut in as_completed(futures):
-                yield futures[fut], fut.result()
-        finally:
-            for fut in futures:
-                fut.cancel()
+        for fut in as_completed(futures):
+            yield futures[fut], fut.result()
+    finally:  # on Ctrl-C or an error: drop the queued points, wait only for running ones
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 def connect(address: str, timeout: float = 10.0):

@@ -176,12 +176,19 @@ def _fig_downsampling(rows: list[dict], path: Path) -> None:
 
 def _fig_scaling(rows: list[dict], path: Path) -> None:
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(6, 3.6))
     names = {"none": "none", "reconstruction": "Scaling1", "both": "Scaling2"}
-    rows = sorted(rows, key=lambda r: list(names).index(r["params"].get("scaling", "none")))
-    labels = [names.get(r["params"].get("scaling", "none"), "?") for r in rows]
-    _normalised_bars(ax, labels, [r["result"] for r in rows])
-    ax.set_title("Fig. 3: effect of scaling")
+    groups = _series(rows, "iterations", "scaling")  # one panel per adaption iteration count
+    fig, axes = plt.subplots(1, len(groups), figsize=(5 * len(groups), 3.6), squeeze=False)
+    for ax, (iterations, s) in zip(
+        axes[0], sorted(groups.items(), key=lambda t: str(t[0])), strict=True
+    ):
+        s = sorted(s, key=lambda t: list(names).index(t[0] or "none"))
+        _normalised_bars(ax, [names.get(k or "none", "?") for k, _ in s], [r for _, r in s])
+        ax.set_title(
+            "adaption iterations: " + ("default" if iterations is None else str(iterations)),
+            fontsize=10,
+        )
+    fig.suptitle("Fig. 3: effect of scaling")
     fig.tight_layout()
     _save(fig, path)
 
@@ -434,14 +441,12 @@ def _headline(doc: dict, rows: list[dict]) -> list[str]:
                 f"{s['label']}: "
                 + ", ".join(f"n = {n}: {r:.2g}×" for n, r in zip(s["n"], s["ratio"], strict=True))
             )
-    for fig, key in (("spatial", "method"), ("scaling", "scaling")):
+    for fig, keys in (("spatial", ("method",)), ("scaling", ("scaling", "iterations"))):
         if fig in doc["figures"]:
             for r in rows:
                 res = r["result"]
-                lines.append(
-                    f"{key} {r['params'].get(key)}: "
-                    + ", ".join(f"{m} = {res[m]:.3g}" for m in MEASURES)
-                )
+                label = ", ".join(f"{k} {r['params'].get(k)}" for k in keys if k in r["params"])
+                lines.append(f"{label}: " + ", ".join(f"{m} = {res[m]:.3g}" for m in MEASURES))
     if "tradeoff" in doc["figures"]:
         for r in sorted(rows, key=lambda r: r["result"]["e_prime_limit"]):
             res = r["result"]

@@ -190,13 +190,15 @@ def _toml_literal(value: Any) -> str:
     return json.dumps(value)
 
 
-def scenario_config(spec_or_base: dict, params: dict[str, Any], base_dir: Path, name: str):
-    """The :class:`~wamopt.scenario.ScenarioConfig` of a scenario point: the base data with
-    ``params`` applied by :func:`~wamopt.scenario.apply_overrides` (``repeat`` ignored)."""
+def scenario_config(base_data: dict, params: dict[str, Any], base_dir: Path, name: str):
+    """The :class:`~wamopt.scenario.ScenarioConfig` of a scenario point: the decoded base
+    scenario ``base_data`` with ``params`` applied by
+    :func:`~wamopt.scenario.apply_overrides` (``repeat`` ignored) and validated by
+    :func:`~wamopt.scenario.parse_scenario` (``base_dir`` resolves its file names)."""
     from wamopt.scenario import apply_overrides, parse_scenario
 
     overrides = [f"{k}={_toml_literal(v)}" for k, v in params.items() if k != "repeat"]
-    data = apply_overrides(spec_or_base, overrides)
+    data = apply_overrides(base_data, overrides)
     return parse_scenario(data, name=name, base_dir=base_dir)
 
 
