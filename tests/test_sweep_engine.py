@@ -188,3 +188,22 @@ def test_cli_existing_records_without_resume_exit_2(tmp_path, capsys):
     assert "--resume" in _cli_error(capsys, ["sweep", str(ok), "--out", out, "--quiet"])
     assert main(["sweep", str(ok), "--out", out, "--resume", "--quiet"]) == 0
     assert "0 run, 1 already recorded" in capsys.readouterr().out
+
+
+def test_cli_progress_bar_counts_points_and_failures(tmp_path):
+    sweep = _write(
+        tmp_path / "p.toml",
+        'kind = "deformation"\n[fixed]\ninner = 1\nn = 40\n[grid]\nn_support = [8, 100]\n',
+    )
+    done = subprocess.run(
+        [sys.executable, "-m", "wamopt.cli", "sweep", str(sweep), "--out", str(tmp_path / "o"),
+         "--workers", "1"],
+        cwd=ROOT, capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert "2/2" in done.stderr and "failed=1" in done.stderr  # the tqdm bar
+    assert "Traceback" not in done.stderr
+    assert "2 points, 2 run, 0 already recorded, 1 failed" in done.stdout
+    failed = [r for r in load_records(tmp_path / "o").values() if r["status"] == "failed"]
+    assert len(failed) == 1 and failed[0]["params"]["n_support"] == 100
+    assert "n_support" in failed[0]["error"]["message"]

@@ -173,7 +173,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--scheduler", metavar="ADDRESS", help="run on a Dask scheduler (tcp://HOST:PORT)"
     )
     sweep.add_argument(
-        "--workers", type=_workers, default=None, help="local processes (default: all cores)"
+        "--workers",
+        type=_workers,
+        default=None,
+        help="local processes (default: all cores, at most the sweep's max_workers)",
     )
     sweep.add_argument(
         "--scheduler-timeout",
