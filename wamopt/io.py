@@ -15,7 +15,30 @@ from typing import IO, Any
 
 import numpy as np
 
-__all__ = ["write_atomic", "write_csv", "write_json", "write_text"]
+try:  # Python >= 3.11
+    import tomllib
+except ModuleNotFoundError:  # pragma: no cover - Python 3.10
+    import tomli as tomllib  # type: ignore[no-redef]
+
+from wamopt.errors import InputError
+
+__all__ = ["read_toml", "write_atomic", "write_csv", "write_json", "write_text"]
+
+
+def read_toml(
+    path: str | os.PathLike, *, what: str, error: type[InputError] = InputError
+) -> dict[str, Any]:
+    """Parse a TOML file; a missing file, a syntax error (with line and column) or bad
+    encoding raises ``error`` naming the file (``what`` names the argument when missing)."""
+    p = Path(path)
+    if not p.is_file():
+        raise error(what, "an existing TOML file", str(p), detail="not found")
+    try:
+        return tomllib.loads(p.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise error(str(p), "valid TOML", detail=str(exc)) from None
+    except UnicodeDecodeError:
+        raise error(str(p), "a UTF-8 text file", detail="cannot decode") from None
 
 
 def write_atomic(

@@ -13,12 +13,14 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from wamopt.errors import InputError
+from wamopt.io import read_toml
 
 try:  # Python >= 3.11
     import tomllib
@@ -424,29 +426,19 @@ def load_scenario(path: str | Path, overrides: list[str] | None = None) -> Scena
         Missing file, TOML syntax error (with line and column), unknown key, bad value.
     """
     p = Path(path)
-    if not p.is_file():
-        raise InputError("scenario", "an existing TOML file", str(p), detail="not found")
-    try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(str(p), "valid TOML", detail=str(exc)) from None
-    except UnicodeDecodeError:
-        raise InputError(str(p), "a UTF-8 text file", detail="cannot decode") from None
+    data = read_toml(p, what="scenario")
     if overrides:
         data = apply_overrides(data, overrides)
     return parse_scenario(data, name=p.stem, base_dir=p.resolve().parent)
 
 
-def _toml(value: Any) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, str):
-        return f'"{value}"'
-    if isinstance(value, tuple):
-        return "[" + ", ".join(_toml(v) for v in value) + "]"
+def toml_literal(value: Any) -> str:
+    """``value`` as a TOML literal (for ``--set`` overrides and the ``--options`` listing)."""
     if isinstance(value, float) and math.isinf(value):
-        return "inf"
-    return repr(value)
+        return "inf" if value > 0 else "-inf"
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(toml_literal(v) for v in value) + "]"
+    return json.dumps(value)
 
 
 def describe() -> str:
@@ -466,6 +458,6 @@ def describe() -> str:
             if f.default is None or (key == "obstacles" and f.name == "center"):
                 value = f"# {f.name} = ..."
             else:
-                value = f"{f.name} = {_toml(f.default)}"
+                value = f"{f.name} = {toml_literal(f.default)}"
             lines.append(f"{value:<34} # {f.metadata['doc']}")
     return "\n".join(lines)

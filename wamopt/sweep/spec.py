@@ -32,17 +32,13 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from wamopt.errors import InputError, UnknownNameError
-
-try:  # Python >= 3.11
-    import tomllib
-except ModuleNotFoundError:  # pragma: no cover - Python 3.10
-    import tomli as tomllib  # type: ignore[no-redef]
+from wamopt.io import read_toml
+from wamopt.scenario.config import toml_literal
 
 __all__ = [
     "DEFORMATION_KEYS",
@@ -181,15 +177,6 @@ class SweepSpec:
             raise _err("points", "distinct points", detail="two points have equal parameters")
 
 
-def _toml_literal(value: Any) -> str:
-    """``value`` as a TOML literal for :func:`wamopt.scenario.apply_overrides`."""
-    if isinstance(value, float) and math.isinf(value):
-        return "inf" if value > 0 else "-inf"
-    if isinstance(value, list | tuple):
-        return "[" + ", ".join(_toml_literal(v) for v in value) + "]"
-    return json.dumps(value)
-
-
 def scenario_config(base_data: dict, params: dict[str, Any], base_dir: Path, name: str):
     """The :class:`~wamopt.scenario.ScenarioConfig` of a scenario point: the decoded base
     scenario ``base_data`` with ``params`` applied by
@@ -197,7 +184,7 @@ def scenario_config(base_data: dict, params: dict[str, Any], base_dir: Path, nam
     :func:`~wamopt.scenario.parse_scenario` (``base_dir`` resolves its file names)."""
     from wamopt.scenario import apply_overrides, parse_scenario
 
-    overrides = [f"{k}={_toml_literal(v)}" for k, v in params.items() if k != "repeat"]
+    overrides = [f"{k}={toml_literal(v)}" for k, v in params.items() if k != "repeat"]
     data = apply_overrides(base_data, overrides)
     return parse_scenario(data, name=name, base_dir=base_dir)
 
@@ -302,10 +289,7 @@ def parse_sweep(data: dict, *, name: str, base_dir: Path | None = None) -> Sweep
         base = base if base.is_absolute() else (base_dir / base)
         if not base.is_file():
             raise _err("base", "an existing scenario file", str(base), detail="not found")
-        try:
-            base_data = tomllib.loads(base.read_text(encoding="utf-8"))
-        except tomllib.TOMLDecodeError as exc:
-            raise _err(str(base), "valid TOML", detail=str(exc)) from None
+        base_data = read_toml(base, what="base", error=SweepFileError)
     elif "base" in data:
         raise _err("base", "no base for kind = 'deformation' (the helix problem)", data["base"])
 
@@ -359,14 +343,7 @@ def load_sweep(path: str | Path) -> SweepSpec:
         are checked by the scenario loader (its :class:`~wamopt.errors.InputError`).
     """
     p = Path(path)
-    if not p.is_file():
-        raise _err("sweep", "an existing sweep TOML file", str(p), detail="not found")
-    try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise _err(str(p), "valid TOML", detail=str(exc)) from None
-    except UnicodeDecodeError:
-        raise _err(str(p), "a UTF-8 text file", detail="cannot decode") from None
+    data = read_toml(p, what="sweep", error=SweepFileError)
     spec = parse_sweep(data, name=p.stem, base_dir=p.resolve().parent)
     object.__setattr__(spec, "source", p.resolve())
     return spec
