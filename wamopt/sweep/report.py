@@ -50,6 +50,7 @@ RESULT_COLUMNS = {
         "constraint_error_m",
         "n_support",
         "support_spacing_cv",
+        "support_noise_m",
     ),
     "scenario": (
         "cost_demonstrated",
@@ -152,7 +153,9 @@ def _normalised_bars(ax, labels: list[str], results: list[dict]) -> None:
 
 def _fig_downsampling(rows: list[dict], path: Path) -> None:
     plt = _plt()
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(9, 3.6))
+    with_noise = any("support_noise_m" in (r.get("result") or {}) for r in rows)
+    fig, axes = plt.subplots(1, 3 if with_noise else 2, figsize=(13 if with_noise else 9, 3.6))
+    a1, a2 = axes[0], axes[1]
     for method, s in _series(rows, "downsample", "n_support").items():
         xs = [r["n_support"] for _, r in s]
         label = {
@@ -162,12 +165,20 @@ def _fig_downsampling(rows: list[dict], path: Path) -> None:
         }.get(method, str(method))
         a1.semilogy(xs, [r["E2"] for _, r in s], "o-", label=label)
         a2.plot(xs, [r["support_spacing_cv"] for _, r in s], "o-", label=label)
+        if with_noise:
+            axes[2].plot(
+                xs, [1e3 * r.get("support_noise_m", np.nan) for _, r in s], "o-", label=label
+            )
     a1.set_xlabel("support points m")
     a1.set_ylabel("E2 (Eq. 8)")
     a1.set_title("similarity after deformation")
     a2.set_xlabel("support points m")
     a2.set_ylabel("std / mean of coarse edge lengths")
     a2.set_title("evenness of the support points")
+    if with_noise:
+        axes[2].set_xlabel("support points m")
+        axes[2].set_ylabel("mean distance to the clean path [mm]")
+        axes[2].set_title("noise picked up by the support points")
     a1.legend(fontsize=8)
     fig.suptitle("Fig. 1: downsampling")
     fig.tight_layout()

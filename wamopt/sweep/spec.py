@@ -54,13 +54,15 @@ __all__ = [
 KINDS = ("scenario", "deformation")
 
 #: Keys of a deformation point and their defaults: the helix problem (``n`` samples [-],
-#: ``angle_deg`` rotation of the far half [deg]), the ``method`` and its options (passed to
+#: ``angle_deg`` rotation of the far half [deg], ``noise`` standard deviation of seeded
+#: Gaussian noise on the demonstrated samples [m]), the ``method`` and its options (passed to
 #: :func:`wamopt.lte`, :func:`wamopt.arap` or :func:`wamopt.multires`; ``None`` = the
 #: method's default), and ``inner``: timed calls per point (the point records their median).
 DEFORMATION_KEYS: dict[str, Any] = {
     "method": "multires",
     "n": 500,
     "angle_deg": 60.0,
+    "noise": 0.0,
     "inner": 5,
     "n_support": None,
     "downsample": None,
@@ -209,6 +211,9 @@ def _check_deformation(params: dict[str, Any]) -> dict[str, Any]:
     a = full["angle_deg"]
     if isinstance(a, bool) or not isinstance(a, int | float) or not -360 <= a <= 360:
         raise _err("angle_deg", "a number in [-360, 360]", a)
+    noise = full["noise"]
+    if isinstance(noise, bool) or not isinstance(noise, int | float) or not 0 <= noise <= 1:
+        raise _err("noise", "a number in [0, 1] [m]", noise)
     opts = {k: full[k] for k in _METHOD_OPTIONS["multires"] if full.get(k) is not None}
     for k in opts:
         if k not in _METHOD_OPTIONS[method]:

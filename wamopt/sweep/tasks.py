@@ -60,7 +60,8 @@ def _deformation(params: dict[str, Any], store_paths: bool) -> dict[str, Any]:
     from wamopt.sweep.spec import _METHOD_OPTIONS
 
     method = params["method"]
-    P, idx, pos = spatial_comparison_problem(int(params["n"]), float(params["angle_deg"]))
+    n, angle, noise = int(params["n"]), float(params["angle_deg"]), float(params["noise"])
+    P, idx, pos = spatial_comparison_problem(n, angle, noise)
     opts = {k: params[k] for k in _METHOD_OPTIONS[method] if params.get(k) is not None}
     fn = {"lte": lte, "arap": arap, "multires": multires}[method]
     X, times = time_calls(lambda: fn(P, idx, pos, **opts), int(params["inner"]))
@@ -75,6 +76,10 @@ def _deformation(params: dict[str, Any], store_paths: bool) -> dict[str, Any]:
         e = np.linalg.norm(np.diff(P[S], axis=0), axis=1)
         out["n_support"] = int(S.size)
         out["support_spacing_cv"] = float(e.std() / e.mean())
+        # §3.3's point: on a noisy demonstration the low-pass choice keeps the support
+        # points close to the underlying smooth curve.
+        clean = spatial_comparison_problem(n, angle)[0]
+        out["support_noise_m"] = float(np.linalg.norm(P[S] - clean[S], axis=1).mean())
         if store_paths:
             out["support_indices"] = [int(s) for s in S]
     if store_paths:
