@@ -25,6 +25,7 @@ import numpy as np
 
 from wamopt.errors import InfeasibleError, InputError
 from wamopt.io import write_csv, write_json
+from wamopt.plotting import plot_sphere
 from wamopt.scenario.config import ScenarioConfig
 from wamopt.scenario.path import demonstrated_path
 from wamopt.so3 import rpy_matrix
@@ -342,17 +343,8 @@ def _plot(run: ScenarioRun, path: Path) -> None:
     ):
         X = np.asarray(r[key])
         ax.plot(X[:, 0], X[:, 1], X[:, 2], style, label=label, lw=1.5)
-    u, v = np.mgrid[0 : 2 * np.pi : 24j, 0 : np.pi : 12j]
     for ob in r["obstacles"]:
-        c, rad = np.asarray(ob["center"]), ob["radius"]
-        ax.plot_surface(
-            c[0] + rad * np.cos(u) * np.sin(v),
-            c[1] + rad * np.sin(u) * np.sin(v),
-            c[2] + rad * np.cos(v),
-            color="green",
-            alpha=0.35,
-            linewidth=0,
-        )
+        plot_sphere(ax, ob["center"], ob["radius"], alpha=0.35, resolution=24)
     pts = [
         np.asarray(r[k]) for k in ("path_initial", "path_collision_free_start", "path_optimized")
     ]

@@ -36,6 +36,7 @@ import numpy as np
 
 from wamopt.errors import InputError
 from wamopt.io import write_atomic, write_text
+from wamopt.plotting import plot_sphere
 
 __all__ = ["FIGURES", "aggregate", "write_index", "write_report"]
 
@@ -280,20 +281,12 @@ def _fig_tradeoff(rows: list[dict], path: Path) -> None:
         a1.plot(*np.asarray(r0["path_initial"]).T, "k--", lw=1.2, label="demonstrated")
         t = np.asarray(r0["times"])
         a2.plot(t, r0["qdot_abs_sum_demonstrated"], "k--", lw=1.0, label="demonstrated")
-        u, v = np.mgrid[0 : 2 * np.pi : 20j, 0 : np.pi : 10j]
         P0 = np.asarray(r0["path_initial"])
         for ob in r0["obstacles"]:
             c, rad = np.asarray(ob["center"]), ob["radius"]
             if np.linalg.norm(P0 - c, axis=1).min() > rad + 0.5:
                 continue  # out of reach: drawing it would only shrink the paths
-            a1.plot_surface(
-                c[0] + rad * np.cos(u) * np.sin(v),
-                c[1] + rad * np.sin(u) * np.sin(v),
-                c[2] + rad * np.cos(v),
-                color="green",
-                alpha=0.3,
-                linewidth=0,
-            )
+            plot_sphere(a1, c, rad, alpha=0.3, resolution=20)
     for r in stored:
         res = r["result"]
         label = f"E' ≤ {res['e_prime_limit']:g}"

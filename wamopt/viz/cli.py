@@ -20,7 +20,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from wamopt.errors import InputError, WamoptError
+from wamopt.errors import InputError
 
 __all__ = ["add_view_parser", "cmd_view", "main", "serve", "show_result"]
 
@@ -195,16 +195,11 @@ def serve(session: Any, seconds: float | None = None, *, announce: str | None = 
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Stand-alone entry point (``python -m wamopt.viz view ...``), same behaviour as
-    ``wamopt view``."""
-    parser = argparse.ArgumentParser(prog="wamopt")
-    add_view_parser(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(argv)
-    try:
-        return args.func(args)
-    except WamoptError as exc:
-        print(f"wamopt: error: {exc}", file=sys.stderr)
-        return 2
+    """Stand-alone entry point (``python -m wamopt.viz view ...``): the ``wamopt`` command
+    itself, so parsing, messages and exit codes are the same as ``wamopt view``."""
+    from wamopt.cli import main as wamopt_main
+
+    return wamopt_main(argv)
 
 
 if __name__ == "__main__":
