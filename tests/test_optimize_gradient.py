@@ -1,11 +1,9 @@
 """The upper level's analytic gradient against finite differences.
 
-Exact parts (1e-5 relative): the tool clearance penalty φ, and the whole chain support
-points → path → IK → Eq. (19) cost for *fixed* adaption rotations (the reconstruction is
-linear in the support points then). The arm penalty ψ takes its direction from python-fcl's
-nearest points, which FCL's GJK computes to ~1e-5 m: its gradient is checked to 1e-3. The
-full gradient neglects how the rotations depend on the support points; its cosine with
-finite differences must stay ≥ 0.9 along the optimisation.
+Exact (1e-5 relative): the tool clearance penalty φ, and the whole chain support points →
+path (including how the adaption's rotations move) → IK → Eq. (19) cost, at every iterate
+of a descent. The arm penalty ψ takes its direction from python-fcl's nearest points,
+which FCL's GJK computes to ~1e-5 m: its gradient is checked to 1e-3.
 """
 
 from __future__ import annotations
@@ -20,7 +18,14 @@ from wamopt.optimize import (
     finite_difference_gradient,
     gradient_descent,
 )
-from wamopt.robot import RobotModel, Sphere, joint_velocity_cost, track_path
+from wamopt.robot import (
+    RobotModel,
+    Sphere,
+    joint_velocity_cost,
+    joint_velocity_cost_and_gradient,
+    path_sensitivity,
+    track_path,
+)
 from wamopt.scenario.config import PathConfig
 from wamopt.scenario.path import sinusoid
 
@@ -65,17 +70,25 @@ def test_penalty_gradient_is_exact(problem, rng):
     assert _rel(g, fd) < 1e-5
 
 
-def test_gradient_is_exact_for_fixed_rotations(problem, start):
-    """f(Y) with R̂, ŝ, T̂ frozen at the start: the analytic Wᵀ ∂f/∂X is its exact gradient."""
+def test_gradient_is_exact_for_frozen_rotations(problem, start):
+    """With R̂, ŝ, T̂ frozen the path is ``W Y`` (support_weights): the rotation-free part of
+    the chain, checked on its own so that a failure points at the right layer."""
     plan = problem.plan
     _, R, s, T = plan.adapt(start.Y)
+    tr = start.tracking
+    gX = (
+        path_sensitivity(problem.robot, tr).vjp(
+            joint_velocity_cost_and_gradient(tr.q, problem.times)[1]
+        )
+        + problem.penalty(start.X, gradient=True)[1]
+    )
+    g_frozen = problem.W.T @ gX
 
-    def f_fixed(Y):
+    def f_frozen(Y):
         X = plan.reconstruct(Y, R, s, T)
-        tr = track_path(problem.robot, X, problem.times, q0=problem.q0,
-                        options=problem.ik_options)  # fmt: skip
-        pen = problem.penalty(X)[0] + problem.arm_penalty(problem.arm_distances(tr.q))
-        return joint_velocity_cost(tr.q, problem.times) + pen
+        q = track_path(problem.robot, X, problem.times, q0=problem.q0,
+                       options=problem.ik_options).q  # fmt: skip
+        return joint_velocity_cost(q, problem.times) + problem.penalty(X)[0]
 
     assert np.allclose(plan.reconstruct(start.Y, R, s, T), start.X)
     fd = np.zeros_like(start.Y)
@@ -85,9 +98,11 @@ def test_gradient_is_exact_for_fixed_rotations(problem, start):
             Yp, Ym = start.Y.copy(), start.Y.copy()
             Yp[i, c] += h
             Ym[i, c] -= h
-            fd[i, c] = (f_fixed(Yp) - f_fixed(Ym)) / (2 * h)
-    assert _rel(start.grad, fd) < 1e-5
-    assert np.all(start.grad[problem.fixed] == 0.0)
+            fd[i, c] = (f_frozen(Yp) - f_frozen(Ym)) / (2 * h)
+    free = problem.free
+    assert _rel(g_frozen[free], fd[free]) < 1e-5
+    # the rotations' share is what the full gradient adds: not negligible here
+    assert _rel(start.grad, g_frozen) > 1e-3
 
 
 @pytest.fixture(scope="module")
@@ -129,22 +144,18 @@ def _cosine_of(a, b):
     return float(np.sum(a * b) / np.linalg.norm(a) / np.linalg.norm(b))
 
 
-def test_full_gradient_along_the_optimisation(problem, start):
-    """The neglected rotation dependence, measured along one descent (iterates 0 … 40).
-
-    Its size stays small and about constant in absolute terms (measured ‖g − g_FD‖ = 4–6 %
-    of the starting gradient's norm; asserted ≤ 8 %). So the cosine is ≥ 0.97 while the
-    gradient is large (the first ~10 iterations, which bring most of the cost reduction),
-    and drops (measured 0.4–0.98) once the analytic gradient has shrunk to the neglected
-    term's size; the direction stays a descent direction (cosine > 0) throughout."""
+def test_full_gradient_is_exact_along_the_optimisation(problem, start):
+    """The whole analytic gradient against central differences at iterates 0 … 40 of one
+    descent — while the gradient shrinks by two orders of magnitude (measured relative
+    error 3e-10 … 1e-7 with h = 1e-6)."""
     g0 = np.linalg.norm(start.grad)
+    norms = []
     for iters in (0, 5, 10, 20, 30, 40):
         ev = gradient_descent(
             problem, start, DescentOptions(e_prime_limit=1.0, max_iterations=iters)
         ).evaluation
         fd = finite_difference_gradient(problem, ev.Y, 1e-6)
-        cos = _cosine_of(ev.grad, fd)
-        assert np.linalg.norm(ev.grad - fd) <= 0.08 * g0, iters
-        assert cos > 0.0, iters
-        if iters <= 10:
-            assert cos >= 0.97, (iters, cos)
+        assert _rel(ev.grad, fd) < 1e-5, iters
+        assert np.all(ev.grad[problem.fixed] == 0.0)
+        norms.append(np.linalg.norm(ev.grad) / g0)
+    assert min(norms) < 0.05  # the check reached the small-gradient end of the descent

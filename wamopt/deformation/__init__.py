@@ -20,8 +20,9 @@ Notation, used throughout this package
 
 Modules follow the method: :mod:`.laplacian` (Eqs. 1–4) → :mod:`.banded` and :mod:`.lte`
 (Eq. 5) → :mod:`.similarity` (Eq. 8) → :mod:`.downsample` (§3.3) → :mod:`.multires`
-(§3.4–3.5) → :mod:`.deformer` (reusable, precomputed deformers); :mod:`.arap` is the
-baseline. :mod:`.rotations`, :mod:`.rings` and :mod:`.geometry` are shared kernels.
+(§3.4–3.5) → :mod:`.jacobian` (its exact derivative w.r.t. the support points) →
+:mod:`.deformer` (reusable, precomputed deformers); :mod:`.arap` is the baseline.
+:mod:`.rotations`, :mod:`.rings` and :mod:`.geometry` are shared kernels.
 This package imports nothing from the robot, collision or visualisation code.
 """
 
@@ -34,6 +35,7 @@ from wamopt.deformation.deformer import (
     multires,
 )
 from wamopt.deformation.downsample import downsample
+from wamopt.deformation.jacobian import multires_jacobian
 from wamopt.deformation.laplacian import laplacian, laplacian_coordinates
 from wamopt.deformation.lte import lte
 from wamopt.deformation.similarity import similarity
@@ -49,5 +51,6 @@ __all__ = [
     "laplacian_coordinates",
     "lte",
     "multires",
+    "multires_jacobian",
     "similarity",
 ]

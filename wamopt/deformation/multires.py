@@ -72,10 +72,19 @@ SCALINGS.register("both")((True, True))
 
 _NO_IDX = np.zeros(0, dtype=np.int64)
 
+#: Provenance codes of the adaption rotations (see :func:`_fix_degenerate`).
+RING_FIT = -2
+TANGENT_ONLY = -1
+
 
 @njit(cache=True)
-def _fix_degenerate(R, cond, Tc, That):
-    """Replace rotations whose 1-ring fit is rank-deficient (see module docstring)."""
+def _fix_degenerate(R, cond, Tc, That, origin):
+    """Replace rotations whose 1-ring fit is rank-deficient (see module docstring).
+
+    Records in ``origin`` (m,) where each rotation came from: :data:`RING_FIT` (kept),
+    the index of the neighbour it was taken from, or :data:`TANGENT_ONLY` (no neighbour has
+    a well-determined fit: the minimal rotation ``t'_k → t̂_k``).
+    """
     m, d = Tc.shape
     good = np.empty(m, dtype=np.bool_)
     for k in range(m):
@@ -85,6 +94,7 @@ def _fix_degenerate(R, cond, Tc, That):
     M = np.empty((d, d))
     for k in range(m):
         if good[k]:
+            origin[k] = RING_FIT
             continue
         j = -1
         for off in range(1, m):
@@ -95,8 +105,10 @@ def _fix_degenerate(R, cond, Tc, That):
                 j = k + off
                 break
         if j < 0:
+            origin[k] = TANGENT_ONLY
             minimal_rotation(Tc[k], That[k], R[k])
             continue
+        origin[k] = j
         nrm = 0.0
         for r in range(d):
             acc = 0.0
@@ -112,13 +124,14 @@ def _fix_degenerate(R, cond, Tc, That):
 
 
 @njit(cache=True)
-def _align_unit_edges(Rhat, Phat, P, S):
+def _align_unit_edges(Rhat, Phat, P, S, side):
     """Make ``R̂_k`` honour a coarse edge that is a single fine edge (C¹ at support ``k``).
 
     Where the neighbouring support point is the adjacent sample, no handle of Eq. (18) is
     free on that side: the fine edge is the coarse edge ``p̂_{k±1} − p̂_k`` itself. The C¹
     handle on the other side uses ``R̂_k``, so ``R̂_k`` must map the original edge onto it;
     the minimal correction does that (left edge first, as both sides cannot be honoured).
+    Records in ``side`` (m,) the neighbour whose edge was honoured, or −1.
     """
     m, d = Phat.shape
     u = np.empty(d)
@@ -126,6 +139,7 @@ def _align_unit_edges(Rhat, Phat, P, S):
     M = np.empty((d, d))
     tmp = np.empty((d, d))
     for k in range(m):
+        side[k] = -1
         if k > 0 and S[k] - S[k - 1] == 1:
             j = k - 1
         elif k < m - 1 and S[k + 1] - S[k] == 1:
@@ -144,6 +158,7 @@ def _align_unit_edges(Rhat, Phat, P, S):
             nv += v[r] * v[r]
         if nu == 0.0 or nv == 0.0:
             continue
+        side[k] = j
         nu = math.sqrt(nu)
         nv = math.sqrt(nv)
         for r in range(d):
@@ -162,14 +177,21 @@ def _stretch(Phat, ec, shat):
 
 
 @njit(cache=True, inline="always")
+def mean_stretch_edges(m1, k):
+    """The coarse edges ``(e₁, e₂)`` whose stretch is averaged at support point ``k`` (of
+    ``m1`` edges); ``e₁ == e₂`` at the ends."""
+    if k == 0:
+        return 0, 0
+    if k == m1:
+        return m1 - 1, m1 - 1
+    return k - 1, k
+
+
+@njit(cache=True, inline="always")
 def _mean_stretch(shat, k):
     """Mean stretch of the (one or two) coarse edges at support point ``k``."""
-    m1 = shat.shape[0]
-    if k == 0:
-        return shat[0]
-    if k == m1:
-        return shat[m1 - 1]
-    return 0.5 * (shat[k - 1] + shat[k])
+    e1, e2 = mean_stretch_edges(shat.shape[0], k)
+    return 0.5 * (shat[e1] + shat[e2])
 
 
 @njit(cache=True)
@@ -208,6 +230,7 @@ def adapt(
     """
     m, d = Pc.shape
     cond = np.empty(m)
+    origin = np.empty(m, dtype=np.int64)
     if variant == 2:
         soft_w2 = np.zeros(m)
         soft_val = np.zeros((m, d))
@@ -227,7 +250,7 @@ def adapt(
             return SINGULAR
         tangents(Phat, That)
         ring_rotations(Pc, Phat, wa, Rhat, cond)
-        _fix_degenerate(Rhat, cond, Tc, That)
+        _fix_degenerate(Rhat, cond, Tc, That, origin)
         _stretch(Phat, ec, shat)
         return 0
     delta_hat = delta_c.copy()
@@ -243,7 +266,7 @@ def adapt(
                 minimal_rotation(Tc[k], That[k], Rhat[k])
         else:
             ring_rotations(Pc, Phat, wc, Rhat, cond)
-            _fix_degenerate(Rhat, cond, Tc, That)
+            _fix_degenerate(Rhat, cond, Tc, That, origin)
         for k in range(m):
             f = _mean_stretch(shat, k) if scale_adaption else 1.0
             for r in range(d):
@@ -252,6 +275,30 @@ def adapt(
                     acc += Rhat[k, r, c] * delta_c[k, c]
                 delta_hat[k, r] = f * acc
     return 0
+
+
+@njit(cache=True, inline="always")
+def slerp_apply(Rk, axis, phi, x, out):
+    """``out = R̂_k exp(φ [a]×) x`` — a SLERPed rotation applied to ``x`` (d,) by Rodrigues
+    (``axis`` the unit body-frame axis ``a`` of ``R̂_kᵀ R̂_{k+1}``; 2-D: ``φ`` the angle)."""
+    d = x.shape[0]
+    cphi = math.cos(phi)
+    sphi = math.sin(phi)
+    if d == 3:
+        x0 = x[0]
+        x1 = x[1]
+        x2 = x[2]
+        ad = (axis[0] * x0 + axis[1] * x1 + axis[2] * x2) * (1.0 - cphi)
+        v0 = x0 * cphi + (axis[1] * x2 - axis[2] * x1) * sphi + axis[0] * ad
+        v1 = x1 * cphi + (axis[2] * x0 - axis[0] * x2) * sphi + axis[1] * ad
+        v2 = x2 * cphi + (axis[0] * x1 - axis[1] * x0) * sphi + axis[2] * ad
+        for r in range(3):
+            out[r] = Rk[r, 0] * v0 + Rk[r, 1] * v1 + Rk[r, 2] * v2
+    else:
+        v0 = cphi * x[0] - sphi * x[1]
+        v1 = sphi * x[0] + cphi * x[1]
+        for r in range(2):
+            out[r] = Rk[r, 0] * v0 + Rk[r, 1] * v1
 
 
 @njit(cache=True, inline="always")
@@ -385,25 +432,9 @@ def reconstruct(P, S, delta, tau, Phat, Rhat, shat, That, scale, uniform, lo, di
         f = shat[k] if scale else 1.0
         Rk = Rhat[k]
         for i in range(a + 1, b):
-            phi = tau[i] * th
-            cphi = math.cos(phi)
-            sphi = math.sin(phi)
-            if d == 3:
-                x0 = delta[i, 0]
-                x1 = delta[i, 1]
-                x2 = delta[i, 2]
-                ad = (axis[0] * x0 + axis[1] * x1 + axis[2] * x2) * (1.0 - cphi)
-                v[0] = x0 * cphi + (axis[1] * x2 - axis[2] * x1) * sphi + axis[0] * ad
-                v[1] = x1 * cphi + (axis[2] * x0 - axis[0] * x2) * sphi + axis[1] * ad
-                v[2] = x2 * cphi + (axis[0] * x1 - axis[1] * x0) * sphi + axis[2] * ad
-            else:
-                v[0] = cphi * delta[i, 0] - sphi * delta[i, 1]
-                v[1] = sphi * delta[i, 0] + cphi * delta[i, 1]
+            slerp_apply(Rk, axis, tau[i] * th, delta[i], v)
             for r in range(d):
-                acc = 0.0
-                for c in range(d):
-                    acc += Rk[r, c] * v[c]
-                Ds[i, r] = f * acc
+                Ds[i, r] = f * v[r]
         if uniform:
             _segment_closed_form(X, Ds, a, b)
         else:
@@ -586,7 +617,7 @@ class MultiresPlan:
         )
         if rc != 0:
             raise SolverError("the support-point system is singular")
-        _align_unit_edges(Rhat, Phat, self.P, self.S)
+        _align_unit_edges(Rhat, Phat, self.P, self.S, np.empty(m, dtype=np.int64))
         return Phat, Rhat, shat, That
 
     def support_weights(self) -> sp.csr_array:

@@ -24,11 +24,12 @@ system, :func:`wamopt.robot.path_sensitivity`, exact) is applied by an adjoint r
 ``∂d_ij/∂q = uᵀ J_p(q)`` with ``p`` the closest link point (python-fcl nearest points),
 ``u`` the unit vector from the ball's centre to ``p`` and ``J_p`` the link's point Jacobian
 (exact where the closest point is unique: a rigid motion changes a convex body's distance
-to a sphere by the normal velocity of its closest point). Then ``∂f/∂Y ≈ Wᵀ ∂f/∂X`` with
-``W = MultiresPlan.support_weights()``:
-the reconstruction is exactly linear in ``P̂`` for fixed rotations ``R̂`` (and stretch ŝ,
-tangents T̂). **Neglected**: how ``R̂, ŝ, T̂`` depend on ``Y``. The tests check the exact
-parts to 1e-5 and the cosine of the full gradient with finite differences (≥ 0.9).
+to a sphere by the normal velocity of its closest point). Then ``∂f/∂Y = Jᵀ ∂f/∂X`` with
+``J = ∂X/∂Y`` the exact Jacobian of the deformation
+(:func:`wamopt.deformation.multires_jacobian`): the linear map ``W`` of the reconstruction
+for frozen rotations (:meth:`MultiresPlan.support_weights`) plus how the adaption's
+rotations ``R̂``, stretch ``ŝ`` and tangents ``T̂`` move with ``Y``. Nothing is neglected;
+the tests check the gradient against finite differences along the optimisation.
 """
 
 from __future__ import annotations
@@ -40,7 +41,7 @@ from typing import Any
 
 import numpy as np
 
-from wamopt.deformation import Deformer, downsample, similarity
+from wamopt.deformation import Deformer, downsample, multires_jacobian, similarity
 from wamopt.errors import InputError, RobotError, SolverError
 from wamopt.robot import (
     CollisionChecker,
@@ -322,7 +323,7 @@ class Problem:
         return self.with_gradient(ev) if gradient else ev
 
     def with_gradient(self, ev: Evaluation) -> Evaluation:
-        """``ev`` with its analytic gradient ``∂f/∂Y ≈ Wᵀ (Sᵀ ∂c_τ/∂Q + ∂φ/∂X)`` (module
+        """``ev`` with its analytic gradient ``∂f/∂Y = Jᵀ (Sᵀ ∂c_τ/∂Q + ∂φ/∂X)`` (module
         docstring), computed from the stored lower-level result (no new IK run); ``ok``
         becomes False if the tracking sensitivity does not exist (singular KKT system)."""
         if not ev.ok:
@@ -335,7 +336,8 @@ class Problem:
         _, gQ = joint_velocity_cost_and_gradient(tr.q, self.times)
         if self.obstacles and self.penalty_weight:
             gQ = gQ + self.arm_penalty_gradient(tr.q, self.arm_distances(tr.q))
-        grad = self.W.T @ (sens.vjp(gQ) + self.penalty(ev.X, gradient=True)[1])
+        gX = sens.vjp(gQ) + self.penalty(ev.X, gradient=True)[1]
+        grad = (multires_jacobian(self.plan, ev.Y).T @ gX.ravel()).reshape(ev.Y.shape)
         grad[self.fixed] = 0.0
         return dataclasses.replace(ev, grad=grad)
 

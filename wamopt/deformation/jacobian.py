@@ -1,0 +1,533 @@
+"""The exact Jacobian of the multiresolution deformation w.r.t. the support points.
+
+In the optimiser's setting (§4.2) every support point is a hard constraint, so the
+adaption returns ``P̂ = Y`` and the deformed path is
+
+    X(Y) = reconstruct(Y, R̂(Y), ŝ(Y), T̂(Y))        (§3.5, Eqs. (14)–(18)).
+
+:meth:`MultiresPlan.support_weights` is ``∂X/∂Y`` for *frozen* ``R̂, ŝ, T̂``; this module
+adds how they move with ``Y``. Rotation perturbations are world-frame vectors ``ξ``,
+``R → exp([ξ]×) R``, and ``M(u, v) = I − (u + v)(u + v)ᵀ/(1 + u·v) + 2 v uᵀ`` is the
+minimal rotation taking unit ``u`` to unit ``v``.
+
+* A well-determined 1-ring fit (the rotation of Eq. (8)) satisfies the optimality condition
+  ``F = Σ_j w_j r_j × b_j = 0`` with ``r_j = R̂_k a_j`` (``a_j``, ``b_j`` the original and new
+  ring edges). The implicit function theorem gives
+  ``A ξ_k = −Σ_j w_j r_j × db_j`` with ``A = Σ_j w_j (r_j b_jᵀ − (r_j·b_j) I)``.
+* A rank-deficient ring takes a neighbour's rotation and corrects its tangent,
+  ``R̂_k = M(R̂_j t'_k, t̂_k) R̂_j``; a coarse edge that is one fine edge re-aligns
+  ``R̂_k ← M(R̂_k e, ê) R̂_k``. Both differentiate through ``M``.
+* ``T̂`` (Eqs. (11)–(12)) and ``ŝ`` (Eq. (13)) are normalised differences of ``Y``.
+* The reconstruction is linear in its boundary values (the C¹ handles of Eq. (18)) and in
+  the rotated Laplacian coordinates ``R_i δ_i``, with ``R_i = exp(τ_i ψ) R̂_k`` the SLERP,
+  ``ψ = log(R̂_{k+1} R̂_kᵀ)``. With ``J_l`` the left Jacobian of SO(3),
+  ``ξ_i = exp(τ_i ψ) ξ_k + τ_i J_l(τ_i ψ) J_l(ψ)⁻¹ (ξ_{k+1} − exp(ψ) ξ_k)``.
+
+Each segment's response to its 12 (21 with scaling) local parameters is one linear segment
+solve with that many right-hand sides, so the whole Jacobian costs O(n). Branch changes
+(a ring becoming rank-deficient, a tangent reversal) are not differentiable; the
+derivative is that of the branch taken at ``Y``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.sparse as sp
+from numba import njit
+
+from wamopt.deformation.multires import (
+    RING_FIT,
+    TANGENT_ONLY,
+    MultiresPlan,
+    _align_unit_edges,
+    _fix_degenerate,
+    _segment_banded,
+    _segment_closed_form,
+    mean_stretch_edges,
+    slerp_apply,
+)
+from wamopt.deformation.rings import ring_rotations
+from wamopt.deformation.rotations import log_rotation, minimal_rotation
+from wamopt.errors import InputError
+from wamopt.so3 import rodrigues_into
+
+__all__ = ["multires_jacobian"]
+
+#: Most support points one rotation depends on (its ring, a neighbour's ring, its tangent).
+_G = 8
+#: Most support points one segment depends on.
+_U = 32
+
+
+@njit(cache=True, inline="always")
+def _cross_into(a, b, out):
+    out[0] = a[1] * b[2] - a[2] * b[1]
+    out[1] = a[2] * b[0] - a[0] * b[2]
+    out[2] = a[0] * b[1] - a[1] * b[0]
+
+
+@njit(cache=True, inline="always")
+def _skew_into(a, out):
+    out[0, 0] = 0.0
+    out[0, 1] = -a[2]
+    out[0, 2] = a[1]
+    out[1, 0] = a[2]
+    out[1, 1] = 0.0
+    out[1, 2] = -a[0]
+    out[2, 0] = -a[1]
+    out[2, 1] = a[0]
+    out[2, 2] = 0.0
+
+
+@njit(cache=True)
+def _minimal_rotation_jacobians(u, v, M, Ju, Jv):
+    """``ξ = Ju du + Jv dv`` for ``M(u, v)`` and tangent ``du ⊥ u``, ``dv ⊥ v``."""
+    c = u[0] * v[0] + u[1] * v[1] + u[2] * v[2]
+    f = 1.0 / (1.0 + c)
+    s = u + v
+    dM = np.empty((3, 3))
+    for which in range(2):
+        base = u if which == 0 else v
+        other = v if which == 0 else u
+        J = Ju if which == 0 else Jv
+        for col in range(3):
+            dx = -base[col] * base
+            dx[col] += 1.0  # the tangent direction (I − xxᵀ) e_col
+            dc = dx[0] * other[0] + dx[1] * other[1] + dx[2] * other[2]
+            for i in range(3):
+                for j in range(3):
+                    val = -f * (dx[i] * s[j] + s[i] * dx[j]) + f * f * s[i] * s[j] * dc
+                    val += 2.0 * (v[i] * dx[j] if which == 0 else dx[i] * u[j])
+                    dM[i, j] = val
+            W = dM @ np.ascontiguousarray(M.T)
+            J[0, col] = 0.5 * (W[2, 1] - W[1, 2])
+            J[1, col] = 0.5 * (W[0, 2] - W[2, 0])
+            J[2, col] = 0.5 * (W[1, 0] - W[0, 1])
+
+
+@njit(cache=True)
+def _add_block(idx, blk, k, j, B):
+    """``blk[k, slot(j)] += B`` in a per-row sparse block list (``idx`` −1 = free slot)."""
+    for q in range(idx.shape[1]):
+        if idx[k, q] == j or idx[k, q] < 0:
+            idx[k, q] = j
+            blk[k, q] += B
+            return
+    raise RuntimeError("multires_jacobian: block list overflow")
+
+
+@njit(cache=True)
+def _unit_jacobian(x, out):
+    """``∂(x/‖x‖)/∂x = (I − x̂x̂ᵀ)/‖x‖`` into ``out``; returns ``x̂``."""
+    nrm = math.sqrt(x[0] ** 2 + x[1] ** 2 + x[2] ** 2)
+    xh = x / nrm
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = ((1.0 if i == j else 0.0) - xh[i] * xh[j]) / nrm
+    return xh
+
+
+@njit(cache=True)
+def _tangent_jacobians(Y, T, tidx, tblk):
+    """``dt̂_k = Σ_q tblk[k, q] dY_{tidx[k, q]}`` for the tangents of Eqs. (11)–(12)
+    (:func:`wamopt.deformation.geometry.tangents`, including its reversal fallback)."""
+    m = Y.shape[0]
+    N = np.empty((3, 3))
+    Pt = np.empty((3, 3))
+    for k in range(m):
+        s = np.zeros(3)
+        ein = Y[k] - Y[k - 1] if k > 0 else np.zeros(3)
+        eout = Y[k + 1] - Y[k] if k < m - 1 else np.zeros(3)
+        nin = math.sqrt(ein @ ein)
+        nout = math.sqrt(eout @ eout)
+        if nin > 0.0:
+            s += ein / nin
+        if nout > 0.0:
+            s += eout / nout
+        if math.sqrt(s @ s) < 1e-12:  # reversal: the outgoing (last: incoming) edge alone
+            j = k if k < m - 1 else k - 1
+            _unit_jacobian(Y[j + 1] - Y[j], N)
+            _add_block(tidx, tblk, k, j + 1, N)
+            _add_block(tidx, tblk, k, j, -N)
+            continue
+        _unit_jacobian(s, Pt)
+        if nin > 0.0:
+            _unit_jacobian(ein, N)
+            B = Pt @ N
+            _add_block(tidx, tblk, k, k, B)
+            _add_block(tidx, tblk, k, k - 1, -B)
+        if nout > 0.0:
+            _unit_jacobian(eout, N)
+            B = Pt @ N
+            _add_block(tidx, tblk, k, k + 1, B)
+            _add_block(tidx, tblk, k, k, -B)
+
+
+@njit(cache=True)
+def _rotation_jacobians(P, S, Pc, Y, w, Tc, ring, That, R, gidx, gblk, tidx, tblk):
+    """Adaption rotations ``R̂`` (m, 3, 3) at ``P̂ = Y`` and their derivatives,
+    ``ξ_k = Σ_q gblk[k, q] dY_{gidx[k, q]}`` (module docstring). ``ring`` selects the
+    1-ring fits ("arun"/"arap", weights ``w``) over the tangent rotations ("tangent")."""
+    m = Y.shape[0]
+    cond = np.zeros(m)
+    origin = np.full(m, TANGENT_ONLY, dtype=np.int64)
+    if ring:
+        ring_rotations(Pc, Y, w, R, cond)
+        _fix_degenerate(R, cond, Tc, That, origin)
+    else:
+        for k in range(m):
+            minimal_rotation(Tc[k], That[k], R[k])
+    Ju = np.empty((3, 3))
+    Jv = np.empty((3, 3))
+    K = np.empty((3, 3))
+    M = np.empty((3, 3))
+    r = np.empty(3)
+    for k in range(m):  # well-determined ring fits: the implicit function theorem
+        if origin[k] != RING_FIT:
+            continue
+        A = np.zeros((3, 3))
+        for j in (k - 1, k + 1):
+            wj = w[min(j, k)]
+            a = Pc[j] - Pc[k]
+            b = Y[j] - Y[k]
+            r[:] = R[k] @ a
+            rb = r @ b
+            for p in range(3):
+                for q in range(3):
+                    A[p, q] += wj * (r[p] * b[q] - (rb if p == q else 0.0))
+        Ainv = np.linalg.inv(A)
+        for j in (k - 1, k + 1):
+            r[:] = R[k] @ (Pc[j] - Pc[k])
+            _skew_into(r, K)
+            B = -w[min(j, k)] * (Ainv @ K)
+            _add_block(gidx, gblk, k, j, B)
+            _add_block(gidx, gblk, k, k, -B)
+    for k in range(m):  # fallbacks: a neighbour's rotation, or the tangent alone
+        if origin[k] == RING_FIT:
+            continue
+        j = origin[k]
+        if j == TANGENT_ONLY:
+            u = Tc[k].copy()
+        else:
+            u = R[j] @ Tc[k]
+            u /= math.sqrt(u @ u)
+        minimal_rotation(u, That[k], M)
+        _minimal_rotation_jacobians(u, That[k], M, Ju, Jv)
+        if j != TANGENT_ONLY:
+            _skew_into(u, K)
+            C = M - Ju @ K  # d(R̂_j t'_k) = ξ_j × u
+            for q in range(gidx.shape[1]):
+                if gidx[j, q] >= 0:
+                    _add_block(gidx, gblk, k, gidx[j, q], C @ gblk[j, q])
+        for q in range(tidx.shape[1]):
+            if tidx[k, q] >= 0:
+                _add_block(gidx, gblk, k, tidx[k, q], Jv @ tblk[k, q])
+    Rfix = R.copy()
+    side = np.empty(m, dtype=np.int64)
+    _align_unit_edges(R, Y, P, S, side)
+    N = np.empty((3, 3))
+    for k in range(m):  # unit coarse edges: R̂_k ← M(R̂_k e, ê) R̂_k
+        j = side[k]
+        if j < 0:
+            continue
+        u = Rfix[k] @ (P[S[j]] - P[S[k]])
+        u /= math.sqrt(u @ u)
+        v = _unit_jacobian(Y[j] - Y[k], N)
+        minimal_rotation(u, v, M)
+        _minimal_rotation_jacobians(u, v, M, Ju, Jv)
+        _skew_into(u, K)
+        C = M - Ju @ K
+        for q in range(gidx.shape[1]):
+            if gidx[k, q] >= 0:
+                gblk[k, q] = C @ gblk[k, q]
+        B = Jv @ N
+        _add_block(gidx, gblk, k, j, B)
+        _add_block(gidx, gblk, k, k, -B)
+
+
+@njit(cache=True, inline="always")
+def _left_jacobian_into(x, inverse, out):
+    """``J_l(x)`` of SO(3), or its inverse, for a rotation vector ``x`` (3,)."""
+    th2 = x[0] ** 2 + x[1] ** 2 + x[2] ** 2
+    th = math.sqrt(th2)
+    if inverse:
+        c1 = -0.5
+        if th < 1e-4:
+            c2 = 1.0 / 12.0 + th2 / 720.0
+        else:
+            c2 = 1.0 / th2 - (1.0 + math.cos(th)) / (2.0 * th * math.sin(th))
+    elif th < 1e-4:
+        c1 = 0.5 - th2 / 24.0
+        c2 = 1.0 / 6.0 - th2 / 120.0
+    else:
+        c1 = (1.0 - math.cos(th)) / th2
+        c2 = (th - math.sin(th)) / (th2 * th)
+    K = np.empty((3, 3))
+    _skew_into(x, K)
+    K2 = K @ K
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = (1.0 if i == j else 0.0) + c1 * K[i, j] + c2 * K2[i, j]
+
+
+@njit(cache=True, inline="always")
+def _handle_jvp(sigma, t, sbar, dbase, dsigma, dt, dsbar, out):
+    """Derivative of :func:`wamopt.deformation.multires._handle`,
+    ``p̂ + σ + (s̄ − 1)(σ·t) t``."""
+    st = sigma @ t
+    dst = dsigma @ t + sigma @ dt
+    for r in range(3):
+        out[r] = dbase[r] + dsigma[r] + dsbar * st * t[r] + (sbar - 1.0) * (dst * t[r] + st * dt[r])
+
+
+@njit(cache=True, inline="always")
+def _slot(U, nU, j):
+    """Position of support point ``j`` in the list ``U[:nU]`` (appended if new)."""
+    for u in range(nU):
+        if U[u] == j:
+            return u, nU
+    if nU == U.shape[0]:
+        raise RuntimeError("multires_jacobian: segment support list overflow")
+    U[nU] = j
+    return nU, nU + 1
+
+
+@njit(cache=True)
+def _segment_parameters(P, S, Y, R, That, ec, k, scale, gidx, gblk, tidx, tblk, U, D):
+    """The local parameters θ of segment ``k`` and ``D = ∂θ/∂Y`` over the support points
+    ``U``: θ = (p̂_k, p̂_{k+1}, ξ_k, ξ_{k+1}[, t̂_k, t̂_{k+1}, s̄_k, s̄_{k+1}, ŝ_k]).
+    Returns ``len(U)``."""
+    nU = 0
+    D[:] = 0.0
+    m1 = Y.shape[0] - 1
+    for c in range(2):  # p̂_k, p̂_{k+1}
+        u, nU = _slot(U, nU, k + c)
+        for r in range(3):
+            D[3 * c + r, u, r] = 1.0
+    for c in range(2):  # ξ_k, ξ_{k+1}
+        for q in range(gidx.shape[1]):
+            j = gidx[k + c, q]
+            if j >= 0:
+                u, nU = _slot(U, nU, j)
+                D[6 + 3 * c : 9 + 3 * c, u, :] += gblk[k + c, q]
+    if scale:
+        for c in range(2):  # t̂_k, t̂_{k+1}
+            for q in range(tidx.shape[1]):
+                j = tidx[k + c, q]
+                if j >= 0:
+                    u, nU = _slot(U, nU, j)
+                    D[12 + 3 * c : 15 + 3 * c, u, :] += tblk[k + c, q]
+        for p in range(3):  # s̄_k, s̄_{k+1} (mean stretch), ŝ_k
+            if p < 2:
+                e1, e2 = mean_stretch_edges(m1, k + p)
+            else:
+                e1, e2 = k, k
+            for e in (e1, e2):
+                x = Y[e + 1] - Y[e]
+                g = 0.5 * x / (math.sqrt(x @ x) * ec[e])
+                u, nU = _slot(U, nU, e + 1)
+                D[18 + p, u, :] += g
+                u, nU = _slot(U, nU, e)
+                D[18 + p, u, :] -= g
+    return nU
+
+
+@njit(cache=True)
+def _segment_response(P, S, delta, tau, Y, R, That, shat, k, scale, uniform, lo, di, up, dX):
+    """``dX`` (ℓ + 1, 3·NP): segment ``k``'s samples ``a … b`` differentiated w.r.t. each of
+    its ``NP`` local parameters (column ``3p + c``: coordinate ``c``, parameter ``p``)."""
+    a = S[k]
+    b = S[k + 1]
+    ell = b - a
+    NP = dX.shape[1] // 3
+    dX[:] = 0.0
+    for c in range(3):
+        dX[0, 3 * c + c] = 1.0
+        dX[ell, 3 * (3 + c) + c] = 1.0
+    m1 = shat.shape[0]
+    ea1, ea2 = mean_stretch_edges(m1, k)
+    eb1, eb2 = mean_stretch_edges(m1, k + 1)
+    sa = 0.5 * (shat[ea1] + shat[ea2]) if scale else 1.0
+    sb = 0.5 * (shat[eb1] + shat[eb2]) if scale else 1.0
+    f = shat[k] if scale else 1.0
+    sig_a = R[k] @ (P[a + 1] - P[a])
+    sig_b = R[k + 1] @ (P[b - 1] - P[b])
+    zero = np.zeros(3)
+    dbase = np.zeros(3)
+    dsig = np.zeros(3)
+    dt = np.zeros(3)
+    e = np.zeros(3)
+    hp = np.empty(3)
+    hm = np.empty(3)
+    for p in range(NP):
+        # the two C¹ handles (Eq. (18)); parameter p moves at most one of them
+        for side in range(2):
+            sig = sig_a if side == 0 else sig_b
+            sbar = sa if side == 0 else sb
+            t = That[k + side]
+            dbase[:] = 0.0
+            dsig[:] = 0.0
+            dt[:] = 0.0
+            ds = 0.0
+            if p // 3 == side:
+                dbase[p % 3] = 1.0
+            elif p // 3 == 2 + side:
+                e[:] = 0.0
+                e[p % 3] = 1.0
+                _cross_into(e, sig, dsig)
+            elif p // 3 == 4 + side:
+                dt[p % 3] = 1.0
+            elif p == 18 + side:
+                ds = 1.0
+            out = hp if side == 0 else hm
+            if scale or p < 12:
+                _handle_jvp(sig, t, sbar, dbase, dsig, dt if scale else zero, ds, out)
+            else:
+                out[:] = 0.0
+        for r in range(3):
+            if ell == 2:
+                dX[1, 3 * p + r] = 0.5 * (hp[r] + hm[r])
+            elif ell >= 3:
+                dX[1, 3 * p + r] = hp[r]
+                dX[ell - 1, 3 * p + r] = hm[r]
+    if ell < 4:
+        return 0
+    # Rotated coordinates R_i δ_i with R_i = exp(τ_i ψ) R̂_k (module docstring).
+    Rr = np.ascontiguousarray(R[k].T) @ R[k + 1]
+    axis = np.zeros(3)
+    th = log_rotation(Rr, axis)
+    wax = R[k] @ axis
+    psi = th * wax
+    Mk = R[k + 1] @ np.ascontiguousarray(R[k].T)
+    Jinv = np.empty((3, 3))
+    _left_jacobian_into(psi, True, Jinv)
+    Jl = np.empty((3, 3))
+    E = np.empty((3, 3))
+    v = np.empty(3)
+    xi = np.empty(3)
+    w = np.empty(3)
+    dDs = np.zeros((ell + 1, 3 * NP))
+    for i in range(1, ell):
+        phi = tau[a + i] * th
+        slerp_apply(R[k], axis, phi, delta[a + i], v)
+        _left_jacobian_into(phi * wax, False, Jl)
+        rodrigues_into(wax[0], wax[1], wax[2], math.cos(phi), math.sin(phi), E)
+        Bm = tau[a + i] * (Jl @ Jinv)
+        Am = E - Bm @ Mk
+        for c in range(3):
+            for which in range(2):
+                for r in range(3):
+                    xi[r] = Am[r, c] if which == 0 else Bm[r, c]
+                _cross_into(xi, v, w)
+                p = 6 + 3 * which + c
+                for r in range(3):
+                    dDs[i, 3 * p + r] = f * w[r]
+        if scale:
+            for r in range(3):
+                dDs[i, 3 * 20 + r] = v[r]
+    if uniform:
+        _segment_closed_form(dX, dDs, 0, ell)
+        return 0
+    out = np.empty((ell + 1, 3 * NP))
+    rc = _segment_banded(lo[a : b + 1], di[a : b + 1], up[a : b + 1], dDs, dX, 0, ell, out)
+    for i in range(2, ell - 1):
+        dX[i] = out[i]
+    return rc
+
+
+@njit(cache=True)
+def _jacobian_coo(P, S, delta, tau, Pc, Y, w, Tc, ec, ring, scale, uniform, lo, di, up, shat, That):
+    m = S.shape[0]
+    R = np.empty((m, 3, 3))
+    gidx = np.full((m, _G), -1, dtype=np.int64)
+    gblk = np.zeros((m, _G, 3, 3))
+    tidx = np.full((m, 3), -1, dtype=np.int64)
+    tblk = np.zeros((m, 3, 3, 3))
+    _tangent_jacobians(Y, That, tidx, tblk)
+    _rotation_jacobians(P, S, Pc, Y, w, Tc, ring, That, R, gidx, gblk, tidx, tblk)
+    NP = 21 if scale else 12
+    U = np.empty(_U, dtype=np.int64)
+    D = np.zeros((NP, _U, 3))
+    nnz = 3 * m
+    for k in range(m - 1):
+        nnz += (
+            9
+            * (S[k + 1] - S[k] - 1)
+            * _segment_parameters(P, S, Y, R, That, ec, k, scale, gidx, gblk, tidx, tblk, U, D)
+        )
+    rows = np.empty(nnz, dtype=np.int64)
+    cols = np.empty(nnz, dtype=np.int64)
+    vals = np.empty(nnz)
+    z = 0
+    for k in range(m):
+        for c in range(3):
+            rows[z] = 3 * S[k] + c
+            cols[z] = 3 * k + c
+            vals[z] = 1.0
+            z += 1
+    rc = 0
+    for k in range(m - 1):
+        ell = S[k + 1] - S[k]
+        if ell == 1:
+            continue
+        nU = _segment_parameters(P, S, Y, R, That, ec, k, scale, gidx, gblk, tidx, tblk, U, D)
+        dX = np.empty((ell + 1, 3 * NP))
+        rc |= _segment_response(
+            P, S, delta, tau, Y, R, That, shat, k, scale, uniform, lo, di, up, dX
+        )
+        for i in range(1, ell):
+            for c in range(3):
+                for u in range(nU):
+                    for cc in range(3):
+                        acc = 0.0
+                        for p in range(NP):
+                            acc += dX[i, 3 * p + c] * D[p, u, cc]
+                        rows[z] = 3 * (S[k] + i) + c
+                        cols[z] = 3 * U[u] + cc
+                        vals[z] = acc
+                        z += 1
+    return rows, cols, vals, R, rc
+
+
+def multires_jacobian(plan: MultiresPlan, Y: np.ndarray) -> sp.csr_array:
+    """``∂X/∂Y`` of the multiresolution deformation with every support point a hard
+    constraint (module docstring).
+
+    Parameters
+    ----------
+    plan : MultiresPlan
+        A 3-D plan whose constraints are all its support points, ``omega = inf``.
+    Y : array, shape (m, 3)
+        Support point positions [m] (``P̂ = Y``).
+
+    Returns
+    -------
+    scipy.sparse.csr_array, shape (3n, 3m)
+        Row ``3i + c`` is coordinate ``c`` of sample ``i``, column ``3k + c'`` coordinate
+        ``c'`` of support point ``k``: ``dX.ravel() = J @ dY.ravel()`` to first order.
+    """
+    n, d = plan.P.shape
+    m = plan.S.size
+    if d != 3:
+        raise InputError("path", "3-D points for the deformation Jacobian", f"{d}-D")
+    if not (math.isinf(plan.omega) and plan.cpos.size == m):
+        raise InputError(
+            "indices",
+            "every support point a hard constraint (omega = inf) for the Jacobian",
+            f"{plan.cpos.size} of {m} support points constrained, omega = {plan.omega}",
+        )
+    Y = np.ascontiguousarray(Y, dtype=np.float64)
+    if Y.shape != (m, 3):
+        raise InputError("Y", f"an array of shape ({m}, 3)", Y.shape)
+    _, _, shat, That = plan.adapt(Y)
+    ring = plan.variant != 0
+    w = plan.wa if plan.variant == 2 else plan.wc
+    rows, cols, vals, _, rc = _jacobian_coo(
+        plan.P, plan.S, plan.delta, plan.tau, plan.Pc, Y, w, plan.Tc, plan.ec, ring,
+        plan.scale_recon, plan.uniform, *plan.bands, shat, That,
+    )  # fmt: skip
+    if rc != 0:  # pragma: no cover - segments with fixed ends are never singular
+        raise InputError("Y", "a non-singular reconstruction segment", rc)
+    return sp.csr_array((vals, (rows, cols)), shape=(3 * n, 3 * m))
