@@ -14,7 +14,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from wamopt.deformation import Deformer, downsample, multires_jacobian
+from wamopt.deformation import Deformer, downsample, multires_jacobian, multires_vjp
 from wamopt.errors import InputError
 
 
@@ -141,3 +141,17 @@ def test_jacobian_errors():
     with pytest.raises(InputError, match="3-D"):
         P2 = P[:, :2].copy()
         multires_jacobian(Deformer(P2, [0, 30, 59], n_support=3).plan, P2[[0, 30, 59]])
+
+
+def test_vjp_equals_the_transposed_jacobian(rng):
+    P = _straight_then_curved()
+    S = np.array(_MIXED_S)
+    d = Deformer(P, S, n_support=S.size, scaling="reconstruction", weights="scale")
+    Y = P[S] + rng.normal(scale=0.01, size=(S.size, 3))
+    gX = rng.normal(size=P.shape)
+    J = multires_jacobian(d.plan, Y)
+    np.testing.assert_allclose(
+        multires_vjp(d.plan, Y, gX), (J.T @ gX.ravel()).reshape(-1, 3), rtol=1e-12, atol=1e-12
+    )
+    with pytest.raises(InputError, match=r"gX.*shape \(120, 3\)"):
+        multires_vjp(d.plan, Y, gX[:-1])

@@ -49,11 +49,11 @@ from wamopt.deformation.multires import (
     slerp_apply,
 )
 from wamopt.deformation.rings import ring_rotations
-from wamopt.deformation.rotations import log_rotation, minimal_rotation
+from wamopt.deformation.rotations import log_rotation, matmul_into, minimal_rotation
 from wamopt.errors import InputError
 from wamopt.so3 import rodrigues_into
 
-__all__ = ["multires_jacobian"]
+__all__ = ["multires_jacobian", "multires_vjp"]
 
 #: Most support points one rotation depends on (its ring, a neighbour's ring, its tangent).
 _G = 8
@@ -249,7 +249,8 @@ def _rotation_jacobians(P, S, Pc, Y, w, Tc, ring, That, R, gidx, gblk, tidx, tbl
 
 @njit(cache=True, inline="always")
 def _left_jacobian_into(x, inverse, out):
-    """``J_l(x)`` of SO(3), or its inverse, for a rotation vector ``x`` (3,)."""
+    """``J_l(x)`` of SO(3), or its inverse, for a rotation vector ``x`` (3,):
+    ``I + c₁ [x]× + c₂ [x]×²`` with ``[x]×² = x xᵀ − ‖x‖² I``."""
     th2 = x[0] ** 2 + x[1] ** 2 + x[2] ** 2
     th = math.sqrt(th2)
     if inverse:
@@ -264,12 +265,15 @@ def _left_jacobian_into(x, inverse, out):
     else:
         c1 = (1.0 - math.cos(th)) / th2
         c2 = (th - math.sin(th)) / (th2 * th)
-    K = np.empty((3, 3))
-    _skew_into(x, K)
-    K2 = K @ K
     for i in range(3):
         for j in range(3):
-            out[i, j] = (1.0 if i == j else 0.0) + c1 * K[i, j] + c2 * K2[i, j]
+            out[i, j] = c2 * x[i] * x[j] + ((1.0 - c2 * th2) if i == j else 0.0)
+    out[0, 1] -= c1 * x[2]
+    out[0, 2] += c1 * x[1]
+    out[1, 0] += c1 * x[2]
+    out[1, 2] -= c1 * x[0]
+    out[2, 0] -= c1 * x[1]
+    out[2, 1] += c1 * x[0]
 
 
 @njit(cache=True, inline="always")
@@ -335,14 +339,17 @@ def _segment_parameters(P, S, Y, R, That, ec, k, scale, gidx, gblk, tidx, tblk, 
 
 
 @njit(cache=True)
-def _segment_response(P, S, delta, tau, Y, R, That, shat, k, scale, uniform, lo, di, up, dX):
-    """``dX`` (ℓ + 1, 3·NP): segment ``k``'s samples ``a … b`` differentiated w.r.t. each of
-    its ``NP`` local parameters (column ``3p + c``: coordinate ``c``, parameter ``p``)."""
+def _segment_response(
+    P, S, delta, tau, Y, R, That, shat, k, scale, uniform, lo, di, up, dX, dDs, work
+):
+    """``dX[:ℓ + 1]`` (·, 3·NP): segment ``k``'s samples ``a … b`` differentiated w.r.t. each
+    of its ``NP`` local parameters (column ``3p + c``: coordinate ``c``, parameter ``p``);
+    ``dDs`` and ``work`` are scratch of the same shape."""
     a = S[k]
     b = S[k + 1]
     ell = b - a
     NP = dX.shape[1] // 3
-    dX[:] = 0.0
+    dX[: ell + 1] = 0.0
     for c in range(3):
         dX[0, 3 * c + c] = 1.0
         dX[ell, 3 * (3 + c) + c] = 1.0
@@ -405,17 +412,26 @@ def _segment_response(P, S, delta, tau, Y, R, That, shat, k, scale, uniform, lo,
     _left_jacobian_into(psi, True, Jinv)
     Jl = np.empty((3, 3))
     E = np.empty((3, 3))
+    Bm = np.empty((3, 3))
+    BM = np.empty((3, 3))
     v = np.empty(3)
     xi = np.empty(3)
     w = np.empty(3)
-    dDs = np.zeros((ell + 1, 3 * NP))
+    phiw = np.empty(3)
+    dDs[: ell + 1] = 0.0
     for i in range(1, ell):
-        phi = tau[a + i] * th
+        ti = tau[a + i]
+        phi = ti * th
         slerp_apply(R[k], axis, phi, delta[a + i], v)
-        _left_jacobian_into(phi * wax, False, Jl)
+        for r in range(3):
+            phiw[r] = phi * wax[r]
+        _left_jacobian_into(phiw, False, Jl)
         rodrigues_into(wax[0], wax[1], wax[2], math.cos(phi), math.sin(phi), E)
-        Bm = tau[a + i] * (Jl @ Jinv)
-        Am = E - Bm @ Mk
+        matmul_into(Jl, Jinv, Bm)
+        Bm *= ti
+        matmul_into(Bm, Mk, BM)
+        Am = E
+        Am -= BM
         for c in range(3):
             for which in range(2):
                 for r in range(3):
@@ -430,16 +446,24 @@ def _segment_response(P, S, delta, tau, Y, R, That, shat, k, scale, uniform, lo,
     if uniform:
         _segment_closed_form(dX, dDs, 0, ell)
         return 0
-    out = np.empty((ell + 1, 3 * NP))
-    rc = _segment_banded(lo[a : b + 1], di[a : b + 1], up[a : b + 1], dDs, dX, 0, ell, out)
+    seg = work[: ell + 1]
+    rc = _segment_banded(
+        lo[a : b + 1], di[a : b + 1], up[a : b + 1], dDs[: ell + 1], dX[: ell + 1], 0, ell, seg
+    )
     for i in range(2, ell - 1):
-        dX[i] = out[i]
+        dX[i] = seg[i]
     return rc
 
 
 @njit(cache=True)
-def _jacobian_coo(P, S, delta, tau, Pc, Y, w, Tc, ec, ring, scale, uniform, lo, di, up, shat, That):
+def _jacobian_kernel(
+    P, S, delta, tau, Pc, Y, w, Tc, ec, ring, scale, uniform, lo, di, up, shat, That, gX
+):
+    """The Jacobian as COO triplets ``(rows, cols, vals)`` — or, if ``gX`` (3n,) is not
+    empty, only ``Jᵀ gX`` (3m,) (the triplets then empty). Returns ``(rows, cols, vals,
+    JᵀgX, rc)``."""
     m = S.shape[0]
+    vjp = gX.shape[0] > 0
     R = np.empty((m, 3, 3))
     gidx = np.full((m, _G), -1, dtype=np.int64)
     gblk = np.zeros((m, _G, 3, 3))
@@ -451,44 +475,83 @@ def _jacobian_coo(P, S, delta, tau, Pc, Y, w, Tc, ec, ring, scale, uniform, lo, 
     U = np.empty(_U, dtype=np.int64)
     D = np.zeros((NP, _U, 3))
     nnz = 3 * m
+    longest = 1
     for k in range(m - 1):
-        nnz += (
-            9
-            * (S[k + 1] - S[k] - 1)
-            * _segment_parameters(P, S, Y, R, That, ec, k, scale, gidx, gblk, tidx, tblk, U, D)
-        )
+        ell = S[k + 1] - S[k]
+        longest = max(longest, ell)
+        if not vjp:
+            nU = _segment_parameters(P, S, Y, R, That, ec, k, scale, gidx, gblk, tidx, tblk, U, D)
+            nnz += 9 * (ell - 1) * nU
+    if vjp:
+        nnz = 0
     rows = np.empty(nnz, dtype=np.int64)
     cols = np.empty(nnz, dtype=np.int64)
     vals = np.empty(nnz)
+    gY = np.zeros(3 * m)
     z = 0
-    for k in range(m):
+    for k in range(m):  # X[S_k] = Y_k
         for c in range(3):
-            rows[z] = 3 * S[k] + c
-            cols[z] = 3 * k + c
-            vals[z] = 1.0
-            z += 1
+            if vjp:
+                gY[3 * k + c] += gX[3 * S[k] + c]
+            else:
+                rows[z] = 3 * S[k] + c
+                cols[z] = 3 * k + c
+                vals[z] = 1.0
+                z += 1
+    dX = np.empty((longest + 1, 3 * NP))
+    dDs = np.empty_like(dX)
+    out = np.empty_like(dX)
     rc = 0
     for k in range(m - 1):
         ell = S[k + 1] - S[k]
         if ell == 1:
             continue
         nU = _segment_parameters(P, S, Y, R, That, ec, k, scale, gidx, gblk, tidx, tblk, U, D)
-        dX = np.empty((ell + 1, 3 * NP))
         rc |= _segment_response(
-            P, S, delta, tau, Y, R, That, shat, k, scale, uniform, lo, di, up, dX
+            P, S, delta, tau, Y, R, That, shat, k, scale, uniform, lo, di, up, dX, dDs, out
         )
         for i in range(1, ell):
+            row = 3 * (S[k] + i)
             for c in range(3):
                 for u in range(nU):
                     for cc in range(3):
                         acc = 0.0
                         for p in range(NP):
                             acc += dX[i, 3 * p + c] * D[p, u, cc]
-                        rows[z] = 3 * (S[k] + i) + c
-                        cols[z] = 3 * U[u] + cc
-                        vals[z] = acc
-                        z += 1
-    return rows, cols, vals, R, rc
+                        if vjp:
+                            gY[3 * U[u] + cc] += acc * gX[row + c]
+                        else:
+                            rows[z] = row + c
+                            cols[z] = 3 * U[u] + cc
+                            vals[z] = acc
+                            z += 1
+    return rows, cols, vals, gY, rc
+
+
+def _run(plan: MultiresPlan, Y: np.ndarray, gX: np.ndarray) -> tuple:
+    d = plan.P.shape[1]
+    m = plan.S.size
+    if d != 3:
+        raise InputError("path", "3-D points for the deformation Jacobian", f"{d}-D")
+    if not (math.isinf(plan.omega) and plan.cpos.size == m):
+        raise InputError(
+            "indices",
+            "every support point a hard constraint (omega = inf) for the Jacobian",
+            f"{plan.cpos.size} of {m} support points constrained, omega = {plan.omega}",
+        )
+    Y = np.ascontiguousarray(Y, dtype=np.float64)
+    if Y.shape != (m, 3):
+        raise InputError("Y", f"an array of shape ({m}, 3)", Y.shape)
+    _, _, shat, That = plan.adapt(Y)
+    ring = plan.variant != 0
+    w = plan.wa if plan.variant == 2 else plan.wc
+    rows, cols, vals, gY, rc = _jacobian_kernel(
+        plan.P, plan.S, plan.delta, plan.tau, plan.Pc, Y, w, plan.Tc, plan.ec, ring,
+        plan.scale_recon, plan.uniform, *plan.bands, shat, That, gX,
+    )  # fmt: skip
+    if rc != 0:  # pragma: no cover - segments with fixed ends are never singular
+        raise InputError("Y", "a non-singular reconstruction segment", rc)
+    return rows, cols, vals, gY
 
 
 def multires_jacobian(plan: MultiresPlan, Y: np.ndarray) -> sp.csr_array:
@@ -508,26 +571,17 @@ def multires_jacobian(plan: MultiresPlan, Y: np.ndarray) -> sp.csr_array:
         Row ``3i + c`` is coordinate ``c`` of sample ``i``, column ``3k + c'`` coordinate
         ``c'`` of support point ``k``: ``dX.ravel() = J @ dY.ravel()`` to first order.
     """
-    n, d = plan.P.shape
-    m = plan.S.size
-    if d != 3:
-        raise InputError("path", "3-D points for the deformation Jacobian", f"{d}-D")
-    if not (math.isinf(plan.omega) and plan.cpos.size == m):
-        raise InputError(
-            "indices",
-            "every support point a hard constraint (omega = inf) for the Jacobian",
-            f"{plan.cpos.size} of {m} support points constrained, omega = {plan.omega}",
-        )
-    Y = np.ascontiguousarray(Y, dtype=np.float64)
-    if Y.shape != (m, 3):
-        raise InputError("Y", f"an array of shape ({m}, 3)", Y.shape)
-    _, _, shat, That = plan.adapt(Y)
-    ring = plan.variant != 0
-    w = plan.wa if plan.variant == 2 else plan.wc
-    rows, cols, vals, _, rc = _jacobian_coo(
-        plan.P, plan.S, plan.delta, plan.tau, plan.Pc, Y, w, plan.Tc, plan.ec, ring,
-        plan.scale_recon, plan.uniform, *plan.bands, shat, That,
-    )  # fmt: skip
-    if rc != 0:  # pragma: no cover - segments with fixed ends are never singular
-        raise InputError("Y", "a non-singular reconstruction segment", rc)
+    n, m = plan.P.shape[0], plan.S.size
+    rows, cols, vals, _ = _run(plan, Y, np.zeros(0))
     return sp.csr_array((vals, (rows, cols)), shape=(3 * n, 3 * m))
+
+
+def multires_vjp(plan: MultiresPlan, Y: np.ndarray, gX: np.ndarray) -> np.ndarray:
+    """``Jᵀ gX`` without forming ``J`` (:func:`multires_jacobian`): the gradient w.r.t.
+    the support points, ``array, shape (m, 3)``, of a function of the path with gradient
+    ``gX``, ``array, shape (n, 3)``."""
+    n, m = plan.P.shape[0], plan.S.size
+    gX = np.ascontiguousarray(gX, dtype=np.float64)
+    if gX.shape != (n, 3):
+        raise InputError("gX", f"an array of shape ({n}, 3)", gX.shape)
+    return _run(plan, Y, gX.ravel())[3].reshape(m, 3)

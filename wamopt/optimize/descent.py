@@ -1,26 +1,35 @@
 """The upper level: gradient descent on the free support points (§4.2).
 
-Step rule (deterministic): a trial moves the free support points to ``Y − α g`` with
-``α = s / max_k ‖g_k‖`` — the support point with the largest gradient moves by ``s``
-metres. The first trial of an iteration uses the Barzilai–Borwein length
-``α_BB = ΔYᵀΔY / ΔYᵀΔg`` of the last accepted step (if ``ΔYᵀΔg > 0``; else the previous
-``s`` times ``growth``), capped at ``max_move`` metres for the largest move. A trial is
-accepted if
+Search direction (``direction=``, chosen by name):
+
+* ``"gradient"`` — steepest descent, ``p = −g / max_k ‖g_k‖`` (the support point with the
+  largest gradient moves by the step length ``s`` [m]). The first trial of an iteration uses
+  the Barzilai–Borwein length ``α_BB = ΔYᵀΔY / ΔYᵀΔg`` of the last accepted step (if
+  ``ΔYᵀΔg > 0``; else the previous ``s`` times ``growth``), capped at ``max_move``.
+* ``"lbfgs"`` (default) — the same gradient, preconditioned by the limited-memory BFGS
+  inverse Hessian of the last ``memory`` accepted steps (two-loop recursion): ``p = −H g``,
+  first trial ``t = 1`` with the largest move capped at ``max_move``. The collision penalty
+  makes the cost a narrow valley along the obstacle, where steepest descent zig-zags; the
+  curvature pairs straighten it. Pairs with ``ΔYᵀΔg ≤ 0`` are skipped; a non-descent
+  direction restarts from the gradient rule.
+
+A trial ``Y + t p`` is accepted if
 
 * the IK tracks the path (every sample, to stationarity),
 * the arm keeps more than the safety margin from every ball (in-loop checker), and
-* the Armijo condition ``f(Y − α g) ≤ f(Y) − c α ‖g‖²`` holds;
+* the Armijo condition ``f(Y + t p) ≤ f(Y) + c t gᵀp`` holds;
 
-otherwise ``s`` shrinks by ``shrink`` and the trial repeats.
+otherwise ``t`` shrinks by ``shrink`` and the trial repeats.
 
 Stopping: the paper's breaking criterion — if the accepted point has ``E′ > e_prime_limit``
 (Eq. 8 on the support points), the step is shortened by bisection to the boundary
 ``E′ = limit`` (and further, if needed, until feasible with a lower cost) and the descent
-ends there; also the iteration cap, a relative decrease below ``tolerance``, or ``s`` below
-``min_step``. Every iterate is feasible. The line search never looks at the limit, so for a
-larger E′ limit the sequence of iterates is the same up to the iteration where the smaller
-limit stopped it; from there the larger limit takes the full step (or a longer part of it)
-and continues to descend.
+ends there; also the iteration cap, a relative decrease over the last ``window``
+iterations below ``tolerance`` (over a window: a zig-zagging descent has single tiny
+steps long before it converges), or a largest move below ``min_step``. Every iterate is
+feasible. The line search never looks at the limit, so for a larger E′ limit the sequence
+of iterates is the same up to the iteration where the smaller limit stopped it; from there
+the larger limit takes the full step (or a longer part of it) and continues to descend.
 """
 
 from __future__ import annotations
@@ -30,9 +39,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from wamopt._validate import as_int
 from wamopt.optimize.problem import Evaluation, Problem
+from wamopt.registry import Registry
 
-__all__ = ["DescentOptions", "DescentResult", "gradient_descent"]
+__all__ = ["DIRECTIONS", "DescentOptions", "DescentResult", "gradient_descent"]
+
+#: Search directions by name (module docstring).
+DIRECTIONS: Registry[str] = Registry("direction")
+DIRECTIONS.register("gradient")("gradient")
+DIRECTIONS.register("lbfgs")("lbfgs")
 
 
 @dataclass(frozen=True)
@@ -48,6 +64,14 @@ class DescentOptions:
     tolerance: float = 1e-6
     min_step: float = 1e-7
     max_move: float = 0.05
+    direction: str = "gradient"
+    memory: int = 8
+    window: int = 10
+
+    def __post_init__(self) -> None:
+        DIRECTIONS.check(self.direction)
+        as_int(self.memory, "memory", lo=1)
+        as_int(self.window, "window", lo=1)
 
 
 @dataclass
@@ -77,17 +101,38 @@ def _feasible(problem: Problem, ev: Evaluation) -> bool:
     return ev.ok and ev.min_distance > problem.required_distance
 
 
-def _to_limit(problem: Problem, Y: np.ndarray, d: np.ndarray, s: float, limit: float) -> float:
-    """Largest ``t ∈ [0, s]`` (to 0.1 % of ``s``) with ``E′(Y − t d) ≤ limit``, given
-    ``E′(Y) ≤ limit < E′(Y − s d)``."""
-    lo, hi = 0.0, s
-    while hi - lo > 1e-3 * s:
+def _to_limit(problem: Problem, Y: np.ndarray, p: np.ndarray, t: float, limit: float) -> float:
+    """Largest ``τ ∈ [0, t]`` (to 0.1 % of ``t``) with ``E′(Y + τ p) ≤ limit``, given
+    ``E′(Y) ≤ limit < E′(Y + t p)``."""
+    lo, hi = 0.0, t
+    while hi - lo > 1e-3 * t:
         mid = 0.5 * (lo + hi)
-        if problem.e_prime(Y - mid * d) <= limit:
+        if problem.e_prime(Y + mid * p) <= limit:
             lo = mid
         else:
             hi = mid
     return lo
+
+
+def _lbfgs_direction(g: np.ndarray, pairs: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
+    """``−H g`` by the two-loop recursion over curvature pairs ``(ΔY, Δg)``, oldest first,
+    with ``H₀ = γ I``, ``γ = ΔYᵀΔg / ΔgᵀΔg`` of the newest pair."""
+    q = g.copy()
+    alphas = []
+    for sk, yk in reversed(pairs):
+        a = float(np.sum(sk * q)) / float(np.sum(sk * yk))
+        alphas.append(a)
+        q -= a * yk
+    sk, yk = pairs[-1]
+    q *= float(np.sum(sk * yk)) / float(np.sum(yk * yk))
+    for (sk, yk), a in zip(pairs, reversed(alphas), strict=True):
+        b = float(np.sum(yk * q)) / float(np.sum(sk * yk))
+        q += (a - b) * sk
+    return -q
+
+
+def _max_move(p: np.ndarray) -> float:
+    return float(np.linalg.norm(p, axis=1).max())
 
 
 def gradient_descent(
@@ -99,7 +144,7 @@ def gradient_descent(
     """Minimise ``c_τ + φ`` over the free support points from a feasible ``start``
     (an :class:`Evaluation` with gradient)."""
     ev = start
-    s = options.step
+    s = options.step  # step length of the gradient rule [m]
     history = [_row(0, ev, s)]
     if progress:
         progress(history[-1])
@@ -107,35 +152,44 @@ def gradient_descent(
     reason = "iteration cap"
     it = 0
     free = problem.free
+    pairs: list[tuple[np.ndarray, np.ndarray]] = []
     while it < options.max_iterations:
         g = ev.grad
         if g is None or not np.any(g):
             reason = "zero gradient"
             break
-        slope = float(np.sum(g * g))
-        gmax = float(np.linalg.norm(g, axis=1).max())
+        p = None
+        if options.direction == "lbfgs" and pairs:
+            p = np.zeros_like(g)
+            p[free] = _lbfgs_direction(g[free], pairs)
+            if float(np.sum(p * g)) >= 0.0:  # not a descent direction: restart
+                pairs.clear()
+                p = None
+            else:
+                t = min(1.0, options.max_move / _max_move(p))
+        if p is None:
+            p = -g / _max_move(g)
+            t = s
+        slope = float(np.sum(p * g))  # < 0
+        pmax = _max_move(p)
         accepted = None
-        while s >= options.min_step:
-            alpha = s / gmax
-            trial = problem.evaluate(ev.Y - alpha * g, gradient=False)
+        while t * pmax >= options.min_step:
+            trial = problem.evaluate(ev.Y + t * p, gradient=False)
             n_eval += 1
-            if (
-                _feasible(problem, trial)
-                and trial.value <= ev.value - options.armijo * alpha * slope
-            ):
+            if _feasible(problem, trial) and trial.value <= ev.value + options.armijo * t * slope:
                 accepted = trial
                 break
-            s *= options.shrink
+            t *= options.shrink
         if accepted is None:
             reason = "step below min_step"
             break
         crossed = accepted.e_prime > options.e_prime_limit
         if crossed:
             # the breaking criterion: go along the accepted step only up to E' = limit
-            t = _to_limit(problem, ev.Y, g / gmax, s, options.e_prime_limit)
+            t = _to_limit(problem, ev.Y, p, t, options.e_prime_limit)
             accepted = None
-            while t >= options.min_step:
-                trial = problem.evaluate(ev.Y - t / gmax * g, gradient=False)
+            while t * pmax >= options.min_step:
+                trial = problem.evaluate(ev.Y + t * p, gradient=False)
                 n_eval += 1
                 if _feasible(problem, trial) and trial.value < ev.value:
                     accepted = trial
@@ -144,31 +198,32 @@ def gradient_descent(
             if accepted is None:
                 reason = "E' limit reached"
                 break
-            s = t
         it += 1
-        decrease = ev.value - accepted.value
         prev = ev
         ev = problem.with_gradient(accepted)
         if ev.grad is None:  # pragma: no cover - needs a kinematic singularity on the path
             ev = accepted
             reason = "tracking sensitivity unavailable (singular KKT system)"
             break
-        history.append(_row(it, ev, s))
+        history.append(_row(it, ev, t * pmax))
         if progress:
             progress(history[-1])
         if crossed:
             reason = "E' limit reached"
             break
-        if decrease <= options.tolerance * abs(ev.value):
+        if it >= options.window and (
+            history[-1 - options.window]["cost"] - ev.value <= options.tolerance * abs(ev.value)
+        ):
             reason = "converged (relative decrease below tolerance)"
             break
         dY = (ev.Y - prev.Y)[free]
         dg = (ev.grad - prev.grad)[free]
         curv = float(np.sum(dY * dg))
-        gmax = float(np.linalg.norm(ev.grad, axis=1).max())
-        if curv > 0.0:
-            s = float(np.sum(dY * dY)) / curv * gmax
+        if curv > 1e-12 * float(np.linalg.norm(dY) * np.linalg.norm(dg)):
+            pairs.append((dY, dg))
+            del pairs[: -options.memory]
+            s = float(np.sum(dY * dY)) / curv * _max_move(ev.grad)
         else:
-            s *= options.growth
+            s = t * pmax * options.growth
         s = min(s, options.max_move)
     return DescentResult(ev, it, reason, history, n_eval)

@@ -25,10 +25,11 @@ system, :func:`wamopt.robot.path_sensitivity`, exact) is applied by an adjoint r
 ``u`` the unit vector from the ball's centre to ``p`` and ``J_p`` the link's point Jacobian
 (exact where the closest point is unique: a rigid motion changes a convex body's distance
 to a sphere by the normal velocity of its closest point). Then ``∂f/∂Y = Jᵀ ∂f/∂X`` with
-``J = ∂X/∂Y`` the exact Jacobian of the deformation
-(:func:`wamopt.deformation.multires_jacobian`): the linear map ``W`` of the reconstruction
-for frozen rotations (:meth:`MultiresPlan.support_weights`) plus how the adaption's
-rotations ``R̂``, stretch ``ŝ`` and tangents ``T̂`` move with ``Y``. Nothing is neglected;
+``J = ∂X/∂Y`` the exact Jacobian of the deformation (:mod:`wamopt.deformation.jacobian`,
+applied without forming it by ``multires_vjp``): the linear map ``W`` of the
+reconstruction for frozen rotations (:meth:`MultiresPlan.support_weights`) plus how the
+adaption's rotations ``R̂``, stretch ``ŝ`` and tangents ``T̂`` move with ``Y``. Nothing is
+neglected;
 the tests check the gradient against finite differences along the optimisation.
 """
 
@@ -41,7 +42,7 @@ from typing import Any
 
 import numpy as np
 
-from wamopt.deformation import Deformer, downsample, multires_jacobian, similarity
+from wamopt.deformation import Deformer, downsample, multires_vjp, similarity
 from wamopt.errors import InputError, RobotError, SolverError
 from wamopt.robot import (
     CollisionChecker,
@@ -337,7 +338,7 @@ class Problem:
         if self.obstacles and self.penalty_weight:
             gQ = gQ + self.arm_penalty_gradient(tr.q, self.arm_distances(tr.q))
         gX = sens.vjp(gQ) + self.penalty(ev.X, gradient=True)[1]
-        grad = (multires_jacobian(self.plan, ev.Y).T @ gX.ravel()).reshape(ev.Y.shape)
+        grad = multires_vjp(self.plan, ev.Y, gX)
         grad[self.fixed] = 0.0
         return dataclasses.replace(ev, grad=grad)
 

@@ -222,6 +222,12 @@ class OptimizerConfig(_Section):
         0.01, "float", "deviation limit E' (Eq. 8 on the support points) [m^2]", lo=0.0
     )
     max_iterations: int = _opt(200, "int", "iteration cap", lo=0, hi=100000)
+    direction: str = _opt(
+        "gradient",
+        "choice:gradient|lbfgs",
+        "search direction: the gradient preconditioned by L-BFGS, or steepest descent",
+    )
+    memory: int = _opt(8, "int", "L-BFGS curvature pairs kept", lo=1, hi=1000)
     step: float = _opt(
         0.01, "float", "initial step: largest support-point move of the first trial [m]", lo=1e-9
     )
@@ -232,8 +238,12 @@ class OptimizerConfig(_Section):
     shrink: float = _opt(0.5, "float", "step shrink factor on rejection", lo=0.01, hi=0.99)
     armijo: float = _opt(1e-4, "float", "sufficient-decrease constant", lo=0.0, hi=0.5)
     tolerance: float = _opt(
-        1e-6, "float", "stop when the relative cost decrease per iteration is below this", lo=0.0
+        1e-6,
+        "float",
+        "stop when the relative cost decrease over the last `window` iterations is below this",
+        lo=0.0,
     )
+    window: int = _opt(10, "int", "iterations the tolerance test looks back", lo=1, hi=100000)
     min_step: float = _opt(1e-7, "float", "stop when the step is below this [m]", lo=0.0)
     penalty_weight: float = _opt(
         1e3, "float", "weight of the tool and arm clearance penalties [rad^2/s^2/m^2]", lo=0.0

@@ -231,6 +231,9 @@ def run_scenario(
             tolerance=o.tolerance,
             min_step=o.min_step,
             max_move=o.max_move,
+            direction=o.direction,
+            memory=o.memory,
+            window=o.window,
         ),
         progress,
     )
