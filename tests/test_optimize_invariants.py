@@ -9,7 +9,7 @@ import itertools
 import numpy as np
 import pytest
 
-from wamopt.errors import InfeasibleError
+from wamopt.errors import InfeasibleError, InputError, UnknownNameError
 from wamopt.optimize import DescentOptions, Problem, collision_free_start, gradient_descent
 from wamopt.robot import CollisionChecker, RobotModel, Sphere
 from wamopt.scenario.config import PathConfig
@@ -32,11 +32,11 @@ def _problem(robot, obstacles=(BALL,), via=None, n=80, m=10):
     return Problem(robot, t, P, idx, pos, list(obstacles), n_support=m)
 
 
-@pytest.fixture(scope="module")
-def solved(robot):
+@pytest.fixture(scope="module", params=["gradient", "lbfgs"])
+def solved(robot, request):
     pb = _problem(robot, via=(0.52, 0.0, 0.5))
     start, rounds = collision_free_start(pb, clearance=0.06)
-    opts = DescentOptions(e_prime_limit=0.05, max_iterations=40)
+    opts = DescentOptions(e_prime_limit=0.05, max_iterations=40, direction=request.param)
     return pb, start, rounds, gradient_descent(pb, start, opts), opts
 
 
@@ -77,6 +77,15 @@ def test_larger_e_prime_limits_never_raise_the_final_cost(robot):
         finals.append(res.evaluation.value)
     assert finals[0] >= finals[1] >= finals[2]
     assert finals[0] > finals[2]  # the smallest limit binds
+
+
+def test_descent_options_are_validated():
+    with pytest.raises(UnknownNameError, match="gradient.*lbfgs"):
+        DescentOptions(direction="newton")
+    with pytest.raises(InputError, match="window"):
+        DescentOptions(window=0)
+    with pytest.raises(InputError, match="memory"):
+        DescentOptions(memory=0)
 
 
 def test_no_obstacles_needs_no_initialisation(robot):
