@@ -80,7 +80,7 @@ def test_larger_e_prime_limits_never_raise_the_final_cost(robot):
 
 
 def test_descent_options_are_validated():
-    with pytest.raises(UnknownNameError, match="gradient.*lbfgs"):
+    with pytest.raises(UnknownNameError, match=r"gradient.*lbfgs"):
         DescentOptions(direction="newton")
     with pytest.raises(InputError, match="window"):
         DescentOptions(window=0)

@@ -42,3 +42,22 @@ def test_larger_e_prime_limits_do_not_raise_the_final_cost(runs):
     assert finals[0] > finals[2]  # the smallest limit binds
     c_tau = [runs[k]["cost_final"] for k in limits]
     assert c_tau[0] >= c_tau[1] >= c_tau[2]
+
+
+def test_fig6_sweep_setting_gives_a_trade_off_curve():
+    """The shipped Fig. 6 sweep (ball grazing the last link): the start collides, and every
+    limit between the start's E′ and the free optimum's binds, with a lower c_τ for a
+    larger limit."""
+    from wamopt.sweep.spec import load_sweep, scenario_config
+
+    spec = load_sweep(SCENARIO.parent / "sweeps" / "fig6_tradeoff.toml")
+    points = {p.params["optimizer.e_prime_limit"]: p for p in spec.points}
+    c_tau = []
+    for limit in (0.0006, 0.001, 0.0013):
+        cfg = scenario_config(spec.base_data, points[limit].params, spec.base.parent, spec.name)
+        r = run_scenario(cfg).result
+        assert r["initialisation_rounds"] >= 1 and r["collision_free"]
+        assert r["stop_reason"] == "E' limit reached"
+        assert abs(r["e_prime"] - limit) <= 1e-3 * limit
+        c_tau.append(r["cost_final"])
+    assert c_tau[0] > c_tau[1] > c_tau[2]
