@@ -8,7 +8,8 @@ the 2-core machine. Reported: the in-process solve (``run_scenario``: setup, che
 collision-free start, descent, final python-fcl check) with the share of each stage,
 writing the results (JSON, CSV, PNG), and a cold ``wamopt run`` process (imports and numba
 cache loading included). Then the exact analytic gradient against central finite
-differences of the same objective, measured side by side (interleaved repeats).
+differences of the same objective, measured side by side (interleaved repeats), with their
+relative difference.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from wamopt.deformation import multires_vjp  # noqa: E402
 from wamopt.io import write_text  # noqa: E402
 from wamopt.optimize import collision_free_start, finite_difference_gradient  # noqa: E402
 from wamopt.scenario import load_scenario, prepare, run_scenario, write_results  # noqa: E402
@@ -103,14 +105,22 @@ def main() -> str:
         t_fd.append(time.perf_counter() - t0)
     g = ev.grad
     cos = float(np.sum(g * fd) / np.linalg.norm(g) / np.linalg.norm(fd))
-    me, mf = statistics.median(t_exact), statistics.median(t_fd)
+    rel = float(np.linalg.norm(g - fd) / np.linalg.norm(fd))
+    gX = np.ones_like(ev.X)
+    t_vjp = []
+    for _ in range(20):
+        t0 = time.perf_counter()
+        multires_vjp(problem.plan, Y, gX)
+        t_vjp.append(time.perf_counter() - t0)
+    me, mf, mv = statistics.median(t_exact), statistics.median(t_fd), statistics.median(t_vjp)
     n_free = int(problem.free.sum())
     lines += [
         f"[gradient of c_tau + penalty w.r.t. the {n_free} free support points] at the "
         "collision-free start",
-        f"  exact (lower level + adjoint):  {1e3 * me:8.2f} ms",
+        f"  exact (lower level + adjoint):  {1e3 * me:8.2f} ms"
+        f"   (of which the deformation's Jacobian-transpose product {1e3 * mv:.2f} ms)",
         f"  central finite differences:     {1e3 * mf:8.2f} ms   ({6 * n_free} evaluations)",
-        f"  speed-up: {mf / me:.0f}x   cosine(exact, FD) = {cos:.4f}",
+        f"  speed-up: {mf / me:.0f}x   |g - g_FD| / |g_FD| = {rel:.1e}   cosine = {cos:.8f}",
     ]
     text = "\n".join(lines) + "\n"
     write_text(ROOT / "results" / "bench_optimize.txt", text)
