@@ -14,6 +14,7 @@ from pathlib import Path
 import pytest
 
 from wamopt.cli import main
+from wamopt.errors import InputError
 from wamopt.sweep import SweepStateError, load_records, parse_sweep, run_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -87,6 +88,30 @@ def test_existing_records_need_resume_and_resume_runs_only_missing_points(tmp_pa
     after = load_records(tmp_path)
     assert set(after) == {p.id for p in spec.points}
     assert all(after[k]["finished_at"] + str(after[k]["seconds"]) == v for k, v in before.items())
+
+
+def test_retry_failed_reruns_exactly_the_failed_points(tmp_path):
+    spec = parse_sweep(
+        {"kind": "deformation", "fixed": {"method": "multires", "n": 40, "inner": 1},
+         "grid": {"n_support": [8, 100, 12]}},
+        name="tiny",
+    )  # fmt: skip
+    res = run_sweep(spec, tmp_path, workers=1, progress=False, report=False)
+    assert res.failed == 1
+    bad = next(p for p in spec.points if p.params["n_support"] == 100)
+    before = {k: (tmp_path / "records" / f"{k}.json").read_bytes() for k in load_records(tmp_path)}
+    res = run_sweep(spec, tmp_path, resume=True, workers=1, progress=False, report=False)
+    assert (res.ran, res.skipped, res.failed) == (0, 3, 1)  # plain resume: nothing to do
+    ran = []
+    res = run_sweep(spec, tmp_path, resume=True, retry_failed=True, workers=1, progress=False,
+                    report=False, on_record=ran.append)  # fmt: skip
+    assert (res.ran, res.skipped, res.failed) == (1, 2, 1)
+    assert [r["id"] for r in ran] == [bad.id]
+    for k, data in before.items():
+        now = (tmp_path / "records" / f"{k}.json").read_bytes()
+        assert (now == data) == (k != bad.id)  # only the failed record was replaced
+    with pytest.raises(InputError, match="--retry-failed"):
+        run_sweep(spec, tmp_path, retry_failed=True, workers=1, progress=False)
 
 
 def test_resume_refuses_the_folder_of_another_sweep(tmp_path):

@@ -78,7 +78,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         res = run_sweep(
             spec,
             out,
-            resume=args.resume,
+            resume=args.resume or args.retry_failed,
+            retry_failed=args.retry_failed,
             workers=args.workers,
             scheduler=args.scheduler,
             scheduler_timeout=args.scheduler_timeout,
@@ -168,6 +169,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sweep.add_argument(
         "--resume", action="store_true", help="keep existing records, run only missing points"
+    )
+    sweep.add_argument(
+        "--retry-failed",
+        action="store_true",
+        help="like --resume, and also run again the points whose record is a failure",
     )
     sweep.add_argument(
         "--scheduler", metavar="ADDRESS", help="run on a Dask scheduler (tcp://HOST:PORT)"

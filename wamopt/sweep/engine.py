@@ -230,6 +230,7 @@ def run_sweep(
     out: str | os.PathLike,
     *,
     resume: bool = False,
+    retry_failed: bool = False,
     workers: int | None = None,
     scheduler: str | None = None,
     progress: bool = True,
@@ -247,6 +248,9 @@ def run_sweep(
     resume : bool
         Keep existing records and run only the missing points. Without it, a folder that
         already holds records is an error (:class:`SweepStateError`).
+    retry_failed : bool
+        With ``resume``: also run again the points whose record is a failure (after fixing
+        what made them fail); their records are replaced atomically.
     workers : int or None
         Local process pool size; ``None`` = the sweep's ``max_workers``, else all cores
         (``os.cpu_count()``); 1 = in process.
@@ -271,9 +275,11 @@ def run_sweep(
     out = Path(out)
     if workers is not None and workers < 1:
         raise InputError("--workers", "an integer >= 1", workers)
+    if retry_failed and not resume:
+        raise InputError("--retry-failed", "together with --resume", retry_failed)
     client = connect(scheduler, scheduler_timeout) if scheduler else None
     try:
-        return _run(spec, out, resume, workers, client, progress, report, on_record)
+        return _run(spec, out, resume, retry_failed, workers, client, progress, report, on_record)
     finally:
         if client is not None:
             client.close()
@@ -283,6 +289,7 @@ def _run(
     spec: SweepSpec,
     out: Path,
     resume: bool,
+    retry_failed: bool,
     workers: int | None,
     client: Any,
     progress: bool,
@@ -291,6 +298,8 @@ def _run(
 ) -> SweepOutcome:
     """The body of :func:`run_sweep` once the scheduler (if any) is connected."""
     records = _prepare_out(spec, out, resume)
+    if retry_failed:
+        records = {k: r for k, r in records.items() if r.get("status") != "failed"}
     todo = [p for p in spec.points if p.id not in records]
     failed_before = sum(1 for p in spec.points if records.get(p.id, {}).get("status") == "failed")
     ctx = _context(spec)
