@@ -37,14 +37,17 @@ import numpy as np
 import scipy.sparse as sp
 from numba import njit
 
+from wamopt.deformation.geometry import tangents
 from wamopt.deformation.multires import (
     RING_FIT,
     TANGENT_ONLY,
     MultiresPlan,
     _align_unit_edges,
     _fix_degenerate,
+    _mean_stretch,
     _segment_banded,
     _segment_closed_form,
+    _stretch,
     mean_stretch_edges,
     slerp_apply,
 )
@@ -353,15 +356,11 @@ def _segment_response(
     for c in range(3):
         dX[0, 3 * c + c] = 1.0
         dX[ell, 3 * (3 + c) + c] = 1.0
-    m1 = shat.shape[0]
-    ea1, ea2 = mean_stretch_edges(m1, k)
-    eb1, eb2 = mean_stretch_edges(m1, k + 1)
-    sa = 0.5 * (shat[ea1] + shat[ea2]) if scale else 1.0
-    sb = 0.5 * (shat[eb1] + shat[eb2]) if scale else 1.0
+    sa = _mean_stretch(shat, k) if scale else 1.0
+    sb = _mean_stretch(shat, k + 1) if scale else 1.0
     f = shat[k] if scale else 1.0
     sig_a = R[k] @ (P[a + 1] - P[a])
     sig_b = R[k + 1] @ (P[b - 1] - P[b])
-    zero = np.zeros(3)
     dbase = np.zeros(3)
     dsig = np.zeros(3)
     dt = np.zeros(3)
@@ -384,15 +383,11 @@ def _segment_response(
                 e[:] = 0.0
                 e[p % 3] = 1.0
                 _cross_into(e, sig, dsig)
-            elif p // 3 == 4 + side:
+            elif p // 3 == 4 + side:  # only with scaling (NP = 21)
                 dt[p % 3] = 1.0
             elif p == 18 + side:
                 ds = 1.0
-            out = hp if side == 0 else hm
-            if scale or p < 12:
-                _handle_jvp(sig, t, sbar, dbase, dsig, dt if scale else zero, ds, out)
-            else:
-                out[:] = 0.0
+            _handle_jvp(sig, t, sbar, dbase, dsig, dt, ds, hp if side == 0 else hm)
         for r in range(3):
             if ell == 2:
                 dX[1, 3 * p + r] = 0.5 * (hp[r] + hm[r])
@@ -456,14 +451,17 @@ def _segment_response(
 
 
 @njit(cache=True)
-def _jacobian_kernel(
-    P, S, delta, tau, Pc, Y, w, Tc, ec, ring, scale, uniform, lo, di, up, shat, That, gX
-):
+def _jacobian_kernel(P, S, delta, tau, Pc, Y, w, Tc, ec, ring, scale, uniform, lo, di, up, gX):
     """The Jacobian as COO triplets ``(rows, cols, vals)`` — or, if ``gX`` (3n,) is not
     empty, only ``Jᵀ gX`` (3m,) (the triplets then empty). Returns ``(rows, cols, vals,
     JᵀgX, rc)``."""
     m = S.shape[0]
     vjp = gX.shape[0] > 0
+    # with every support point fixed, P̂ = Y: the adaption's T̂ and ŝ are those of Y
+    That = np.empty((m, 3))
+    tangents(Y, That)
+    shat = np.empty(m - 1)
+    _stretch(Y, ec, shat)
     R = np.empty((m, 3, 3))
     gidx = np.full((m, _G), -1, dtype=np.int64)
     gblk = np.zeros((m, _G, 3, 3))
@@ -542,12 +540,11 @@ def _run(plan: MultiresPlan, Y: np.ndarray, gX: np.ndarray) -> tuple:
     Y = np.ascontiguousarray(Y, dtype=np.float64)
     if Y.shape != (m, 3):
         raise InputError("Y", f"an array of shape ({m}, 3)", Y.shape)
-    _, _, shat, That = plan.adapt(Y)
     ring = plan.variant != 0
     w = plan.wa if plan.variant == 2 else plan.wc
     rows, cols, vals, gY, rc = _jacobian_kernel(
         plan.P, plan.S, plan.delta, plan.tau, plan.Pc, Y, w, plan.Tc, plan.ec, ring,
-        plan.scale_recon, plan.uniform, *plan.bands, shat, That, gX,
+        plan.scale_recon, plan.uniform, *plan.bands, gX,
     )  # fmt: skip
     if rc != 0:  # pragma: no cover - segments with fixed ends are never singular
         raise InputError("Y", "a non-singular reconstruction segment", rc)

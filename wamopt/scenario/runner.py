@@ -12,6 +12,7 @@ Everything is solved in the robot's base frame and reported in the world frame.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import shutil
 import tempfile
@@ -221,20 +222,8 @@ def run_scenario(
     descent = gradient_descent(
         problem,
         start,
-        DescentOptions(
-            e_prime_limit=o.e_prime_limit,
-            max_iterations=o.max_iterations,
-            step=o.step,
-            growth=o.growth,
-            shrink=o.shrink,
-            armijo=o.armijo,
-            tolerance=o.tolerance,
-            min_step=o.min_step,
-            max_move=o.max_move,
-            direction=o.direction,
-            memory=o.memory,
-            window=o.window,
-        ),
+        # the [optimizer] table names every descent option after its DescentOptions field
+        DescentOptions(**{f.name: getattr(o, f.name) for f in dataclasses.fields(DescentOptions)}),
         progress,
     )
     timing["optimisation_s"] = time.perf_counter() - t0
