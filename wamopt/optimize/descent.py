@@ -2,16 +2,17 @@
 
 Search direction (``direction=``, chosen by name):
 
-* ``"gradient"`` — steepest descent, ``p = −g / max_k ‖g_k‖`` (the support point with the
+* ``"gradient"`` (default) — steepest descent, ``p = −g / max_k ‖g_k‖`` (the support point with the
   largest gradient moves by the step length ``s`` [m]). The first trial of an iteration uses
   the Barzilai–Borwein length ``α_BB = ΔYᵀΔY / ΔYᵀΔg`` of the last accepted step (if
   ``ΔYᵀΔg > 0``; else the previous ``s`` times ``growth``), capped at ``max_move``.
-* ``"lbfgs"`` (default) — the same gradient, preconditioned by the limited-memory BFGS
-  inverse Hessian of the last ``memory`` accepted steps (two-loop recursion): ``p = −H g``,
-  first trial ``t = 1`` with the largest move capped at ``max_move``. The collision penalty
-  makes the cost a narrow valley along the obstacle, where steepest descent zig-zags; the
-  curvature pairs straighten it. Pairs with ``ΔYᵀΔg ≤ 0`` are skipped; a non-descent
-  direction restarts from the gradient rule.
+* ``"lbfgs"`` — the same gradient, preconditioned by the limited-memory BFGS inverse
+  Hessian of the last ``memory`` accepted steps (two-loop recursion): ``p = −H g``, first
+  trial ``t = 1`` with the largest move capped at ``max_move``. The collision penalty makes
+  the cost a narrow valley along the obstacle, where steepest descent zig-zags; the
+  curvature pairs straighten it, but the longer steps also reach the E′ limit sooner, so
+  neither direction gives the lower final cost on every shipped scenario. Pairs with
+  ``ΔYᵀΔg ≤ 0`` are skipped; a non-descent direction restarts from the gradient rule.
 
 A trial ``Y + t p`` is accepted if
 
