@@ -8,6 +8,7 @@ subclass naming the argument.
 from __future__ import annotations
 
 import math
+import re
 from typing import Any
 
 import numpy as np
@@ -23,6 +24,7 @@ __all__ = [
     "as_constraints",
     "as_indices",
     "as_int",
+    "as_name",
     "as_points",
     "as_positive",
     "as_vector",
@@ -180,3 +182,20 @@ def as_int(value: Any, argument: str, *, lo: int | None = None, hi: int | None =
         hi_s = "inf" if hi is None else str(hi)
         raise InputError(argument, f"an integer in [{lo_s}, {hi_s}]", x)
     return x
+
+
+_NAME = re.compile(r"\w[\w.+\- ]*")
+
+
+def as_name(value: Any, argument: str, *, error: type[InputError] = InputError) -> str:
+    """A name that is safe as one folder name (``results/<name>``): letters, digits, spaces
+    and ``_ . + -``, starting with a letter, digit or ``_``: never ``.``, ``..``, hidden, an
+    option or a path."""
+    if not isinstance(value, str) or not _NAME.fullmatch(value) or len(value) > 128:
+        raise error(
+            argument,
+            "a folder name of letters, digits, spaces and _ . + - (no '/', not starting with "
+            "'.' or '-', at most 128 characters)",
+            value,
+        )
+    return value

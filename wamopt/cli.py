@@ -1,14 +1,22 @@
 """The ``wamopt`` command line.
 
-Errors end the command with one clear line on stderr, never a traceback: exit status 2 for
-bad input (missing file, TOML syntax, unknown key, bad value, unreachable Dask scheduler),
-1 when a scenario is infeasible or the optimiser fails.
+Errors end the command with one clear line on stderr, never a traceback. Exit status:
+
+* 0 — success;
+* 1 — the input was fine but the problem is not: an infeasible scenario or a failed solve;
+* 2 — bad input: a missing file, TOML syntax, an unknown key, a bad value, an unreachable
+  Dask scheduler, or an output path wamopt must not or cannot write (checked before any
+  work starts, see :mod:`wamopt.outputs`);
+* 130 — interrupted by Ctrl-C (SIGINT), 143 — terminated by SIGTERM: the command stops at
+  once, and no partial result is left behind (a sweep keeps the records of finished points).
 """
 
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+import threading
 from collections.abc import Sequence
 
 from wamopt.errors import InputError, WamoptError
@@ -26,6 +34,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    from wamopt.outputs import RUN, check_output_dir
     from wamopt.scenario import (
         describe,
         format_summary,
@@ -41,6 +50,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         raise InputError("SCENARIO", "a scenario TOML file (or --options)", detail="missing")
     cfg = load_scenario(args.scenario, args.set or [])
     out = args.out or f"results/{cfg.name}"
+    check_output_dir(out, RUN)  # before the solve, not after it
 
     def progress(row: dict) -> None:
         if row["iteration"] == 0:
@@ -67,14 +77,19 @@ def _cmd_run(args: argparse.Namespace) -> int:
 def _cmd_sweep(args: argparse.Namespace) -> int:
     from pathlib import Path
 
+    from wamopt.outputs import SWEEP, check_output_dir
     from wamopt.sweep import load_sweep, run_sweep
 
     specs = [load_sweep(f) for f in args.sweep]  # validate every file before running any
+    outs = []
     for spec in specs:
         if args.out is None:
             out = Path("results/sweeps") / spec.name
         else:
             out = Path(args.out) / spec.name if len(specs) > 1 else Path(args.out)
+        check_output_dir(out, SWEEP)
+        outs.append(out)
+    for spec, out in zip(specs, outs, strict=True):
         res = run_sweep(
             spec,
             out,
@@ -199,11 +214,28 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class Terminated(BaseException):
+    """SIGTERM, raised like Ctrl-C's KeyboardInterrupt so that every ``finally`` and every
+    cleanup of partial output runs."""
+
+
+def _raise_terminated(signum: int, frame: object) -> None:
+    raise Terminated
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _raise_terminated) if main_thread else None
     try:
         return args.func(args)
+    except KeyboardInterrupt:
+        print("wamopt: interrupted (SIGINT); no partial result was left", file=sys.stderr)
+        return 130
+    except Terminated:
+        print("wamopt: terminated (SIGTERM); no partial result was left", file=sys.stderr)
+        return 143
     except InputError as exc:
         print(f"wamopt: error: {exc}", file=sys.stderr)
         return 2
@@ -211,6 +243,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         # infeasible scenario or a failed solve: the input was fine, the problem is not
         print(f"wamopt: error: {exc}", file=sys.stderr)
         return 1
+    finally:
+        if main_thread:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

@@ -9,16 +9,21 @@ far half (both end pairs fixed, the far pair turned by 60°). The demo runs plai
 from __future__ import annotations
 
 import time
+from functools import partial
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import numpy as np
 
 from wamopt.deformation import Deformer, arap, lte, similarity
 from wamopt.deformation.geometry import turning_angles
-from wamopt.io import write_atomic, write_csv, write_json
+from wamopt.io import write_csv_to, write_json_to
+from wamopt.outputs import DEMO, check_output_dir, open_result_dir
 
-__all__ = ["run_demo", "spatial_comparison_problem"]
+__all__ = ["DEMO_FORMAT", "run_demo", "spatial_comparison_problem"]
+
+#: Layout version of the demo's ``summary.json`` (marks the folder as a demo result).
+DEMO_FORMAT = "wamopt-demo/1"
 
 
 def spatial_comparison_problem(
@@ -51,7 +56,13 @@ def _best_time(fn, repeats: int = 7) -> tuple[Any, float]:
     return out, float(np.median(times))
 
 
-def _plot(path: Path, P: np.ndarray, paths: dict[str, np.ndarray], pos: np.ndarray, S: np.ndarray):
+def _plot(
+    fh: IO[bytes],
+    P: np.ndarray,
+    results: dict[str, np.ndarray],
+    pos: np.ndarray,
+    support: np.ndarray,
+) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -61,9 +72,9 @@ def _plot(path: Path, P: np.ndarray, paths: dict[str, np.ndarray], pos: np.ndarr
     ax = fig.add_subplot(projection="3d")
     ax.plot(*P.T, color="0.6", lw=1.5, label="original")
     colors = {"lte": "tab:red", "arap": "tab:blue", "multires": "tab:green"}
-    for name, X in paths.items():
+    for name, X in results.items():
         ax.plot(*X.T, color=colors[name], lw=1.2, label=name)
-    ax.scatter(*paths["multires"][S].T, color="tab:green", s=10, label="support points")
+    ax.scatter(*results["multires"][support].T, color="tab:green", s=10, label="support points")
     ax.scatter(*pos.T, color="k", marker="x", s=40, label="constraints")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
@@ -71,13 +82,14 @@ def _plot(path: Path, P: np.ndarray, paths: dict[str, np.ndarray], pos: np.ndarr
     ax.legend(loc="upper left", fontsize=8)
     ax.set_title("Spatial comparison (paper Fig. 5): far half rotated by 60°")
     fig.tight_layout()
-    write_atomic(path, lambda fh: fig.savefig(fh, format="png", dpi=110), binary=True)
+    fig.savefig(fh, format="png", dpi=110)
     plt.close(fig)
 
 
 def run_demo(out: str | Path = "results/demo", n: int = 500, plot: bool = True) -> dict:
-    """Run the demo, write its files into ``out`` and return the summary."""
-    out = Path(out)
+    """Run the demo, write its files into ``out`` and return the summary. ``out`` is checked
+    before any work (:func:`wamopt.outputs.check_output_dir`: new, empty or a demo result)."""
+    out = check_output_dir(out, DEMO)
     P, idx, pos = spatial_comparison_problem(n)
     deformer = Deformer(P, idx)
     results, times = {}, {}
@@ -87,6 +99,7 @@ def run_demo(out: str | Path = "results/demo", n: int = 500, plot: bool = True) 
     _, times["multires (reused Deformer)"] = _best_time(lambda: deformer.deform(pos))
     length = float(np.linalg.norm(np.diff(P, axis=0), axis=1).sum())
     summary: dict[str, Any] = {
+        "format": DEMO_FORMAT,
         "problem": "helix, 3 turns, far half rotated 60 deg by 4 positional constraints",
         "n": n,
         "path_length_m": length,
@@ -100,12 +113,16 @@ def run_demo(out: str | Path = "results/demo", n: int = 500, plot: bool = True) 
             **{m: similarity(P, X, m) for m in ("E1", "E2", "E3", "E4")},
             "constraint_error_m": float(np.abs(X[idx] - pos).max()),
         }
-    for name, X in results.items():
-        write_csv(out / f"path_{name}.csv", X, ["x", "y", "z"])
-    write_csv(out / "path_original.csv", P, ["x", "y", "z"])
-    if plot:
-        _plot(out / "spatial_comparison.png", P, results, pos, deformer.support_indices)
-    write_json(out / "summary.json", summary)
+    with open_result_dir(out, DEMO) as w:
+        for name, X in {**results, "original": P}.items():
+            w.write(f"path_{name}.csv", partial(write_csv_to, array=X, header=["x", "y", "z"]))
+        if plot:
+            w.write(
+                "spatial_comparison.png",
+                partial(_plot, P=P, results=results, pos=pos, support=deformer.support_indices),
+                binary=True,
+            )
+        w.write("summary.json", partial(write_json_to, data=summary))
     return summary
 
 

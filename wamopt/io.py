@@ -22,7 +22,17 @@ except ModuleNotFoundError:  # pragma: no cover - Python 3.10
 
 from wamopt.errors import InputError
 
-__all__ = ["read_toml", "write_atomic", "write_csv", "write_json", "write_text"]
+__all__ = [
+    "file_mode",
+    "read_toml",
+    "stage_file",
+    "write_atomic",
+    "write_csv",
+    "write_csv_to",
+    "write_json",
+    "write_json_to",
+    "write_text",
+]
 
 
 def read_toml(
@@ -41,21 +51,37 @@ def read_toml(
         raise error(str(p), "a UTF-8 text file", detail="cannot decode") from None
 
 
+def stage_file(
+    path: str | os.PathLike, write: Callable[[IO[Any]], None], *, binary: bool = False
+) -> Path:
+    """Call ``write(fh)`` on a new temporary file next to ``path`` (``.NAME.XXXX.tmp``) and
+    return its path; on an error it is removed. The file gets the mode of a plainly created
+    one (0666 less the umask), not mkstemp's 0600."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        os.fchmod(fd, file_mode())
+        with os.fdopen(
+            fd, "wb" if binary else "w", **({} if binary else {"encoding": "utf-8"})
+        ) as fh:
+            write(fh)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return Path(tmp)
+
+
 def write_atomic(
     path: str | os.PathLike, write: Callable[[IO[Any]], None], *, binary: bool = False
 ) -> Path:
     """Call ``write(fh)`` on a temporary file next to ``path``, then rename it to ``path``."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    tmp = stage_file(path, write, binary=binary)
     try:
-        with os.fdopen(
-            fd, "wb" if binary else "w", **({} if binary else {"encoding": "utf-8"})
-        ) as fh:
-            write(fh)
         os.replace(tmp, path)
     except BaseException:
-        Path(tmp).unlink(missing_ok=True)
+        tmp.unlink(missing_ok=True)
         raise
     return path
 
@@ -75,16 +101,29 @@ def _to_jsonable(obj: Any) -> Any:
     raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
 
 
+def file_mode(mode: int = 0o666) -> int:
+    """``mode`` less the process umask: the mode a plainly created file gets."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return mode & ~mask
+
+
+def write_json_to(fh: IO[str], data: Any) -> None:
+    """Write ``data`` (numpy arrays allowed) to ``fh`` as indented JSON."""
+    fh.write(json.dumps(data, indent=2, default=_to_jsonable) + "\n")
+
+
+def write_csv_to(fh: IO[str], array: np.ndarray, header: list[str]) -> None:
+    """Write a 2-D array with a header row to ``fh`` as CSV."""
+    array = np.asarray(array, dtype=float)
+    np.savetxt(fh, array, delimiter=",", header=",".join(header), comments="")
+
+
 def write_json(path: str | os.PathLike, data: Any) -> Path:
     """Write ``data`` (numpy arrays allowed) as indented JSON, atomically."""
-    return write_text(path, json.dumps(data, indent=2, default=_to_jsonable) + "\n")
+    return write_atomic(path, lambda fh: write_json_to(fh, data))
 
 
 def write_csv(path: str | os.PathLike, array: np.ndarray, header: list[str]) -> Path:
     """Write a 2-D array with a header row as CSV, atomically."""
-    array = np.asarray(array, dtype=float)
-
-    def write(fh: IO[str]) -> None:
-        np.savetxt(fh, array, delimiter=",", header=",".join(header), comments="")
-
-    return write_atomic(path, write)
+    return write_atomic(path, lambda fh: write_csv_to(fh, array, header))

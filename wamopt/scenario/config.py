@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from wamopt._validate import as_name
 from wamopt.errors import InputError
 from wamopt.io import read_toml
 
@@ -359,8 +360,7 @@ def parse_scenario(data: dict, *, name: str, base_dir: Path | None = None) -> Sc
         if "center" not in o:
             raise InputError(f"obstacles[{i}].center", "a centre [x, y, z]", detail="missing")
     scen_name = data.get("name", name)
-    if not isinstance(scen_name, str) or not scen_name or "/" in scen_name:
-        raise InputError("name", "a non-empty string without '/'", scen_name)
+    as_name(scen_name, "name")
     description = data.get("description", "")
     if not isinstance(description, str):
         raise InputError("description", "a string", description)

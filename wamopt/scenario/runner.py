@@ -14,18 +14,18 @@ from __future__ import annotations
 
 import dataclasses
 import os
-import shutil
-import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import numpy as np
 
 from wamopt.errors import InfeasibleError, InputError
-from wamopt.io import write_csv, write_json
+from wamopt.io import write_csv_to, write_json_to
+from wamopt.outputs import RUN, open_result_dir, remove_legacy_temp_folders
 from wamopt.plotting import plot_sphere
 from wamopt.scenario.config import ScenarioConfig
 from wamopt.scenario.path import demonstrated_path
@@ -315,7 +315,7 @@ def _display_path(p: Path) -> str:
         return str(p)
 
 
-def _plot(run: ScenarioRun, path: Path) -> None:
+def _plot(run: ScenarioRun, fh: IO[bytes]) -> None:
     """Fig. 6 style: paths with the obstacles (left), summed |joint velocity| (right)."""
     import matplotlib
 
@@ -364,47 +364,35 @@ def _plot(run: ScenarioRun, path: Path) -> None:
     ax2.set_title("summed absolute joint velocity")
     ax2.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(fh, format="png", dpi=110)
     plt.close(fig)
 
 
 def write_results(run: ScenarioRun, out_dir: str | os.PathLike, *, plot: bool = True) -> Path:
-    """Write ``result.json``, the CSVs and the plot into ``out_dir``, atomically: everything
-    goes into a temporary sibling folder that replaces ``out_dir`` at the end, so a failed
-    run never leaves a partial result folder."""
-    out = Path(out_dir)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp"))
-    try:
-        t_write = time.perf_counter()
-        r = run.result
-        t = np.asarray(r["times"])[:, None]
-        xyz = ["t", "x", "y", "z"]
-        write_csv(tmp / "path_initial.csv", np.hstack([t, r["path_initial"]]), xyz)
-        write_csv(
-            tmp / "path_collision_free_start.csv",
-            np.hstack([t, r["path_collision_free_start"]]),
-            xyz,
-        )
-        write_csv(tmp / "path_optimized.csv", np.hstack([t, r["path_optimized"]]), xyz)
-        names = ["t", *r["joint_names"]]
-        write_csv(tmp / "q_initial.csv", np.hstack([t, run.q_initial]), names)
-        write_csv(tmp / "q_optimized.csv", np.hstack([t, run.q_optimized]), names)
+    """Write ``result.json``, the CSVs and the plot into ``out_dir`` under the output-safety
+    rule of :mod:`wamopt.outputs`: only a new or empty folder or an earlier run result is
+    written, only a result's own files are replaced, and a failed or killed write leaves the
+    folder as it was. Returns the absolute folder path."""
+    t_write = time.perf_counter()
+    r = run.result
+    t = np.asarray(r["times"])[:, None]
+    xyz = ["t", "x", "y", "z"]
+    names = ["t", *r["joint_names"]]
+    with open_result_dir(out_dir, RUN) as w:
+        remove_legacy_temp_folders(w.folder)
+        for name, table, header in (
+            ("path_initial.csv", r["path_initial"], xyz),
+            ("path_collision_free_start.csv", r["path_collision_free_start"], xyz),
+            ("path_optimized.csv", r["path_optimized"], xyz),
+            ("q_initial.csv", run.q_initial, names),
+            ("q_optimized.csv", run.q_optimized, names),
+        ):
+            w.write(name, partial(write_csv_to, array=np.hstack([t, table]), header=header))
         if plot:
-            _plot(run, tmp / "optimization.png")
+            w.write("optimization.png", partial(_plot, run), binary=True)
         r["timing"]["writing_s"] = time.perf_counter() - t_write
-        write_json(tmp / "result.json", r)
-        old = None
-        if out.exists():
-            old = out.with_name(f".{out.name}.old-{os.getpid()}")
-            os.replace(out, old)
-        os.replace(tmp, out)
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    return out
+        w.write("result.json", partial(write_json_to, data=r))
+    return w.folder
 
 
 def _fmt(distance: float | None) -> str:

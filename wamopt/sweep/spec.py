@@ -36,6 +36,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from wamopt._validate import as_name
 from wamopt.errors import InputError, UnknownNameError
 from wamopt.io import read_toml
 from wamopt.scenario.config import toml_literal
@@ -247,8 +248,7 @@ def parse_sweep(data: dict, *, name: str, base_dir: Path | None = None) -> Sweep
         if key not in _TOP:
             raise UnknownNameError(key, key, _TOP)
     sweep_name = data.get("name", name)
-    if not isinstance(sweep_name, str) or not sweep_name or "/" in sweep_name:
-        raise _err("name", "a non-empty string without '/'", sweep_name)
+    as_name(sweep_name, "name", error=SweepFileError)
     description = data.get("description", "")
     if not isinstance(description, str):
         raise _err("description", "a string", description)

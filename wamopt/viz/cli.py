@@ -108,11 +108,12 @@ def _load(source: str) -> Any:
     return parse_result(run.result, path)
 
 
-def _screenshot(data: Any, png: Path, options: Any, html: str | None) -> None:
+def _screenshot(data: Any, png: Path, options: Any, html: Path | None) -> None:
     """Render the static page (``html`` if just written, else a temporary one) into ``png``."""
     import tempfile
 
     from wamopt.io import write_atomic
+    from wamopt.outputs import mark_png
     from wamopt.viz import write_static_html
     from wamopt.viz.browser import screenshot
 
@@ -121,8 +122,7 @@ def _screenshot(data: Any, png: Path, options: Any, html: str | None) -> None:
         shot = Path(tmp) / "shot.png"
         budget = 1500 if options.still_time is not None else 5000
         seconds = screenshot(page.resolve().as_uri(), shot, budget_ms=budget)
-        write_atomic(png, lambda fh: fh.write(shot.read_bytes()), binary=True)
-    png.chmod(0o644)
+        write_atomic(png, lambda fh: fh.write(mark_png(shot.read_bytes())), binary=True)
     print(f"screenshot written to {png} ({seconds:.1f} s in chromium)")
 
 
@@ -138,13 +138,17 @@ def cmd_view(args: argparse.Namespace) -> int:
         still_time=args.at,
         urdf_colors=args.urdf_colors,
     )
+    from wamopt.outputs import check_output_file
+
+    # both outputs are checked before a scenario source is solved
+    html = check_output_file(args.html, argument="--html") if args.html else None
+    png = check_output_file(args.screenshot, argument="--screenshot") if args.screenshot else None
     data = _load(args.source)
-    if args.html or args.screenshot:
-        if args.html:
-            out = write_static_html(data, args.html, options)
-            print(f"static page written to {out}")
-        if args.screenshot:
-            _screenshot(data, Path(args.screenshot), options, args.html)
+    if html or png:
+        if html:
+            print(f"static page written to {write_static_html(data, html, options)}")
+        if png:
+            _screenshot(data, png, options, html)
         return 0
     session = view(data, zmq_url=args.zmq_url, open_browser=not args.no_open, options=options)
     if not session.owns_server:

@@ -14,6 +14,7 @@ import meshcat
 
 from wamopt.errors import InputError, WamoptError
 from wamopt.io import write_text
+from wamopt.outputs import mark_html
 from wamopt.viz.loader import ResultData, load_result
 from wamopt.viz.robot import display_robot
 from wamopt.viz.scene import Scene, SceneOptions, build_scene, set_motion
@@ -172,7 +173,7 @@ def write_static_html(
     file: str | os.PathLike[str],
     options: SceneOptions | None = None,
 ) -> Path:
-    """Write :func:`static_html` of ``source`` to ``file`` atomically; returns the path."""
-    path = write_text(Path(file), static_html(source, options))
-    path.chmod(0o644)  # a page to share: readable like any other written file
-    return path
+    """Write :func:`static_html` of ``source`` to ``file`` atomically; returns the path. The
+    page carries wamopt's generator tag, so a later write may replace it
+    (:func:`wamopt.outputs.check_output_file`)."""
+    return write_text(Path(file), mark_html(static_html(source, options)))
