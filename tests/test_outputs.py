@@ -338,27 +338,24 @@ def test_concurrent_writers_last_one_wins_whole(tmp_path, small_run):
 # --- interrupts ------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize(("sig", "code", "word"), [(signal.SIGINT, 130, "SIGINT"),
-                                                   (signal.SIGTERM, 143, "SIGTERM")])  # fmt: skip
-def test_interrupting_a_run_prints_one_line(tmp_path, sig, code, word):
+@pytest.mark.parametrize("when", ["setup", "descent"])
+@pytest.mark.parametrize(
+    ("sig", "code", "word"), [(signal.SIGINT, 130, "SIGINT"), (signal.SIGTERM, 143, "SIGTERM")]
+)
+def test_interrupting_a_run_prints_one_line(tmp_path, sig, code, word, when):
+    """Ctrl-C or SIGTERM at any moment: one line, exit 130/143, no result folder."""
     out = tmp_path / "out"
+    scen = str(ROOT / "scenarios/wam4_ball.toml")
     proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "wamopt.cli",
-            "run",
-            str(ROOT / "scenarios/wam4_ball.toml"),
-            "--out",
-            str(out),
-        ],
+        [sys.executable, "-m", "wamopt.cli", "run", scen, "--out", str(out)],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
     )
     try:
-        for line in proc.stdout:  # wait for the descent's first rows
-            if line.split()[:1] == ["5"]:
+        for line in proc.stdout:  # the scenario line comes before setup, rows in the descent
+            first = line.split()[:1]
+            if (when == "setup" and first == ["scenario"]) or first == ["5"]:
                 break
         proc.send_signal(sig)
         _, err = proc.communicate(timeout=120)

@@ -5,19 +5,6 @@ level: Laplacian trajectory editing, ARAP, the multiresolution method) →
 :mod:`wamopt.robot` (URDF arms, damped IK tracking, collision checks, joint-velocity cost).
 """
 
-from wamopt.deformation import (
-    ArapOptions,
-    Deformer,
-    LteOptions,
-    MultiresOptions,
-    arap,
-    downsample,
-    laplacian,
-    laplacian_coordinates,
-    lte,
-    multires,
-    similarity,
-)
 from wamopt.errors import (
     ConstraintConflictError,
     FrameNotFoundError,
@@ -33,31 +20,57 @@ from wamopt.errors import (
     WamoptError,
 )
 
-# The robot layer (Pinocchio, python-fcl) loads on first use, so that the deformation
-# core — and `import wamopt` — never pulls in robot or collision libraries.
-_ROBOT_EXPORTS = frozenset(
-    {
-        "CollisionChecker",
-        "DistanceReport",
-        "IKOptions",
-        "RobotModel",
-        "Sphere",
-        "TrackingResult",
-        "joint_velocity_cost",
-        "joint_velocity_cost_path_gradient",
-        "path_sensitivity",
-        "summed_abs_joint_velocity",
-        "track_path",
-    }
-)
+# The stages load on first use (PEP 562): `import wamopt` and the `wamopt` command's start
+# stay light (no numba, Pinocchio or python-fcl until a function needs them), and the
+# deformation core never pulls in robot or collision libraries.
+_LAZY = {
+    **dict.fromkeys(
+        (
+            "ArapOptions",
+            "Deformer",
+            "LteOptions",
+            "MultiresOptions",
+            "arap",
+            "downsample",
+            "laplacian",
+            "laplacian_coordinates",
+            "lte",
+            "multires",
+            "similarity",
+        ),
+        "wamopt.deformation",
+    ),
+    **dict.fromkeys(
+        (
+            "CollisionChecker",
+            "DistanceReport",
+            "IKOptions",
+            "RobotModel",
+            "Sphere",
+            "TrackingResult",
+            "joint_velocity_cost",
+            "joint_velocity_cost_path_gradient",
+            "path_sensitivity",
+            "summed_abs_joint_velocity",
+            "track_path",
+        ),
+        "wamopt.robot",
+    ),
+}
 
 
 def __getattr__(name: str):
-    if name in _ROBOT_EXPORTS:
-        import wamopt.robot
+    if name in _LAZY:
+        import importlib
 
-        return getattr(wamopt.robot, name)
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value  # later look-ups skip this function
+        return value
     raise AttributeError(f"module 'wamopt' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
 
 
 __all__ = [

@@ -21,7 +21,7 @@ from collections.abc import Sequence
 
 from wamopt.errors import InputError, WamoptError
 
-__all__ = ["main"]
+__all__ = ["console", "main"]
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
@@ -224,11 +224,11 @@ def _raise_terminated(signum: int, frame: object) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    """Run one ``wamopt`` command; returns its exit status (see the module docstring)."""
     main_thread = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGTERM, _raise_terminated) if main_thread else None
     try:
+        args = build_parser().parse_args(argv)
         return args.func(args)
     except KeyboardInterrupt:
         print("wamopt: interrupted (SIGINT); no partial result was left", file=sys.stderr)
@@ -248,5 +248,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             signal.signal(signal.SIGTERM, previous)
 
 
+def console() -> None:
+    """The ``wamopt`` script: :func:`main`, then exit. Once the command has ended, a late
+    Ctrl-C or SIGTERM must not turn into a traceback during interpreter shutdown."""
+    code = main()
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    sys.exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    console()
