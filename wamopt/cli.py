@@ -34,6 +34,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    from wamopt.jit import CompileMonitor
     from wamopt.outputs import RUN, check_output_dir
     from wamopt.scenario import (
         describe,
@@ -62,7 +63,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         )
 
     print(f"scenario {cfg.name}: {cfg.description}".rstrip(": "), flush=True)
-    run = run_scenario(cfg, progress=None if args.quiet else progress)
+    with CompileMonitor(sys.stderr):  # a first run compiles kernels: say so, never be silent
+        run = run_scenario(cfg, progress=None if args.quiet else progress)
     write_results(run, out, plot=not args.no_plot)
     print()
     print(format_summary(run.result))

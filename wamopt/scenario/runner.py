@@ -25,6 +25,7 @@ import numpy as np
 
 from wamopt.errors import InfeasibleError, InputError
 from wamopt.io import write_csv_to, write_json_to
+from wamopt.jit import CompileMonitor
 from wamopt.outputs import RUN, open_result_dir, remove_legacy_temp_folders
 from wamopt.plotting import plot_sphere
 from wamopt.scenario.config import ScenarioConfig
@@ -163,6 +164,8 @@ def run_scenario(
     cfg: ScenarioConfig, progress: Callable[[dict], None] | None = None
 ) -> ScenarioRun:
     """Solve the scenario: collision-free start, then gradient descent under the E′ limit.
+    ``result["timing"]["compile_s"]`` is the part of the time spent compiling numba kernels
+    (a first run on a machine only).
 
     Raises
     ------
@@ -172,6 +175,13 @@ def run_scenario(
         Unreachable waypoint, obstacle covering a fixed waypoint, no collision-free path,
         E′ limit below the collision-free start, or a failed final check (exit status 1).
     """
+    with CompileMonitor() as jit:
+        run = _solve(cfg, progress)
+    run.result["timing"]["compile_s"] = jit.seconds
+    return run
+
+
+def _solve(cfg: ScenarioConfig, progress: Callable[[dict], None] | None) -> ScenarioRun:
     from wamopt.optimize import DescentOptions, collision_free_start, gradient_descent
     from wamopt.robot import CollisionChecker, joint_velocity_cost, track_path
 
@@ -395,6 +405,10 @@ def write_results(run: ScenarioRun, out_dir: str | os.PathLike, *, plot: bool = 
     return w.folder
 
 
+def _compile_note(seconds: float) -> str:
+    return f" (of them {seconds:.1f} compiling kernels, first run only)" if seconds > 0.05 else ""
+
+
 def _fmt(distance: float | None) -> str:
     return "no obstacles" if distance is None else f"{distance:.4f}"
 
@@ -414,7 +428,7 @@ def format_summary(result: dict) -> str:
         ("collision-free (python-fcl)", str(result["collision_free"])),
         ("tracking error max [m]", f"{result['tracking_error_max']:.2e}"),
         ("iterations", f"{result['iterations']} ({result['stop_reason']})"),
-        ("time [s]", f"{tm['total_s']:.2f}"),
+        ("time [s]", f"{tm['total_s']:.2f}" + _compile_note(tm.get("compile_s", 0.0))),
     ]
     w = max(len(a) for a, _ in rows)
     return "\n".join(f"{a:<{w}}  {b}" for a, b in rows)

@@ -1,0 +1,134 @@
+"""Start-up benchmarks: what a new user waits for.
+
+Run: ``python3 benchmarks/bench_startup.py [--quick]`` (from the repository root). Prints
+medians and writes the same text to ``results/bench_startup.txt`` (atomically).
+
+Measured, each as its own process, as a user would start it:
+
+* the **first** ``wamopt run scenarios/wam4_ball.toml`` on an empty kernel cache
+  (``NUMBA_CACHE_DIR`` pointed at a fresh folder): wall time, and the longest time with no
+  output (the first run compiles the numba kernels);
+* the **warm** ``wamopt run`` process, end to end, on that now filled cache;
+* ``wamopt --help`` and ``python -c "import wamopt"``;
+* a 12-point sweep of ``wam4_ball`` (``optimizer.e_prime_limit``) with ``--workers 1`` and
+  with the default number of workers, interleaved.
+
+Targets (2-core machine): first run <= 20 s and never more than 1 s silent; warm run
+<= 1.2 s; ``--help`` and ``import wamopt`` <= 0.3 s; the default sweep no slower than
+``--workers 1``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import selectors
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from wamopt.io import write_text
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIO = ROOT / "scenarios" / "wam4_ball.toml"
+WAMOPT = [sys.executable, "-m", "wamopt.cli"]
+
+
+def timed_process(cmd: list[str], env: dict[str, str], cwd: Path) -> tuple[float, float, int]:
+    """Run ``cmd``; return (wall seconds, longest gap without output [s], exit code). Output
+    is read line by line as it arrives, stdout and stderr alike."""
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(
+        cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, cwd=cwd, bufsize=0
+    )
+    sel = selectors.DefaultSelector()
+    for stream in (proc.stdout, proc.stderr):
+        sel.register(stream, selectors.EVENT_READ)
+    last, gap, open_streams = t0, 0.0, 2
+    while open_streams:
+        for key, _ in sel.select():
+            chunk = os.read(key.fileobj.fileno(), 65536)  # type: ignore[union-attr]
+            now = time.perf_counter()
+            if not chunk:
+                sel.unregister(key.fileobj)
+                open_streams -= 1
+                continue
+            gap, last = max(gap, now - last), now
+    code = proc.wait()
+    end = time.perf_counter()
+    return end - t0, max(gap, end - last), code
+
+
+def median_time(cmd: list[str], env: dict[str, str], cwd: Path, repeats: int) -> float:
+    return statistics.median(timed_process(cmd, env, cwd)[0] for _ in range(repeats))
+
+
+def sweep_file(folder: Path, points: int) -> Path:
+    limits = ", ".join(f"{0.0015 + 0.0001 * k:.4f}" for k in range(points))
+    f = folder / "startup_sweep.toml"
+    f.write_text(
+        f'name = "startup"\nkind = "scenario"\nbase = "{SCENARIO}"\n'
+        f'[grid]\n"optimizer.e_prime_limit" = [{limits}]\n'
+    )
+    return f
+
+
+def main(quick: bool = False) -> str:
+    repeats = 1 if quick else 3
+    lines = [
+        "wamopt start-up benchmarks (each a fresh process; medians)",
+        f"python {platform.python_version()}, {platform.machine()}, {os.cpu_count()} cpus, "
+        f"{time.strftime('%Y-%m-%d %H:%M:%S', time.gmtime())} UTC",
+        "",
+    ]
+    with tempfile.TemporaryDirectory(prefix="wamopt-startup-") as tmp:
+        tmp = Path(tmp)
+        env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp / "numba-cache"), "PYTHONUNBUFFERED": "1"}
+        run = [*WAMOPT, "run", str(SCENARIO), "--out"]
+        wall, gap, code = timed_process([*run, str(tmp / "first")], env, ROOT)
+        lines += [
+            f"first run, empty kernel cache      {wall:7.2f} s   (longest silence {gap:.2f} s, "
+            f"exit {code}; target <= 20 s, <= 1 s silent)",
+        ]
+        warm = [timed_process([*run, str(tmp / f"warm{k}")], env, ROOT) for k in range(repeats)]
+        lines.append(
+            f"warm run process                   {statistics.median(w[0] for w in warm):7.2f} s"
+            "   (target <= 1.2 s)"
+        )
+        t_help = median_time([*WAMOPT, "--help"], env, ROOT, 5)
+        lines.append(f"wamopt --help                      {t_help:7.3f} s   (target <= 0.3 s)")
+        t_import = median_time([sys.executable, "-c", "import wamopt"], env, ROOT, 5)
+        lines.append(f"import wamopt                      {t_import:7.3f} s   (target <= 0.3 s)")
+
+        sweep = sweep_file(tmp, 12)
+        one, default = [], []
+        for k in range(repeats):  # interleaved
+            for label, extra, bucket in (("1", ["--workers", "1"], one), ("d", [], default)):
+                out = tmp / f"sweep-{label}{k}"
+                wall, _, code = timed_process(
+                    [*WAMOPT, "sweep", str(sweep), "--out", str(out), "--quiet", *extra], env, ROOT
+                )
+                bucket.append(wall if code == 0 else float("nan"))
+                shutil.rmtree(out, ignore_errors=True)
+        t1, td = statistics.median(one), statistics.median(default)
+        lines.append(
+            f"12-point sweep, --workers 1         {t1:7.2f} s\n"
+            f"12-point sweep, default workers     {td:7.2f} s   (ratio {td / t1:.2f}; "
+            "target <= 1)"
+        )
+    text = "\n".join(lines) + "\n"
+    print(text, end="")
+    if not quick:
+        write_text(ROOT / "results" / "bench_startup.txt", text)
+    return text
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="one repeat, no results file")
+    main(ap.parse_args().quick)
