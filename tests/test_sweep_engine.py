@@ -232,3 +232,79 @@ def test_cli_progress_bar_counts_points_and_failures(tmp_path):
     failed = [r for r in load_records(tmp_path / "o").values() if r["status"] == "failed"]
     assert len(failed) == 1 and failed[0]["params"]["n_support"] == 100
     assert "n_support" in failed[0]["error"]["message"]
+
+
+FIVE_POINTS = (
+    'name = "five"\nkind = "deformation"\n[fixed]\ninner = 1\n[grid]\nn = [40, 50, 60, 70, 80]\n'
+)
+
+
+def test_resume_sets_damaged_records_aside_and_reruns_their_points(tmp_path):
+    sweep = _write(tmp_path / "five.toml", FIVE_POINTS)
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "wamopt.cli", "sweep", str(sweep), "--out", str(out), "--quiet"]
+    assert subprocess.run([*cmd, "--workers", "1"], cwd=ROOT, timeout=180).returncode == 0
+    records_dir = out / "records"
+    files = sorted(records_dir.glob("*.json"))
+    assert len(files) == 5
+    good = files[4].read_bytes()
+    without_id = json.loads(files[1].read_text())
+    del without_id["id"]
+    damage = {
+        files[0].name: b"\xff\xfe\x00 not utf-8",
+        files[1].name: json.dumps(without_id).encode(),
+        files[2].name: files[2].read_bytes()[:40],  # truncated
+    }
+    for name, data in damage.items():
+        (records_dir / name).write_bytes(data)
+    files[3].unlink()
+    os.mkfifo(files[3])  # opening it for reading would block forever
+    done = subprocess.run(
+        [*cmd, "--resume", "--workers", "1"], cwd=ROOT, capture_output=True, text=True, timeout=180
+    )
+    assert done.returncode == 0, done.stderr
+    assert "4 run, 1 already recorded, 0 failed" in done.stdout
+    warnings = done.stderr.strip().splitlines()
+    assert len(warnings) == 4 and "Traceback" not in done.stderr
+    for f in files[:4]:
+        assert sum(f.name in w and "damaged record" in w for w in warnings) == 1
+    records = load_records(out)
+    assert set(records) == {f.stem for f in files}
+    assert all(r["status"] == "ok" for r in records.values())
+    assert files[4].read_bytes() == good  # the intact record was not redone
+    aside = {f.name.split(".bad-")[0]: f for f in records_dir.glob("*.bad-*")}
+    assert set(aside) == {f.name for f in files[:4]}
+    for name, data in damage.items():
+        assert aside[name].read_bytes() == data  # kept, byte for byte
+    assert aside[files[3].name].is_fifo()
+    again = subprocess.run([*cmd, "--resume"], cwd=ROOT, capture_output=True, text=True,
+                           timeout=180)  # fmt: skip
+    assert again.returncode == 0 and "0 run, 5 already recorded" in again.stdout
+    assert again.stderr == ""  # the files set aside are not records
+
+
+def _contents(folder: Path) -> dict[Path, bytes | None]:
+    """Every file under ``folder`` and its bytes (``None`` for a FIFO, which is not read)."""
+    return {f: None if f.is_fifo() else f.read_bytes() for f in folder.rglob("*") if not f.is_dir()}
+
+
+@pytest.mark.parametrize("damage", ["truncated", "not_utf8", "a_list", "fifo"])
+def test_resume_with_a_damaged_sweep_json_exits_2_and_changes_nothing(tmp_path, capsys, damage):
+    sweep = _write(tmp_path / "five.toml", FIVE_POINTS.replace("60, 70, 80", "60"))
+    out = tmp_path / "out"
+    argv = ["sweep", str(sweep), "--out", str(out), "--workers", "1", "--quiet"]
+    assert main(argv) == 0
+    doc = out / "sweep.json"
+    text = doc.read_bytes()
+    if damage == "fifo":
+        doc.unlink()
+        os.mkfifo(doc)
+    else:
+        doc.write_bytes({"truncated": text[: len(text) // 2], "not_utf8": b"\xff\xfe{}",
+                         "a_list": b"[1, 2]"}[damage])  # fmt: skip
+    (out / "records" / ".left.json.tmp").write_text("{")  # of a write a kill interrupted
+    before = _contents(out)
+    capsys.readouterr()
+    err = _cli_error(capsys, [*argv, "--resume"])
+    assert str(doc) in err and "wamopt-sweep/1" in err
+    assert _contents(out) == before  # nothing deleted, renamed or rewritten

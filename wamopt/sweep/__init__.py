@@ -11,7 +11,9 @@ from wamopt.sweep.engine import (
     SweepOutcome,
     SweepStateError,
     load_records,
+    load_sweep_document,
     run_sweep,
+    scan_records,
 )
 from wamopt.sweep.report import write_report
 from wamopt.sweep.spec import Point, SweepFileError, SweepSpec, load_sweep, parse_sweep, point_id
@@ -26,9 +28,11 @@ __all__ = [
     "SweepStateError",
     "load_records",
     "load_sweep",
+    "load_sweep_document",
     "parse_sweep",
     "point_id",
     "run_point",
     "run_sweep",
+    "scan_records",
     "write_report",
 ]

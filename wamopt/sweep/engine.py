@@ -18,6 +18,7 @@ from __future__ import annotations
 import datetime as _dt
 import json
 import os
+import stat
 import sys
 from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -37,7 +38,9 @@ __all__ = [
     "SweepStateError",
     "connect",
     "load_records",
+    "load_sweep_document",
     "run_sweep",
+    "scan_records",
 ]
 
 #: Layout version of a record file.
@@ -110,27 +113,122 @@ def _sweep_document(spec: SweepSpec) -> dict[str, Any]:
     }
 
 
-def load_records(out: str | os.PathLike) -> dict[str, dict[str, Any]]:
-    """The records in ``out/records`` by point id (unreadable or foreign files skipped)."""
-    records = {}
+def _read_json(path: Path) -> Any:
+    """The JSON value in the regular file ``path``.
+
+    Raises
+    ------
+    ValueError
+        Why it cannot be read: not a regular file, unreadable, not UTF-8 or invalid JSON.
+    """
+    try:
+        # lstat, not open, decides: opening a FIFO blocks, a symlink may point anywhere
+        if not stat.S_ISREG(os.lstat(path).st_mode):
+            raise ValueError("not a regular file")
+        # O_NONBLOCK | O_NOFOLLOW: a file swapped for a FIFO or a link since lstat cannot hang
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_NOFOLLOW)
+        with os.fdopen(fd, "rb") as fh:
+            if not stat.S_ISREG(os.fstat(fh.fileno()).st_mode):
+                raise ValueError("not a regular file")
+            data = fh.read()
+    except OSError as exc:
+        raise ValueError(f"cannot read it: {exc.strerror or exc}") from None
+    try:
+        return json.loads(data.decode("utf-8"))
+    except UnicodeDecodeError:
+        raise ValueError("not UTF-8 text") from None
+    except (json.JSONDecodeError, RecursionError) as exc:
+        raise ValueError(f"invalid JSON: {exc}") from None
+
+
+def _check_record(rec: Any, name: str) -> dict[str, Any]:
+    """``rec`` if it is a complete record named ``name`` (a point id), else ValueError."""
+    if not isinstance(rec, dict) or rec.get("format") != RECORD_FORMAT:
+        raise ValueError(f"not a {RECORD_FORMAT!r} record")
+    if rec.get("id") != name:
+        raise ValueError(f"its id is {rec.get('id')!r}, its name {name!r}")
+    if rec.get("status") not in ("ok", "failed"):
+        raise ValueError(f"status {rec.get('status')!r} is neither 'ok' nor 'failed'")
+    if not isinstance(rec.get("params"), dict) or not isinstance(rec.get("index"), int):
+        raise ValueError("params or index missing")
+    if rec["status"] == "ok" and not isinstance(rec.get("result"), dict):
+        raise ValueError("an 'ok' record without a result")
+    return rec
+
+
+def scan_records(out: str | os.PathLike) -> tuple[dict[str, dict[str, Any]], dict[Path, str]]:
+    """The records in ``out/records`` by point id, and the damaged files named like a record
+    (``*.json``) with why each cannot be used (any file that is not a complete record:
+    not a regular file, not UTF-8, invalid JSON, fields missing or wrong)."""
+    records: dict[str, dict[str, Any]] = {}
+    damaged: dict[Path, str] = {}
     folder = Path(out) / "records"
     if not folder.is_dir():
-        return records
+        return records, damaged
     for f in sorted(folder.glob("*.json")):
         try:
-            rec = json.loads(f.read_text(encoding="utf-8"))
-        except (OSError, json.JSONDecodeError):  # pragma: no cover - records are atomic
-            continue
-        if isinstance(rec, dict) and rec.get("format") == RECORD_FORMAT and rec["id"] == f.stem:
-            records[f.stem] = rec
-    return records
+            records[f.stem] = _check_record(_read_json(f), f.stem)
+        except ValueError as exc:
+            damaged[f] = str(exc)
+    return records, damaged
+
+
+def load_records(out: str | os.PathLike) -> dict[str, dict[str, Any]]:
+    """The records in ``out/records`` by point id (damaged files skipped, see
+    :func:`scan_records`)."""
+    return scan_records(out)[0]
+
+
+def load_sweep_document(out: str | os.PathLike) -> dict[str, Any]:
+    """The sweep document ``out/sweep.json`` written by :func:`run_sweep`.
+
+    Raises
+    ------
+    InputError
+        It is missing, not a regular file, damaged (truncated, not JSON) or not a sweep
+        document; the message names the file and the expected form.
+    """
+    path = Path(out) / "sweep.json"
+    expected = f"a sweep document written by wamopt sweep (a JSON object, format {SWEEP_FORMAT!r})"
+    if not os.path.lexists(path):
+        raise InputError(str(path), expected, detail="not found")
+    try:
+        doc = _read_json(path)
+    except ValueError as exc:
+        raise InputError(str(path), expected, detail=str(exc)) from None
+    if not isinstance(doc, dict) or doc.get("format") != SWEEP_FORMAT:
+        kind = f"format {doc.get('format')!r}" if isinstance(doc, dict) else type(doc).__name__
+        raise InputError(str(path), expected, detail=f"it holds {kind}")
+    if not isinstance(doc.get("points"), list):
+        raise InputError(str(path), expected, detail="its 'points' list is missing")
+    return doc
+
+
+def _set_aside(path: Path, why: str) -> Path:
+    """Rename the damaged record ``path`` to ``NAME.bad-<UTC time>`` (no longer ``*.json``,
+    so never read as a record again; kept for inspection) and say so in one line on
+    stderr."""
+    stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+    aside = path.with_name(f"{path.name}.bad-{stamp}")
+    n = 1
+    while os.path.lexists(aside):  # os.rename would replace it silently
+        aside = path.with_name(f"{path.name}.bad-{stamp}-{n}")
+        n += 1
+    os.rename(path, aside)
+    print(
+        f"wamopt: warning: damaged record {path} ({why}) renamed to {aside.name}; "
+        "its point runs again",
+        file=sys.stderr,
+        flush=True,
+    )
+    return aside
 
 
 def _prepare_out(spec: SweepSpec, out: Path, resume: bool) -> dict[str, dict[str, Any]]:
-    """Check the output folder against ``spec``; remove stale temporary files (of writes a
-    kill interrupted); return the existing records."""
+    """Check the output folder against ``spec``; set damaged records aside; remove stale
+    temporary files (of writes a kill interrupted); return the existing records."""
     records_dir = out / "records"
-    records = load_records(out)
+    records, damaged = scan_records(out)
     doc_path = out / "sweep.json"
     if records and not resume:
         raise SweepStateError(
@@ -139,8 +237,8 @@ def _prepare_out(spec: SweepSpec, out: Path, resume: bool) -> dict[str, dict[str
             str(out),
             detail=f"it holds {len(records)} records of a sweep",
         )
-    if resume and doc_path.is_file():
-        old = json.loads(doc_path.read_text(encoding="utf-8"))
+    if resume and os.path.lexists(doc_path):
+        old = load_sweep_document(out)  # before anything in the folder changes
         if old.get("name") != spec.name or old.get("kind") != spec.kind:
             raise SweepStateError(
                 "--out",
@@ -148,6 +246,8 @@ def _prepare_out(spec: SweepSpec, out: Path, resume: bool) -> dict[str, dict[str
                 str(out),
                 detail=f"it holds sweep {old.get('name')!r}",
             )
+    for path, why in damaged.items():
+        _set_aside(path, why)
     records_dir.mkdir(parents=True, exist_ok=True)
     for tmp in records_dir.glob(".*.tmp"):
         tmp.unlink(missing_ok=True)
