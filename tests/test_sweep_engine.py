@@ -3,6 +3,7 @@ local process pool and the ``wamopt sweep`` command line."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -308,3 +309,60 @@ def test_resume_with_a_damaged_sweep_json_exits_2_and_changes_nothing(tmp_path, 
     err = _cli_error(capsys, [*argv, "--resume"])
     assert str(doc) in err and "wamopt-sweep/1" in err
     assert _contents(out) == before  # nothing deleted, renamed or rewritten
+
+
+def _children(pid: int) -> dict[int, str]:
+    """The live child processes of ``pid`` (from /proc) and their command lines."""
+    found = {}
+    for stat_file in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat_file.read_text().rsplit(")", 1)[1].split()
+            cmdline = (stat_file.parent / "cmdline").read_bytes().replace(b"\0", b" ").decode()
+        except (OSError, IndexError):
+            continue  # exited meanwhile
+        if int(fields[1]) == pid and fields[0] != "Z":
+            found[int(stat_file.parent.name)] = cmdline
+    return found
+
+
+def _alive(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM, signal.SIGINT])
+def test_killing_a_local_sweep_leaves_no_pool_process_behind(tmp_path, sig):
+    sweep = _write(tmp_path / "slow.toml", SLOW_SWEEP)
+    out = tmp_path / "out"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "wamopt.cli", "sweep", str(sweep), "--out", str(out),
+         "--workers", "2", "--quiet"],
+        cwd=ROOT, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+    )  # fmt: skip
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and proc.poll() is None:
+            kids = _children(proc.pid)
+            if sum("spawn_main" in c for c in kids.values()) == 2:
+                break  # both pool workers run (the resource tracker is a child too)
+            time.sleep(0.1)
+        assert sum("spawn_main" in c for c in kids.values()) == 2, kids
+        time.sleep(2)  # the workers are inside their first points
+        kids = _children(proc.pid)
+        os.kill(proc.pid, sig)  # the sweep process only, as `kill` or a supervisor would
+        proc.wait(timeout=60)
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline and any(_alive(k) for k in kids):
+            time.sleep(0.1)
+        assert not [kids[k] for k in kids if _alive(k)]
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)  # whatever is left of its session
+        proc.wait(timeout=30)
+    err = proc.stderr.read().decode()
+    if sig == signal.SIGTERM:
+        assert proc.returncode == 128 + signal.SIGTERM and "Traceback" not in err, err
+    assert not list((out / "records").glob(".*.tmp"))

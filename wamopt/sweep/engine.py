@@ -20,6 +20,7 @@ import json
 import os
 import stat
 import sys
+import time
 from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
@@ -255,21 +256,79 @@ def _prepare_out(spec: SweepSpec, out: Path, resume: bool) -> dict[str, dict[str
     return records
 
 
+def _watch_parent(parent: int) -> None:
+    """Pool worker initializer: exit when the sweep process ``parent`` dies (even by
+    SIGKILL, which runs no cleanup in it), instead of living on as an orphan."""
+    import signal
+    import threading
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        pr_set_pdeathsig = 1  # <linux/prctl.h>: the kernel signals us when the parent dies
+        libc = ctypes.CDLL(None, use_errno=True)
+        if libc.prctl(pr_set_pdeathsig, signal.SIGKILL, 0, 0, 0) == 0:
+            if os.getppid() != parent:  # it died before prctl took effect
+                os._exit(1)
+            return
+
+    def watch() -> None:  # elsewhere (or if prctl failed): poll
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="wamopt-parent-watch", daemon=True).start()
+
+
+def _sigterm_raises() -> Callable[[], None]:
+    """Make SIGTERM raise ``SystemExit(143)`` in the main thread (so ``finally`` blocks shut
+    the pool down) unless a handler is installed already; return the undo function."""
+    import signal
+    import threading
+
+    if (
+        threading.current_thread() is not threading.main_thread()
+        or signal.getsignal(signal.SIGTERM) is not signal.SIG_DFL
+    ):
+        return lambda: None
+
+    def handler(signum: int, frame: Any) -> None:
+        raise SystemExit(128 + signum)
+
+    signal.signal(signal.SIGTERM, handler)
+    return lambda: signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
 def _local(todo: list[Point], ctx: dict[str, Any], workers: int) -> Iterator[tuple[Point, dict]]:
-    """Run points in a process pool (spawned workers: no forked numba/BLAS threads)."""
+    """Run points in a process pool (spawned workers: no forked numba/BLAS threads).
+
+    The workers exit when this process dies; SIGTERM and SIGINT stop them at once."""
     import multiprocessing as mp
 
     if workers == 1:  # in process: no start-up cost, easier debugging
         for p in todo:
             yield p, run_point(p.kind, p.params, ctx)
         return
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"))
+    undo = _sigterm_raises()
+    pool = ProcessPoolExecutor(
+        max_workers=workers,
+        mp_context=mp.get_context("spawn"),
+        initializer=_watch_parent,
+        initargs=(os.getpid(),),
+    )
+    finished = False
     try:
         futures = {pool.submit(run_point, p.kind, p.params, ctx): p for p in todo}
         for fut in as_completed(futures):
             yield futures[fut], fut.result()
-    finally:  # on Ctrl-C or an error: drop the queued points, wait only for running ones
+        finished = True
+    finally:
+        if not finished:  # interrupted or abandoned: no one takes the running points' results
+            for proc in list(pool._processes.values()):  # no public API before Python 3.14
+                proc.terminate()
         pool.shutdown(wait=True, cancel_futures=True)
+        undo()
 
 
 def connect(address: str, timeout: float = 10.0):
@@ -443,6 +502,7 @@ def _run(
                 f"recorded in {out / 'records'}, rerun with --resume"
             ) from exc
         finally:
+            stream.close()  # at once, not when garbage collected: stops the pool's workers
             if bar is not None:
                 bar.close()
     elif bar is not None:
