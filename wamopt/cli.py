@@ -1,8 +1,12 @@
 """The ``wamopt`` command line.
 
 Errors end the command with one clear line on stderr, never a traceback: exit status 2 for
-bad input (missing file, TOML syntax, unknown key, bad value, unreachable Dask scheduler),
-1 when a scenario is infeasible or the optimiser fails.
+bad input (missing file, TOML syntax, unknown key, bad value, unreachable Dask scheduler,
+damaged ``sweep.json``), 1 when a scenario is infeasible or the optimiser fails, and 1 when
+a sweep's Dask scheduler is lost or has no worker for ``--scheduler-timeout`` seconds
+(``scheduler lost after N of M points; rerun with --resume``: the points not run have no
+record, so ``--resume`` runs them). A local sweep killed by SIGTERM exits 143 after stopping
+its pool workers.
 """
 
 from __future__ import annotations
@@ -189,7 +193,8 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         default=10.0,
         metavar="S",
-        help="seconds to wait for the Dask scheduler (default: %(default)s)",
+        help="seconds to wait for the Dask scheduler to answer, and at most that long while it "
+        "has no worker, then stop (exit 1; --resume runs the rest) (default: %(default)s)",
     )
     sweep.add_argument("--quiet", action="store_true", help="no progress bar")
     sweep.set_defaults(func=_cmd_sweep)

@@ -154,3 +154,35 @@ class InfeasibleError(WamoptError):
 
 
 __all__ += ["InfeasibleError"]
+
+
+# --- Sweeps -------------------------------------------------------------------------------
+
+
+class SchedulerLostError(WamoptError):
+    """A sweep on a Dask cluster stopped because the cluster did, not because of a point:
+    the scheduler or the connection to it was lost (``reason = "scheduler_lost"``), or it
+    had no worker for the timeout (``reason = "no_workers"``). The points not yet run have
+    no record, so ``--resume`` runs them.
+
+    Attributes
+    ----------
+    completed : int
+        Points of the sweep with a record when it stopped.
+    total : int
+        Points in the sweep.
+    reason : str
+        ``"scheduler_lost"`` or ``"no_workers"``.
+    """
+
+    def __init__(self, completed: int, total: int, reason: str, detail: str = "") -> None:
+        self.completed = int(completed)
+        self.total = int(total)
+        self.reason = reason
+        what = "scheduler lost" if reason == "scheduler_lost" else detail
+        super().__init__(
+            f"{what} after {self.completed} of {self.total} points; rerun with --resume"
+        )
+
+
+__all__ += ["SchedulerLostError"]

@@ -6,6 +6,7 @@ resume, local process pool or Dask, progress bar) → :mod:`.report` (tables, fi
 ``report.md`` and ``report.html``).
 """
 
+from wamopt.errors import SchedulerLostError
 from wamopt.sweep.engine import (
     SchedulerError,
     SweepOutcome,
@@ -22,6 +23,7 @@ from wamopt.sweep.tasks import run_point
 __all__ = [
     "Point",
     "SchedulerError",
+    "SchedulerLostError",
     "SweepFileError",
     "SweepOutcome",
     "SweepSpec",

@@ -15,6 +15,7 @@ only complete records; ``resume=True`` runs exactly the points without one.
 
 from __future__ import annotations
 
+import contextlib
 import datetime as _dt
 import json
 import os
@@ -27,7 +28,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from wamopt.errors import InputError, WamoptError
+from wamopt.errors import InputError, SchedulerLostError, WamoptError
 from wamopt.io import write_json
 from wamopt.sweep.spec import Point, SweepSpec
 from wamopt.sweep.tasks import run_point
@@ -352,36 +353,118 @@ def connect(address: str, timeout: float = 10.0):
         ) from None
 
 
-def _dask(todo: list[Point], ctx: dict[str, Any], client) -> Iterator[tuple[Point, dict]]:
-    """Run points on a Dask distributed cluster through ``client``."""
-    from distributed import as_completed as dask_completed
+class _ClusterGone(Exception):
+    """Raised by :func:`_dask` when the cluster, not a point, stopped the sweep; ``reason``
+    and ``detail`` as in :class:`~wamopt.errors.SchedulerLostError`."""
+
+    def __init__(self, reason: str, detail: str = "") -> None:
+        self.reason = reason
+        self.detail = detail
+        super().__init__(reason, detail)
+
+
+#: Seconds between checks that the cluster still has workers while no point finishes.
+_POLL_S = 1.0
+
+
+def _dask_body(fut) -> dict[str, Any]:
+    """The record body of the finished Dask future ``fut``: its result, or a failure if the
+    task itself raised (it could not run on the worker, or killed workers repeatedly)."""
+    if fut.status != "error":
+        return fut.result()
+    exc = fut.exception()
+    return {
+        "status": "failed",
+        "result": None,
+        "error": {
+            "type": type(exc).__name__,
+            "message": str(exc),
+            "reason": "dask",
+            "traceback": None,
+        },
+        "seconds": None,
+        "host": None,
+        "pid": None,
+    }
+
+
+def _dask(
+    todo: list[Point], ctx: dict[str, Any], client, timeout: float
+) -> Iterator[tuple[Point, dict]]:
+    """Run points on a Dask distributed cluster through ``client``.
+
+    Raises
+    ------
+    _ClusterGone
+        The scheduler or the connection to it is lost (its futures are cancelled), or the
+        cluster has had no worker for ``timeout`` seconds.
+    """
+    from concurrent.futures import CancelledError
+
+    from distributed import wait
 
     futures = {
         client.submit(run_point, p.kind, p.params, ctx, key=f"wamopt-{p.id}", pure=False): p
         for p in todo
     }
+    pending = set(futures)
+    lost = False
+    idle_since = None  # since when the cluster has had no worker
     try:
-        for fut in dask_completed(list(futures)):
-            p = futures[fut]
+        while pending:
             try:
-                body = fut.result()
-            except Exception as exc:  # the worker died or the task could not run there
-                body = {
-                    "status": "failed",
-                    "result": None,
-                    "error": {
-                        "type": type(exc).__name__,
-                        "message": str(exc),
-                        "reason": "dask",
-                        "traceback": None,
-                    },
-                    "seconds": None,
-                    "host": None,
-                    "pid": None,
-                }
-            yield p, body
+                done, pending = wait(pending, timeout=_POLL_S, return_when="FIRST_COMPLETED")
+            except TimeoutError:  # nothing finished: is anyone working?
+                if client.nthreads():
+                    idle_since = None
+                    continue
+                idle_since = idle_since or time.monotonic()
+                if time.monotonic() - idle_since >= timeout:
+                    raise _ClusterGone(
+                        "no_workers",
+                        f"no Dask worker on {client.scheduler.address} for {timeout:g} s",
+                    ) from None
+                continue
+            for fut in done:
+                if fut.cancelled():  # only the client's lost connection cancels them
+                    raise _ClusterGone("scheduler_lost")
+                yield futures[fut], _dask_body(fut)
+    except (CancelledError, OSError) as exc:  # OSError: CommClosedError, no answer in time
+        lost = True
+        raise _ClusterGone("scheduler_lost") from exc
+    except _ClusterGone as exc:
+        lost = exc.reason == "scheduler_lost"
+        raise
     finally:
-        client.cancel(list(futures))
+        if not lost:  # a lost scheduler cannot be told; a gone one forgets them anyway
+            client.cancel(list(futures))
+
+
+class _QuietDask:
+    """While active, distributed's and tornado's loggers print nothing: a lost scheduler
+    otherwise fills stderr with tracebacks of reconnection attempts; the sweep reports the
+    loss itself (:class:`~wamopt.errors.SchedulerLostError`)."""
+
+    _PREFIXES = ("distributed", "tornado")
+
+    def __enter__(self) -> _QuietDask:
+        import logging
+
+        import distributed  # noqa: F401 - its import configures the loggers: first
+
+        names = [n for n in logging.root.manager.loggerDict if n.split(".")[0] in self._PREFIXES]
+        self._levels = {}
+        for name in {*names, *self._PREFIXES}:
+            logger = logging.getLogger(name)
+            self._levels[name] = logger.level
+            logger.setLevel(logging.CRITICAL + 1)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        import logging
+
+        for name, level in self._levels.items():
+            logging.getLogger(name).setLevel(level)
 
 
 def run_sweep(
@@ -420,7 +503,8 @@ def run_sweep(
     report : bool
         Write ``report.md``/``report.html`` when the sweep ends.
     scheduler_timeout : float
-        Seconds to wait for the scheduler connection.
+        Seconds to wait for the scheduler connection, and the longest time the scheduler
+        may have no worker while points wait (then :class:`SchedulerLostError`).
     on_record : callable, optional
         Called with each record after it is written.
 
@@ -430,30 +514,39 @@ def run_sweep(
         The scheduler cannot be reached.
     SweepStateError
         Records exist and ``resume`` is false.
+    SchedulerLostError
+        The scheduler or the connection to it was lost, or it had no worker for
+        ``scheduler_timeout`` seconds; the points not run have no record (``resume`` runs
+        them).
     """
     out = Path(out)
     if workers is not None and workers < 1:
         raise InputError("--workers", "an integer >= 1", workers)
     if retry_failed and not resume:
         raise InputError("--retry-failed", "together with --resume", retry_failed)
-    client = connect(scheduler, scheduler_timeout) if scheduler else None
-    try:
-        return _run(spec, out, resume, retry_failed, workers, client, progress, report, on_record)
-    finally:
-        if client is not None:
-            client.close()
+    args = (resume, retry_failed, workers, progress, report, on_record, scheduler_timeout)
+    if scheduler is None:
+        return _run(spec, out, None, *args)
+    with _QuietDask():
+        client = connect(scheduler, scheduler_timeout)
+        try:
+            return _run(spec, out, client, *args)
+        finally:
+            with contextlib.suppress(Exception):  # a lost scheduler: nothing left to close
+                client.close()
 
 
 def _run(
     spec: SweepSpec,
     out: Path,
+    client: Any,
     resume: bool,
     retry_failed: bool,
     workers: int | None,
-    client: Any,
     progress: bool,
     report: bool,
     on_record: Callable[[dict[str, Any]], None] | None,
+    scheduler_timeout: float,
 ) -> SweepOutcome:
     """The body of :func:`run_sweep` once the scheduler (if any) is connected."""
     records = _prepare_out(spec, out, resume)
@@ -479,7 +572,7 @@ def _run(
     ran = 0
     if todo:
         if client is not None:
-            stream = _dask(todo, ctx, client)
+            stream = _dask(todo, ctx, client, scheduler_timeout)
         else:
             n_workers = workers or min(spec.max_workers or 10**6, os.cpu_count() or 1)
             stream = _local(todo, ctx, min(n_workers, len(todo)))
@@ -494,6 +587,9 @@ def _run(
                     bar.update(1)
                 if on_record is not None:
                     on_record(rec)
+        except _ClusterGone as exc:  # not the points' fault: they stay unrecorded
+            done = len(spec.points) - len(todo) + ran
+            raise SchedulerLostError(done, len(spec.points), exc.reason, exc.detail) from None
         except WamoptError:
             raise
         except Exception as exc:  # a crashed pool: records so far are kept
