@@ -42,9 +42,14 @@ def _scheduler(tmp: Path) -> tuple[subprocess.Popen, str]:
     )  # fmt: skip
     try:
         deadline = time.monotonic() + 60
-        while not sched_file.is_file() and time.monotonic() < deadline:
-            time.sleep(0.1)
-        address = json.loads(sched_file.read_text())["address"]
+        while True:
+            try:  # the scheduler writes the file in place: it may be read half-written
+                address = json.loads(sched_file.read_text())["address"]
+                break
+            except (OSError, ValueError, KeyError):
+                if time.monotonic() > deadline:
+                    raise
+                time.sleep(0.1)
     except BaseException:
         _stop(proc)
         raise
@@ -186,3 +191,14 @@ def test_a_scheduler_without_workers_stops_the_sweep_after_the_timeout(tmp_path)
         "rerun with --resume\n"
     )
     assert load_records(out) == {}
+
+
+@pytest.mark.parametrize("bad", ["0", "-1", "nan"])
+def test_a_scheduler_timeout_must_be_positive(tmp_path, capsys, bad):
+    sweep = tmp_path / "one.toml"
+    sweep.write_text('kind = "deformation"\n[grid]\nn = [40]\n')
+    argv = ["sweep", str(sweep), "--out", str(tmp_path / "o"), "--scheduler", "tcp://127.0.0.1:9"]
+    assert main([*argv, "--scheduler-timeout", bad]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("wamopt: error: --scheduler-timeout: expected a number of seconds > 0")
+    assert not (tmp_path / "o").exists()

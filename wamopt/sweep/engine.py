@@ -11,6 +11,14 @@ A record is written atomically (temporary file + ``os.replace``) by the coordina
 process as soon as its point finishes, and its name is the point's stable id
 (:func:`wamopt.sweep.spec.point_id`). A sweep killed at any moment, even by SIGKILL, holds
 only complete records; ``resume=True`` runs exactly the points without one.
+
+What is not a complete record counts as missing: a file ``records/*.json`` that is not a
+regular file, not UTF-8 JSON or lacks a record's fields is renamed to ``NAME.bad-<UTC
+time>`` (with one line on stderr) and its point runs again. A damaged ``sweep.json`` stops a
+resume with an :class:`~wamopt.errors.InputError` before anything in the folder changes.
+The pool's workers exit when the sweep's process dies, however it dies. On Dask, a lost
+scheduler or one without workers stops the sweep
+(:class:`~wamopt.errors.SchedulerLostError`) and leaves the points not run unrecorded.
 """
 
 from __future__ import annotations
@@ -267,7 +275,9 @@ def _watch_parent(parent: int) -> None:
     if sys.platform.startswith("linux"):
         import ctypes
 
-        pr_set_pdeathsig = 1  # <linux/prctl.h>: the kernel signals us when the parent dies
+        # <linux/prctl.h>: the kernel signals us when the thread that spawned us ends; that is
+        # the sweep's thread, which submit() spawns the workers from (spawn context)
+        pr_set_pdeathsig = 1
         libc = ctypes.CDLL(None, use_errno=True)
         if libc.prctl(pr_set_pdeathsig, signal.SIGKILL, 0, 0, 0) == 0:
             if os.getppid() != parent:  # it died before prctl took effect
@@ -326,7 +336,7 @@ def _local(todo: list[Point], ctx: dict[str, Any], workers: int) -> Iterator[tup
         finished = True
     finally:
         if not finished:  # interrupted or abandoned: no one takes the running points' results
-            for proc in list(pool._processes.values()):  # no public API before Python 3.14
+            for proc in list((pool._processes or {}).values()):  # public API: Python 3.14
                 proc.terminate()
         pool.shutdown(wait=True, cancel_futures=True)
         undo()
@@ -524,6 +534,8 @@ def run_sweep(
         raise InputError("--workers", "an integer >= 1", workers)
     if retry_failed and not resume:
         raise InputError("--retry-failed", "together with --resume", retry_failed)
+    if not 0 < scheduler_timeout < float("inf"):  # NaN fails too
+        raise InputError("--scheduler-timeout", "a number of seconds > 0", scheduler_timeout)
     args = (resume, retry_failed, workers, progress, report, on_record, scheduler_timeout)
     if scheduler is None:
         return _run(spec, out, None, *args)
