@@ -179,7 +179,7 @@ class SchedulerLostError(WamoptError):
         self.completed = int(completed)
         self.total = int(total)
         self.reason = reason
-        what = "scheduler lost" if reason == "scheduler_lost" else detail
+        what = "scheduler lost" if reason == "scheduler_lost" else detail or "no Dask worker"
         super().__init__(
             f"{what} after {self.completed} of {self.total} points; rerun with --resume"
         )
