@@ -3,6 +3,7 @@ local process pool and the ``wamopt sweep`` command line."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -232,3 +233,136 @@ def test_cli_progress_bar_counts_points_and_failures(tmp_path):
     failed = [r for r in load_records(tmp_path / "o").values() if r["status"] == "failed"]
     assert len(failed) == 1 and failed[0]["params"]["n_support"] == 100
     assert "n_support" in failed[0]["error"]["message"]
+
+
+FIVE_POINTS = (
+    'name = "five"\nkind = "deformation"\n[fixed]\ninner = 1\n[grid]\nn = [40, 50, 60, 70, 80]\n'
+)
+
+
+def test_resume_sets_damaged_records_aside_and_reruns_their_points(tmp_path):
+    sweep = _write(tmp_path / "five.toml", FIVE_POINTS)
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "wamopt.cli", "sweep", str(sweep), "--out", str(out), "--quiet"]
+    assert subprocess.run([*cmd, "--workers", "1"], cwd=ROOT, timeout=180).returncode == 0
+    records_dir = out / "records"
+    files = sorted(records_dir.glob("*.json"))
+    assert len(files) == 5
+    good = files[4].read_bytes()
+    without_id = json.loads(files[1].read_text())
+    del without_id["id"]
+    damage = {
+        files[0].name: b"\xff\xfe\x00 not utf-8",
+        files[1].name: json.dumps(without_id).encode(),
+        files[2].name: files[2].read_bytes()[:40],  # truncated
+    }
+    for name, data in damage.items():
+        (records_dir / name).write_bytes(data)
+    files[3].unlink()
+    os.mkfifo(files[3])  # opening it for reading would block forever
+    done = subprocess.run(
+        [*cmd, "--resume", "--workers", "1"], cwd=ROOT, capture_output=True, text=True, timeout=180
+    )
+    assert done.returncode == 0, done.stderr
+    assert "4 run, 1 already recorded, 0 failed" in done.stdout
+    warnings = done.stderr.strip().splitlines()
+    assert len(warnings) == 4 and "Traceback" not in done.stderr
+    for f in files[:4]:
+        assert sum(f.name in w and "damaged record" in w for w in warnings) == 1
+    records = load_records(out)
+    assert set(records) == {f.stem for f in files}
+    assert all(r["status"] == "ok" for r in records.values())
+    assert files[4].read_bytes() == good  # the intact record was not redone
+    aside = {f.name.split(".bad-")[0]: f for f in records_dir.glob("*.bad-*")}
+    assert set(aside) == {f.name for f in files[:4]}
+    for name, data in damage.items():
+        assert aside[name].read_bytes() == data  # kept, byte for byte
+    assert aside[files[3].name].is_fifo()
+    again = subprocess.run([*cmd, "--resume"], cwd=ROOT, capture_output=True, text=True,
+                           timeout=180)  # fmt: skip
+    assert again.returncode == 0 and "0 run, 5 already recorded" in again.stdout
+    assert again.stderr == ""  # the files set aside are not records
+
+
+def _contents(folder: Path) -> dict[Path, bytes | None]:
+    """Every file under ``folder`` and its bytes (``None`` for a FIFO, which is not read)."""
+    return {f: None if f.is_fifo() else f.read_bytes() for f in folder.rglob("*") if not f.is_dir()}
+
+
+@pytest.mark.parametrize("damage", ["truncated", "not_utf8", "a_list", "fifo"])
+def test_resume_with_a_damaged_sweep_json_exits_2_and_changes_nothing(tmp_path, capsys, damage):
+    sweep = _write(tmp_path / "five.toml", FIVE_POINTS.replace("60, 70, 80", "60"))
+    out = tmp_path / "out"
+    argv = ["sweep", str(sweep), "--out", str(out), "--workers", "1", "--quiet"]
+    assert main(argv) == 0
+    doc = out / "sweep.json"
+    text = doc.read_bytes()
+    if damage == "fifo":
+        doc.unlink()
+        os.mkfifo(doc)
+    else:
+        doc.write_bytes({"truncated": text[: len(text) // 2], "not_utf8": b"\xff\xfe{}",
+                         "a_list": b"[1, 2]"}[damage])  # fmt: skip
+    (out / "records" / ".left.json.tmp").write_text("{")  # of a write a kill interrupted
+    before = _contents(out)
+    capsys.readouterr()
+    err = _cli_error(capsys, [*argv, "--resume"])
+    assert str(doc) in err and "wamopt-sweep/1" in err
+    assert _contents(out) == before  # nothing deleted, renamed or rewritten
+
+
+def _children(pid: int) -> dict[int, str]:
+    """The live child processes of ``pid`` (from /proc) and their command lines."""
+    found = {}
+    for stat_file in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat_file.read_text().rsplit(")", 1)[1].split()
+            cmdline = (stat_file.parent / "cmdline").read_bytes().replace(b"\0", b" ").decode()
+        except (OSError, IndexError):
+            continue  # exited meanwhile
+        if int(fields[1]) == pid and fields[0] != "Z":
+            found[int(stat_file.parent.name)] = cmdline
+    return found
+
+
+def _alive(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM, signal.SIGINT])
+def test_killing_a_local_sweep_leaves_no_pool_process_behind(tmp_path, sig):
+    sweep = _write(tmp_path / "slow.toml", SLOW_SWEEP)
+    out = tmp_path / "out"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "wamopt.cli", "sweep", str(sweep), "--out", str(out),
+         "--workers", "2", "--quiet"],
+        cwd=ROOT, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+    )  # fmt: skip
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and proc.poll() is None:
+            kids = _children(proc.pid)
+            if sum("spawn_main" in c for c in kids.values()) == 2:
+                break  # both pool workers run (the resource tracker is a child too)
+            time.sleep(0.1)
+        assert sum("spawn_main" in c for c in kids.values()) == 2, kids
+        time.sleep(2)  # the workers are inside their first points
+        kids = _children(proc.pid)
+        os.kill(proc.pid, sig)  # the sweep process only, as `kill` or a supervisor would
+        proc.wait(timeout=60)
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline and any(_alive(k) for k in kids):
+            time.sleep(0.1)
+        assert not [kids[k] for k in kids if _alive(k)]
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)  # whatever is left of its session
+        proc.wait(timeout=30)
+    err = proc.stderr.read().decode()
+    if sig == signal.SIGTERM:
+        assert proc.returncode == 128 + signal.SIGTERM and "Traceback" not in err, err
+    assert not list((out / "records").glob(".*.tmp"))

@@ -3,12 +3,16 @@
 Errors end the command with one clear line on stderr, never a traceback. Exit status:
 
 * 0 — success;
-* 1 — the input was fine but the problem is not: an infeasible scenario or a failed solve;
+* 1 — the input was fine but the problem is not: an infeasible scenario, a failed solve,
+  or a sweep whose Dask scheduler was lost or had no worker for ``--scheduler-timeout``
+  seconds (``scheduler lost after N of M points; rerun with --resume``: the points not run
+  have no record, so ``--resume`` runs them);
 * 2 — bad input: a missing file, TOML syntax, an unknown key, a bad value, an unreachable
-  Dask scheduler, or an output path wamopt must not or cannot write (checked before any
-  work starts, see :mod:`wamopt.outputs`);
+  Dask scheduler, a damaged ``sweep.json``, or an output path wamopt must not or cannot
+  write (checked before any work starts, see :mod:`wamopt.outputs`);
 * 130 — interrupted by Ctrl-C (SIGINT), 143 — terminated by SIGTERM: the command stops at
-  once, and no partial result is left behind (a sweep keeps the records of finished points).
+  once (a local sweep stops its pool workers), and no partial result is left behind (a
+  sweep keeps the records of finished points).
 """
 
 from __future__ import annotations
@@ -79,8 +83,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
 def _cmd_sweep(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from wamopt.outputs import SWEEP, check_output_dir
     from wamopt.sweep import load_sweep, run_sweep
+    from wamopt.sweep.engine import check_out
 
     specs = [load_sweep(f) for f in args.sweep]  # validate every file before running any
     outs = []
@@ -89,7 +93,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             out = Path("results/sweeps") / spec.name
         else:
             out = Path(args.out) / spec.name if len(specs) > 1 else Path(args.out)
-        check_output_dir(out, SWEEP)
+        check_out(spec, out, args.resume or args.retry_failed)  # every folder before any run
         outs.append(out)
     for spec, out in zip(specs, outs, strict=True):
         res = run_sweep(
@@ -206,7 +210,8 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         default=10.0,
         metavar="S",
-        help="seconds to wait for the Dask scheduler (default: %(default)s)",
+        help="seconds to wait for the Dask scheduler to answer, and at most that long while it "
+        "has no worker, then stop (exit 1; --resume runs the rest) (default: %(default)s)",
     )
     sweep.add_argument("--quiet", action="store_true", help="no progress bar")
     sweep.set_defaults(func=_cmd_sweep)

@@ -11,22 +11,34 @@ A record is written atomically (temporary file + ``os.replace``) by the coordina
 process as soon as its point finishes, and its name is the point's stable id
 (:func:`wamopt.sweep.spec.point_id`). A sweep killed at any moment, even by SIGKILL, holds
 only complete records; ``resume=True`` runs exactly the points without one.
+
+What is not a complete record counts as missing: a file ``records/*.json`` that is not a
+regular file, not UTF-8 JSON or lacks a record's fields is renamed to ``NAME.bad-<UTC
+time>`` (with one line on stderr) and its point runs again. A damaged ``sweep.json`` stops a
+resume with an :class:`~wamopt.errors.InputError` before anything in the folder changes.
+The pool's workers exit when the sweep's process dies, however it dies. On Dask, a lost
+scheduler or one without workers stops the sweep
+(:class:`~wamopt.errors.SchedulerLostError`) and leaves the points not run unrecorded.
 """
 
 from __future__ import annotations
 
+import contextlib
 import datetime as _dt
 import json
 import os
+import stat
 import sys
+import time
 from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from wamopt.errors import InputError, WamoptError
+from wamopt.errors import InputError, SchedulerLostError, WamoptError
 from wamopt.io import write_json
+from wamopt.outputs import SWEEP, check_output_dir
 from wamopt.sweep.spec import Point, SweepSpec
 from wamopt.sweep.tasks import run_point
 
@@ -35,9 +47,12 @@ __all__ = [
     "SchedulerError",
     "SweepOutcome",
     "SweepStateError",
+    "check_out",
     "connect",
     "load_records",
+    "load_sweep_document",
     "run_sweep",
+    "scan_records",
 ]
 
 #: Layout version of a record file.
@@ -110,28 +125,126 @@ def _sweep_document(spec: SweepSpec) -> dict[str, Any]:
     }
 
 
-def load_records(out: str | os.PathLike) -> dict[str, dict[str, Any]]:
-    """The records in ``out/records`` by point id (unreadable or foreign files skipped)."""
-    records = {}
+def _read_json(path: Path) -> Any:
+    """The JSON value in the regular file ``path``.
+
+    Raises
+    ------
+    ValueError
+        Why it cannot be read: not a regular file, unreadable, not UTF-8 or invalid JSON.
+    """
+    try:
+        # lstat, not open, decides: opening a FIFO blocks, a symlink may point anywhere
+        if not stat.S_ISREG(os.lstat(path).st_mode):
+            raise ValueError("not a regular file")
+        # O_NONBLOCK | O_NOFOLLOW: a file swapped for a FIFO or a link since lstat cannot hang
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_NOFOLLOW)
+        with os.fdopen(fd, "rb") as fh:
+            if not stat.S_ISREG(os.fstat(fh.fileno()).st_mode):
+                raise ValueError("not a regular file")
+            data = fh.read()
+    except OSError as exc:
+        raise ValueError(f"cannot read it: {exc.strerror or exc}") from None
+    try:
+        return json.loads(data.decode("utf-8"))
+    except UnicodeDecodeError:
+        raise ValueError("not UTF-8 text") from None
+    except (json.JSONDecodeError, RecursionError) as exc:
+        raise ValueError(f"invalid JSON: {exc}") from None
+
+
+def _check_record(rec: Any, name: str) -> dict[str, Any]:
+    """``rec`` if it is a complete record named ``name`` (a point id), else ValueError."""
+    if not isinstance(rec, dict) or rec.get("format") != RECORD_FORMAT:
+        raise ValueError(f"not a {RECORD_FORMAT!r} record")
+    if rec.get("id") != name:
+        raise ValueError(f"its id is {rec.get('id')!r}, its name {name!r}")
+    if rec.get("status") not in ("ok", "failed"):
+        raise ValueError(f"status {rec.get('status')!r} is neither 'ok' nor 'failed'")
+    if not isinstance(rec.get("params"), dict) or not isinstance(rec.get("index"), int):
+        raise ValueError("params or index missing")
+    if rec["status"] == "ok" and not isinstance(rec.get("result"), dict):
+        raise ValueError("an 'ok' record without a result")
+    return rec
+
+
+def scan_records(out: str | os.PathLike) -> tuple[dict[str, dict[str, Any]], dict[Path, str]]:
+    """The records in ``out/records`` by point id, and the damaged files named like a record
+    (``*.json``) with why each cannot be used (any file that is not a complete record:
+    not a regular file, not UTF-8, invalid JSON, fields missing or wrong)."""
+    records: dict[str, dict[str, Any]] = {}
+    damaged: dict[Path, str] = {}
     folder = Path(out) / "records"
     if not folder.is_dir():
-        return records
+        return records, damaged
     for f in sorted(folder.glob("*.json")):
         try:
-            rec = json.loads(f.read_text(encoding="utf-8"))
-        except (OSError, json.JSONDecodeError):  # pragma: no cover - records are atomic
-            continue
-        if isinstance(rec, dict) and rec.get("format") == RECORD_FORMAT and rec["id"] == f.stem:
-            records[f.stem] = rec
-    return records
+            records[f.stem] = _check_record(_read_json(f), f.stem)
+        except ValueError as exc:
+            damaged[f] = str(exc)
+    return records, damaged
 
 
-def _prepare_out(spec: SweepSpec, out: Path, resume: bool) -> dict[str, dict[str, Any]]:
-    """Check the output folder against ``spec``; remove stale temporary files (of writes a
-    kill interrupted); return the existing records."""
-    records_dir = out / "records"
-    records = load_records(out)
-    doc_path = out / "sweep.json"
+def load_records(out: str | os.PathLike) -> dict[str, dict[str, Any]]:
+    """The records in ``out/records`` by point id (damaged files skipped, see
+    :func:`scan_records`)."""
+    return scan_records(out)[0]
+
+
+def load_sweep_document(out: str | os.PathLike) -> dict[str, Any]:
+    """The sweep document ``out/sweep.json`` written by :func:`run_sweep`.
+
+    Raises
+    ------
+    InputError
+        It is missing, not a regular file, damaged (truncated, not JSON) or not a sweep
+        document; the message names the file and the expected form.
+    """
+    path = Path(out) / "sweep.json"
+    expected = f"a sweep document written by wamopt sweep (a JSON object, format {SWEEP_FORMAT!r})"
+    if not os.path.lexists(path):
+        raise InputError(str(path), expected, detail="not found")
+    try:
+        doc = _read_json(path)
+    except ValueError as exc:
+        raise InputError(str(path), expected, detail=str(exc)) from None
+    if not isinstance(doc, dict) or doc.get("format") != SWEEP_FORMAT:
+        kind = f"format {doc.get('format')!r}" if isinstance(doc, dict) else type(doc).__name__
+        raise InputError(str(path), expected, detail=f"it holds {kind}")
+    if not isinstance(doc.get("points"), list):
+        raise InputError(str(path), expected, detail="its 'points' list is missing")
+    return doc
+
+
+def _set_aside(path: Path, why: str) -> Path:
+    """Rename the damaged record ``path`` to ``NAME.bad-<UTC time>`` (no longer ``*.json``,
+    so never read as a record again; kept for inspection) and say so in one line on
+    stderr."""
+    stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+    aside = path.with_name(f"{path.name}.bad-{stamp}")
+    n = 1
+    while os.path.lexists(aside):  # os.rename would replace it silently
+        aside = path.with_name(f"{path.name}.bad-{stamp}-{n}")
+        n += 1
+    os.rename(path, aside)
+    print(
+        f"wamopt: warning: damaged record {path} ({why}) renamed to {aside.name}; "
+        "its point runs again",
+        file=sys.stderr,
+        flush=True,
+    )
+    return aside
+
+
+def check_out(
+    spec: SweepSpec, out: str | os.PathLike, resume: bool
+) -> tuple[dict[str, dict[str, Any]], dict[Path, str]]:
+    """Check, changing nothing, that ``spec`` may run into ``out``: the output-safety rule
+    of :mod:`wamopt.outputs` (new, empty or a sweep folder), no records without ``resume``,
+    and with ``resume`` a readable ``sweep.json`` of the same sweep. Returns the valid
+    records by id and the damaged record files with the reason."""
+    out = Path(out)
+    records, damaged = scan_records(out)
     if records and not resume:
         raise SweepStateError(
             "--out",
@@ -139,8 +252,8 @@ def _prepare_out(spec: SweepSpec, out: Path, resume: bool) -> dict[str, dict[str
             str(out),
             detail=f"it holds {len(records)} records of a sweep",
         )
-    if resume and doc_path.is_file():
-        old = json.loads(doc_path.read_text(encoding="utf-8"))
+    if resume and os.path.lexists(out / "sweep.json"):
+        old = load_sweep_document(out)  # a damaged sweep.json is named here
         if old.get("name") != spec.name or old.get("kind") != spec.kind:
             raise SweepStateError(
                 "--out",
@@ -148,28 +261,99 @@ def _prepare_out(spec: SweepSpec, out: Path, resume: bool) -> dict[str, dict[str
                 str(out),
                 detail=f"it holds sweep {old.get('name')!r}",
             )
+    check_output_dir(out, SWEEP)
+    return records, damaged
+
+
+def _prepare_out(spec: SweepSpec, out: Path, resume: bool) -> dict[str, dict[str, Any]]:
+    """:func:`check_out`, then set damaged records aside, remove stale temporary files (of
+    writes a kill interrupted) and write ``sweep.json``; returns the existing records."""
+    records, damaged = check_out(spec, out, resume)
+    for path, why in damaged.items():
+        _set_aside(path, why)
+    records_dir = out / "records"
     records_dir.mkdir(parents=True, exist_ok=True)
     for tmp in records_dir.glob(".*.tmp"):
         tmp.unlink(missing_ok=True)
-    write_json(doc_path, _sweep_document(spec))
+    write_json(out / "sweep.json", _sweep_document(spec))
     return records
 
 
+def _watch_parent(parent: int) -> None:
+    """Pool worker initializer: exit when the sweep process ``parent`` dies (even by
+    SIGKILL, which runs no cleanup in it), instead of living on as an orphan."""
+    import signal
+    import threading
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        # <linux/prctl.h>: the kernel signals us when the thread that spawned us ends; that is
+        # the sweep's thread, which submit() spawns the workers from (spawn context)
+        pr_set_pdeathsig = 1
+        libc = ctypes.CDLL(None, use_errno=True)
+        if libc.prctl(pr_set_pdeathsig, signal.SIGKILL, 0, 0, 0) == 0:
+            if os.getppid() != parent:  # it died before prctl took effect
+                os._exit(1)
+            return
+
+    def watch() -> None:  # elsewhere (or if prctl failed): poll
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="wamopt-parent-watch", daemon=True).start()
+
+
+def _sigterm_raises() -> Callable[[], None]:
+    """Make SIGTERM raise ``SystemExit(143)`` in the main thread (so ``finally`` blocks shut
+    the pool down) unless a handler is installed already; return the undo function."""
+    import signal
+    import threading
+
+    if (
+        threading.current_thread() is not threading.main_thread()
+        or signal.getsignal(signal.SIGTERM) is not signal.SIG_DFL
+    ):
+        return lambda: None
+
+    def handler(signum: int, frame: Any) -> None:
+        raise SystemExit(128 + signum)
+
+    signal.signal(signal.SIGTERM, handler)
+    return lambda: signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
 def _local(todo: list[Point], ctx: dict[str, Any], workers: int) -> Iterator[tuple[Point, dict]]:
-    """Run points in a process pool (spawned workers: no forked numba/BLAS threads)."""
+    """Run points in a process pool (spawned workers: no forked numba/BLAS threads).
+
+    The workers exit when this process dies; SIGTERM and SIGINT stop them at once."""
     import multiprocessing as mp
 
     if workers == 1:  # in process: no start-up cost, easier debugging
         for p in todo:
             yield p, run_point(p.kind, p.params, ctx)
         return
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"))
+    undo = _sigterm_raises()
+    pool = ProcessPoolExecutor(
+        max_workers=workers,
+        mp_context=mp.get_context("spawn"),
+        initializer=_watch_parent,
+        initargs=(os.getpid(),),
+    )
+    finished = False
     try:
         futures = {pool.submit(run_point, p.kind, p.params, ctx): p for p in todo}
         for fut in as_completed(futures):
             yield futures[fut], fut.result()
-    finally:  # on Ctrl-C or an error: drop the queued points, wait only for running ones
+        finished = True
+    finally:
+        if not finished:  # interrupted or abandoned: no one takes the running points' results
+            for proc in list((pool._processes or {}).values()):  # public API: Python 3.14
+                proc.terminate()
         pool.shutdown(wait=True, cancel_futures=True)
+        undo()
 
 
 def connect(address: str, timeout: float = 10.0):
@@ -193,36 +377,118 @@ def connect(address: str, timeout: float = 10.0):
         ) from None
 
 
-def _dask(todo: list[Point], ctx: dict[str, Any], client) -> Iterator[tuple[Point, dict]]:
-    """Run points on a Dask distributed cluster through ``client``."""
-    from distributed import as_completed as dask_completed
+class _ClusterGone(Exception):
+    """Raised by :func:`_dask` when the cluster, not a point, stopped the sweep; ``reason``
+    and ``detail`` as in :class:`~wamopt.errors.SchedulerLostError`."""
+
+    def __init__(self, reason: str, detail: str = "") -> None:
+        self.reason = reason
+        self.detail = detail
+        super().__init__(reason, detail)
+
+
+#: Seconds between checks that the cluster still has workers while no point finishes.
+_POLL_S = 1.0
+
+
+def _dask_body(fut) -> dict[str, Any]:
+    """The record body of the finished Dask future ``fut``: its result, or a failure if the
+    task itself raised (it could not run on the worker, or killed workers repeatedly)."""
+    if fut.status != "error":
+        return fut.result()
+    exc = fut.exception()
+    return {
+        "status": "failed",
+        "result": None,
+        "error": {
+            "type": type(exc).__name__,
+            "message": str(exc),
+            "reason": "dask",
+            "traceback": None,
+        },
+        "seconds": None,
+        "host": None,
+        "pid": None,
+    }
+
+
+def _dask(
+    todo: list[Point], ctx: dict[str, Any], client, timeout: float
+) -> Iterator[tuple[Point, dict]]:
+    """Run points on a Dask distributed cluster through ``client``.
+
+    Raises
+    ------
+    _ClusterGone
+        The scheduler or the connection to it is lost (its futures are cancelled), or the
+        cluster has had no worker for ``timeout`` seconds.
+    """
+    from concurrent.futures import CancelledError
+
+    from distributed import wait
 
     futures = {
         client.submit(run_point, p.kind, p.params, ctx, key=f"wamopt-{p.id}", pure=False): p
         for p in todo
     }
+    pending = set(futures)
+    lost = False
+    idle_since = None  # since when the cluster has had no worker
     try:
-        for fut in dask_completed(list(futures)):
-            p = futures[fut]
+        while pending:
             try:
-                body = fut.result()
-            except Exception as exc:  # the worker died or the task could not run there
-                body = {
-                    "status": "failed",
-                    "result": None,
-                    "error": {
-                        "type": type(exc).__name__,
-                        "message": str(exc),
-                        "reason": "dask",
-                        "traceback": None,
-                    },
-                    "seconds": None,
-                    "host": None,
-                    "pid": None,
-                }
-            yield p, body
+                done, pending = wait(pending, timeout=_POLL_S, return_when="FIRST_COMPLETED")
+            except TimeoutError:  # nothing finished: is anyone working?
+                if client.nthreads():
+                    idle_since = None
+                    continue
+                idle_since = idle_since or time.monotonic()
+                if time.monotonic() - idle_since >= timeout:
+                    raise _ClusterGone(
+                        "no_workers",
+                        f"no Dask worker on {client.scheduler.address} for {timeout:g} s",
+                    ) from None
+                continue
+            for fut in done:
+                if fut.cancelled():  # only the client's lost connection cancels them
+                    raise _ClusterGone("scheduler_lost")
+                yield futures[fut], _dask_body(fut)
+    except (CancelledError, OSError) as exc:  # OSError: CommClosedError, no answer in time
+        lost = True
+        raise _ClusterGone("scheduler_lost") from exc
+    except _ClusterGone as exc:
+        lost = exc.reason == "scheduler_lost"
+        raise
     finally:
-        client.cancel(list(futures))
+        if not lost:  # a lost scheduler cannot be told; a gone one forgets them anyway
+            client.cancel(list(futures))
+
+
+class _QuietDask:
+    """While active, distributed's and tornado's loggers print nothing: a lost scheduler
+    otherwise fills stderr with tracebacks of reconnection attempts; the sweep reports the
+    loss itself (:class:`~wamopt.errors.SchedulerLostError`)."""
+
+    _PREFIXES = ("distributed", "tornado")
+
+    def __enter__(self) -> _QuietDask:
+        import logging
+
+        import distributed  # noqa: F401 - its import configures the loggers: first
+
+        names = [n for n in logging.root.manager.loggerDict if n.split(".")[0] in self._PREFIXES]
+        self._levels = {}
+        for name in {*names, *self._PREFIXES}:
+            logger = logging.getLogger(name)
+            self._levels[name] = logger.level
+            logger.setLevel(logging.CRITICAL + 1)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        import logging
+
+        for name, level in self._levels.items():
+            logging.getLogger(name).setLevel(level)
 
 
 def run_sweep(
@@ -261,7 +527,8 @@ def run_sweep(
     report : bool
         Write ``report.md``/``report.html`` when the sweep ends.
     scheduler_timeout : float
-        Seconds to wait for the scheduler connection.
+        Seconds to wait for the scheduler connection, and the longest time the scheduler
+        may have no worker while points wait (then :class:`SchedulerLostError`).
     on_record : callable, optional
         Called with each record after it is written.
 
@@ -271,30 +538,41 @@ def run_sweep(
         The scheduler cannot be reached.
     SweepStateError
         Records exist and ``resume`` is false.
+    SchedulerLostError
+        The scheduler or the connection to it was lost, or it had no worker for
+        ``scheduler_timeout`` seconds; the points not run have no record (``resume`` runs
+        them).
     """
     out = Path(out)
     if workers is not None and workers < 1:
         raise InputError("--workers", "an integer >= 1", workers)
     if retry_failed and not resume:
         raise InputError("--retry-failed", "together with --resume", retry_failed)
-    client = connect(scheduler, scheduler_timeout) if scheduler else None
-    try:
-        return _run(spec, out, resume, retry_failed, workers, client, progress, report, on_record)
-    finally:
-        if client is not None:
-            client.close()
+    if not 0 < scheduler_timeout < float("inf"):  # NaN fails too
+        raise InputError("--scheduler-timeout", "a number of seconds > 0", scheduler_timeout)
+    args = (resume, retry_failed, workers, progress, report, on_record, scheduler_timeout)
+    if scheduler is None:
+        return _run(spec, out, None, *args)
+    with _QuietDask():
+        client = connect(scheduler, scheduler_timeout)
+        try:
+            return _run(spec, out, client, *args)
+        finally:
+            with contextlib.suppress(Exception):  # a lost scheduler: nothing left to close
+                client.close()
 
 
 def _run(
     spec: SweepSpec,
     out: Path,
+    client: Any,
     resume: bool,
     retry_failed: bool,
     workers: int | None,
-    client: Any,
     progress: bool,
     report: bool,
     on_record: Callable[[dict[str, Any]], None] | None,
+    scheduler_timeout: float,
 ) -> SweepOutcome:
     """The body of :func:`run_sweep` once the scheduler (if any) is connected."""
     records = _prepare_out(spec, out, resume)
@@ -320,7 +598,7 @@ def _run(
     ran = 0
     if todo:
         if client is not None:
-            stream = _dask(todo, ctx, client)
+            stream = _dask(todo, ctx, client, scheduler_timeout)
         else:
             n_workers = workers or min(spec.max_workers or 10**6, os.cpu_count() or 1)
             stream = _local(todo, ctx, min(n_workers, len(todo)))
@@ -335,6 +613,9 @@ def _run(
                     bar.update(1)
                 if on_record is not None:
                     on_record(rec)
+        except _ClusterGone as exc:  # not the points' fault: they stay unrecorded
+            done = len(spec.points) - len(todo) + ran
+            raise SchedulerLostError(done, len(spec.points), exc.reason, exc.detail) from None
         except WamoptError:
             raise
         except Exception as exc:  # a crashed pool: records so far are kept
@@ -343,6 +624,7 @@ def _run(
                 f"recorded in {out / 'records'}, rerun with --resume"
             ) from exc
         finally:
+            stream.close()  # at once, not when garbage collected: stops the pool's workers
             if bar is not None:
                 bar.close()
     elif bar is not None:
