@@ -20,13 +20,33 @@ from wamopt.errors import (
 )
 
 __all__ = [
+    "OMEGA_HARD",
     "as_constraints",
     "as_indices",
     "as_int",
     "as_points",
     "as_positive",
     "as_vector",
+    "from_normalised",
+    "scale_exponent",
+    "to_normalised",
 ]
+
+#: Paths whose largest coordinate magnitude lies in ``[2**-MAGNITUDE_BAND, 2**MAGNITUDE_BAND]``
+#: are used as given; others are divided by a power of two to unit magnitude first. Inside
+#: the band the kernels' squares and products of squares (Arun's fit, its Jacobi sweeps)
+#: neither overflow nor underflow.
+MAGNITUDE_BAND = 20
+
+#: Largest coordinate magnitude accepted in normalised units (e.g. a constraint position
+#: far beyond its path): fourth powers of it stay finite.
+MAX_NORMALISED = 2.0**60
+
+#: A constraint weight ``ω`` at or above this acts as a hard constraint. The soft solution
+#: of Eq. (5) then differs from the hard one by about ``1/ω² ≤ 1e-16`` relative — below
+#: double precision — while soft rows of such weight would swamp the Laplacian rows in the
+#: QR's rank test (and the system would be reported singular).
+OMEGA_HARD = 1e8
 
 
 def _as_float_array(value: Any, argument: str) -> np.ndarray:
@@ -180,3 +200,44 @@ def as_int(value: Any, argument: str, *, lo: int | None = None, hi: int | None =
         hi_s = "inf" if hi is None else str(hi)
         raise InputError(argument, f"an integer in [{lo_s}, {hi_s}]", x)
     return x
+
+
+def scale_exponent(P: np.ndarray) -> int:
+    """The exponent ``e`` of the power of two ``2**e`` the deformation methods divide
+    coordinates by: 0 for ordinary magnitudes (see :data:`MAGNITUDE_BAND`), else the
+    exponent that brings ``max |P|`` into ``[0.5, 1)``.
+
+    The methods (Eq. (5), ARAP, §3.3–3.5) are scale-equivariant, ``f(sP, s·C) = s·f(P, C)``,
+    and dividing by a power of two is exact, so paths of any finite magnitude (1e-300 …
+    1e308) give the result of the unit-magnitude path, scaled.
+    """
+    m = float(np.abs(P).max()) if P.size else 0.0
+    if m == 0.0 or 2.0**-MAGNITUDE_BAND <= m <= 2.0**MAGNITUDE_BAND:
+        return 0
+    return math.frexp(m)[1]
+
+
+def to_normalised(value: np.ndarray, e: int, argument: str) -> np.ndarray:
+    """``value / 2**e``, ``array`` of ``value``'s shape; :class:`InputError` naming
+    ``argument`` if a coordinate is beyond :data:`MAX_NORMALISED` path magnitudes."""
+    out = np.ldexp(value, -e)
+    if out.size and float(np.abs(out).max()) > MAX_NORMALISED:
+        with np.errstate(over="ignore"):
+            limit = float(np.ldexp(MAX_NORMALISED, e))
+        raise InputError(
+            argument,
+            f"coordinates of magnitude at most {limit:.3g} for this path",
+            value=float(np.abs(value).max()),
+        )
+    return out
+
+
+def from_normalised(value: np.ndarray, e: int, argument: str) -> np.ndarray:
+    """``value · 2**e``; :class:`InputError` naming ``argument`` if that overflows float64."""
+    if e == 0:
+        return value
+    with np.errstate(over="ignore"):
+        out = np.ldexp(value, e)
+    if not np.isfinite(out).all():
+        raise InputError(argument, "values whose deformed path stays within the float64 range")
+    return out

@@ -22,10 +22,7 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from wamopt._validate import as_constraints, as_int, as_points
-from wamopt.deformation.laplacian import edge_weights
 from wamopt.deformation.rings import ring_rotations
-from wamopt.errors import SolverError
 
 __all__ = ["arap", "arap_factor", "arap_kernel"]
 
@@ -164,18 +161,8 @@ def arap(
     array, shape (n, d)
         The deformed path [m].
     """
-    P = as_points(P, dims=(2, 3))
-    n, d = P.shape
-    idx, pos = as_constraints(indices, positions, n, d)
-    iterations = as_int(iterations, "iterations", lo=0)
-    w = edge_weights(P, weights)
-    fixed = np.zeros(n, dtype=np.bool_)
-    fixed[idx] = True
-    fixval = np.zeros((n, d))
-    fixval[idx] = pos
-    X = np.empty((n, d))
-    R = np.empty((n, d, d))
-    rc = arap_kernel(P, w, fixed, fixval, np.zeros(n), np.zeros((n, d)), iterations, X, R)
-    if rc != 0:  # pragma: no cover - guarded by as_constraints(min_count=1)
-        raise SolverError("the ARAP system is singular")
-    return X
+    # The Deformer normalises extreme magnitudes; it imports this module's kernel.
+    from wamopt.deformation.deformer import Deformer
+
+    d = Deformer(P, indices, method="arap", iterations=iterations, weights=weights)
+    return d.deform(positions)

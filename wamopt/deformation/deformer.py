@@ -20,7 +20,17 @@ from typing import Any
 
 import numpy as np
 
-from wamopt._validate import as_constraints, as_indices, as_int, as_points, as_positive
+from wamopt._validate import (
+    OMEGA_HARD,
+    as_constraints,
+    as_indices,
+    as_int,
+    as_points,
+    as_positive,
+    from_normalised,
+    scale_exponent,
+    to_normalised,
+)
 from wamopt.deformation.arap import arap_kernel
 from wamopt.deformation.downsample import DOWNSAMPLERS, support_indices
 from wamopt.deformation.laplacian import WEIGHTS, apply_bands, edge_weights, laplacian_bands
@@ -200,6 +210,20 @@ METHODS.register("arap")((ArapOptions, _ArapPlan, (2, 3)))
 METHODS.register("multires")((MultiresOptions, _multires_plan, (2, 3)))
 
 
+def _plan_options(opt: Any) -> Any:
+    """``opt`` for the plan: ``ω ≥ OMEGA_HARD`` becomes a hard constraint (``inf``).
+
+    ω needs no conversion to the plan's units: the umbrella Laplacians (Eqs. (1), (9)) are
+    normalised by their weight sums, so both terms of Eq. (5) scale with the coordinates.
+    (Only the coarse ARAP energy of ``adaption="arap"`` weighs a soft ω against 1/l²-weighted
+    edges; for paths of extreme magnitude its ω acts in the plan's units.)
+    """
+    omega = getattr(opt, "omega", None)
+    if omega is None or omega < OMEGA_HARD:
+        return opt
+    return dataclasses.replace(opt, omega=math.inf)
+
+
 def _make_options(method: str, cls: type, options: dict[str, Any]) -> Any:
     valid = [f.name for f in dataclasses.fields(cls)]
     for key in options:
@@ -229,6 +253,11 @@ class Deformer:
         The method's options (:class:`LteOptions`, :class:`ArapOptions`,
         :class:`MultiresOptions`).
 
+    Paths of extreme magnitude are divided by a power of two first (exact; the methods are
+    scale-equivariant) and the result multiplied back, see
+    :func:`wamopt._validate.scale_exponent`; :attr:`plan` works in those units. A weight
+    ``omega ≥ 1e8`` acts as a hard constraint (``OMEGA_HARD``).
+
     Examples
     --------
     >>> import numpy as np
@@ -248,7 +277,15 @@ class Deformer:
         n = self._P.shape[0]
         self._raw_indices = as_indices(indices, n, min_count=1)
         self.indices = np.unique(self._raw_indices)
-        self._plan = build(self._P, self.indices, self.options)
+        self._e = scale_exponent(self._P)
+        Pn = to_normalised(self._P, self._e, "P")
+        self._plan = build(Pn, self.indices, _plan_options(self.options))
+
+    @property
+    def scale_exponent(self) -> int:
+        """``e``: :attr:`plan` works in coordinates divided by ``2**e`` (0 unless the path's
+        magnitude is extreme)."""
+        return self._e
 
     @property
     def path(self) -> np.ndarray:
@@ -263,7 +300,8 @@ class Deformer:
 
     @property
     def plan(self) -> Any:
-        """The method's precomputed plan (for the optimiser and diagnostics)."""
+        """The method's precomputed plan (for the optimiser and diagnostics), in coordinates
+        divided by ``2**scale_exponent``."""
         return self._plan
 
     def deform(self, positions: Any) -> np.ndarray:
@@ -281,7 +319,8 @@ class Deformer:
         """
         n, d = self._P.shape
         _, pos = as_constraints(self._raw_indices, positions, n, d)
-        return self._plan.deform(pos)
+        X = self._plan.deform(to_normalised(pos, self._e, "positions"))
+        return from_normalised(X, self._e, "positions")
 
 
 def multires(P: Any, indices: Any, positions: Any, **options: Any) -> np.ndarray:

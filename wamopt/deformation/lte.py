@@ -18,9 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from wamopt._validate import as_constraints, as_points, as_positive
 from wamopt.deformation.banded import SINGULAR, banded_lstsq
-from wamopt.deformation.laplacian import apply_bands, laplacian_bands
 from wamopt.errors import SolverError
 
 __all__ = ["lte", "solve_lte"]
@@ -80,7 +78,8 @@ def lte(
     positions : array_like, shape (p, d)
         Their new positions [m].
     omega : float, optional
-        Constraint weight ``ω > 0``; ``numpy.inf`` (default) = hard constraints, met exactly.
+        Constraint weight ``ω > 0``; ``numpy.inf`` (default) = hard constraints, met exactly
+        (as is any ``ω ≥ 1e8`` for a path of unit magnitude, see :class:`Deformer`).
     weights : {"uniform", "scale"}
         Umbrella weights of the Laplacian (Eq. (1)).
 
@@ -89,8 +88,7 @@ def lte(
     array, shape (n, d)
         The deformed path ``P_s`` [m].
     """
-    P = as_points(P)
-    idx, pos = as_constraints(indices, positions, *P.shape)
-    omega = as_positive(omega, "omega", allow_inf=True)
-    bands = laplacian_bands(P, weights)
-    return solve_lte(bands, apply_bands(*bands, P), idx, pos, omega)
+    # The Deformer normalises extreme magnitudes and ω; it imports this module's solver.
+    from wamopt.deformation.deformer import Deformer
+
+    return Deformer(P, indices, method="lte", omega=omega, weights=weights).deform(positions)

@@ -338,7 +338,9 @@ class Problem:
         if self.obstacles and self.penalty_weight:
             gQ = gQ + self.arm_penalty_gradient(tr.q, self.arm_distances(tr.q))
         gX = sens.vjp(gQ) + self.penalty(ev.X, gradient=True)[1]
-        grad = multires_vjp(self.plan, ev.Y, gX)
+        # The plan works in normalised units; ∂X/∂Y is scale-free, so only Y is converted.
+        Yn = np.ldexp(ev.Y, -self.deformer.scale_exponent)
+        grad = multires_vjp(self.plan, Yn, gX)
         grad[self.fixed] = 0.0
         return dataclasses.replace(ev, grad=grad)
 
