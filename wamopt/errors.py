@@ -63,6 +63,18 @@ class InputError(WamoptError, ValueError):
             msg += f" ({detail})"
         super().__init__(msg)
 
+    def with_argument(self, argument: str) -> InputError:
+        """The same error (class, data, message) naming ``argument`` instead — for a caller
+        that knows the user's name of the value, e.g. a scenario key for a function argument."""
+        old = f"{self.argument}[{self.index}]" if self.index is not None else self.argument
+        new = f"{argument}[{self.index}]" if self.index is not None else argument
+        out = type(self).__new__(type(self))
+        out.__dict__.update(self.__dict__)
+        out.argument = argument
+        text = str(self)
+        out.args = (new + text[len(old) :] if text.startswith(old) else f"{new}: {text}",)
+        return out
+
 
 class ShapeError(InputError):
     """An array argument has the wrong number of dimensions or the wrong size."""

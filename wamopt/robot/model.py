@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import os
 import sys
+import tempfile
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -170,16 +171,21 @@ class RobotModel:
         if not path.is_file():
             raise UrdfError("urdf_path", "an existing URDF file", str(path), detail="not found")
         dirs = [str(d) for d in (package_dirs or [path.parent])]
-        try:
-            model = pin.buildModelFromUrdf(str(path))
-            geom = pin.buildGeomFromUrdf(
-                model, str(path), pin.GeometryType.COLLISION, package_dirs=dirs
-            )
-        except (RuntimeError, ValueError, OSError) as exc:
-            raise UrdfError(
-                "urdf_path", "a parsable URDF file", str(path), detail=str(exc)
-            ) from None
-        n_collision = _count_collision_elements(path)
+        n_collision = _count_collision_elements(path)  # also: not XML fails here, quietly
+        with _CapturedStderr() as log:
+            try:
+                model = pin.buildModelFromUrdf(str(path))
+                geom = pin.buildGeomFromUrdf(
+                    model, str(path), pin.GeometryType.COLLISION, package_dirs=dirs
+                )
+            except (RuntimeError, ValueError, OSError) as exc:
+                failure = str(exc)
+            else:
+                failure = None
+        if failure is not None:
+            urdfdom = [ln.strip() for ln in log.text().splitlines() if ln.startswith("Error:")]
+            detail = urdfdom[0].removeprefix("Error:").strip() if urdfdom else failure
+            raise UrdfError("urdf_path", "a parsable URDF file", str(path), detail=detail)
         if len(geom.geometryObjects) != n_collision:
             # Pinocchio/urdfdom skip unparsable <collision> elements with only a log message.
             raise UrdfError(
@@ -404,6 +410,29 @@ class RobotModel:
         H = np.empty((3, self.dof, self.dof))
         K.chain_position_hessian(R_f, p_f, c.axis, c.kind, c.qi, J, H)
         return p_f[k].copy(), J, H
+
+
+class _CapturedStderr:
+    """Redirect file descriptor 2 into a temporary file while the block runs: urdfdom (C++,
+    inside Pinocchio) reports parse errors there directly, past Python's ``sys.stderr``;
+    :meth:`text` returns what it wrote."""
+
+    def __enter__(self) -> _CapturedStderr:
+        sys.stderr.flush()
+        self._file = tempfile.TemporaryFile()
+        self._saved = os.dup(2)
+        os.dup2(self._file.fileno(), 2)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        os.dup2(self._saved, 2)
+        os.close(self._saved)
+
+    def text(self) -> str:
+        self._file.seek(0)
+        out = self._file.read().decode("utf-8", "replace")
+        self._file.close()
+        return out
 
 
 def _count_collision_elements(path: Path) -> int:

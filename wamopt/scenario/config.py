@@ -44,9 +44,15 @@ __all__ = [
 ]
 
 
+#: Largest magnitude of a world coordinate [m] in a scenario: far beyond any arm's reach, and
+#: small enough that squared distances stay finite and meaningful.
+MAX_COORDINATE = 1e3
+
+
 def _opt(default: Any, kind: str, doc: str, lo: float | None = None, hi: float | None = None):
     """A schema field: ``kind`` in {"float", "int", "bool", "str", "vec3", "floats", "choice:a|b"};
-    ``lo``/``hi`` bound numbers (inclusive), list lengths for "floats"."""
+    ``lo``/``hi`` bound numbers (inclusive), list lengths for "floats"; ``hi`` bounds the
+    magnitude of each component for "vec3"."""
     return field(default=default, metadata={"kind": kind, "doc": doc, "lo": lo, "hi": hi})
 
 
@@ -88,6 +94,8 @@ def _check_value(name: str, value: Any, meta: dict[str, Any]) -> Any:
             raise InputError(name, "finite numbers", value)
         if kind == "vec3" and len(out) != 3:
             raise InputError(name, "a list of 3 numbers [x, y, z]", value)
+        if kind == "vec3" and hi is not None and max(map(abs, out)) > hi:
+            raise InputError(name, f"coordinates in [-{hi:g}, {hi:g}]", value)
         if kind == "floats" and (
             (lo is not None and len(out) < lo) or (hi is not None and len(out) > hi)
         ):
@@ -124,7 +132,9 @@ class RobotConfig(_Section):
         "URDF path relative to the scenario file",
     )
     ee_frame: str = _opt("", "str", 'end-effector frame; "" = the robot\'s default frame')
-    base_position: tuple = _opt((0.0, 0.0, 0.0), "vec3", "robot base position in the world [m]")
+    base_position: tuple = _opt(
+        (0.0, 0.0, 0.0), "vec3", "robot base position in the world [m]", hi=MAX_COORDINATE
+    )
     base_rpy: tuple = _opt((0.0, 0.0, 0.0), "vec3", "robot base roll-pitch-yaw [rad]")
     q0: tuple = _opt((), "floats", "start configuration [rad]; [] = the robot's home pose")
 
@@ -138,8 +148,8 @@ class PathConfig(_Section):
     duration: float = _opt(
         4.0, "float", "sinusoid: duration of the motion [s] (csv: from its times)", lo=1e-3
     )
-    start: tuple = _opt((0.55, -0.35, 0.45), "vec3", "sinusoid: start point [m]")
-    end: tuple = _opt((0.55, 0.35, 0.45), "vec3", "sinusoid: end point [m]")
+    start: tuple = _opt((0.55, -0.35, 0.45), "vec3", "sinusoid: start point [m]", hi=MAX_COORDINATE)
+    end: tuple = _opt((0.55, 0.35, 0.45), "vec3", "sinusoid: end point [m]", hi=MAX_COORDINATE)
     amplitude: float = _opt(0.1, "float", "sinusoid: amplitude [m]", lo=0.0, hi=10.0)
     periods: float = _opt(1.0, "float", "sinusoid: number of periods", lo=0.0, hi=1000.0)
     phase: float = _opt(0.0, "float", "sinusoid: phase [rad]", lo=-100.0, hi=100.0)
@@ -168,7 +178,10 @@ class ViaPoint(_Section):
 
     time: float = _opt(0.0, "float", "time of the via point [s] (nearest sample)", lo=0.0)
     position: tuple | None = _opt(
-        None, "vec3", "where the end effector must be [m]; default: the demonstrated point"
+        None,
+        "vec3",
+        "where the end effector must be [m]; default: the demonstrated point",
+        hi=MAX_COORDINATE,
     )
 
 
@@ -185,7 +198,7 @@ class WaypointsConfig(_Section):
 class ObstacleConfig(_Section):
     """``[[obstacles]]``: a ball (world frame)."""
 
-    center: tuple = _opt((0.0, 0.0, 0.0), "vec3", "centre [m]")
+    center: tuple = _opt((0.0, 0.0, 0.0), "vec3", "centre [m]", hi=MAX_COORDINATE)
     radius: float = _opt(0.05, "float", "radius [m]", lo=1e-6, hi=100.0)
 
 
@@ -319,7 +332,7 @@ def _unknown(key: str, valid: list[str], prefix: str) -> InputError:
 
 
 def _rename(exc: InputError, prefix: str) -> InputError:
-    return InputError(prefix + exc.argument, exc.expected, exc.value, index=exc.index)
+    return exc.with_argument(prefix + exc.argument)
 
 
 def _build(cls: type, table: Any, prefix: str, skip: tuple[str, ...] = ()) -> Any:

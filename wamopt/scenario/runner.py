@@ -37,22 +37,42 @@ __all__ = ["ScenarioRun", "Setup", "format_summary", "prepare", "run_scenario", 
 RESULT_FORMAT = "wamopt-result/1"
 
 
+#: The scenario keys behind the arguments of :class:`~wamopt.robot.RobotModel`, so that its
+#: errors name what the user wrote.
+_ROBOT_KEYS = {"urdf_path": "robot.urdf", "name": "robot.urdf", "ee_frame": "robot.ee_frame"}
+
+
 def load_robot(cfg: ScenarioConfig):
-    """The scenario's :class:`~wamopt.robot.RobotModel`."""
-    from wamopt.robot import RobotModel
+    """The scenario's :class:`~wamopt.robot.RobotModel`; errors name the ``robot.*`` key."""
+    from wamopt.robot import EXAMPLE_ROBOTS, RobotModel
 
     spec = cfg.robot.urdf
     frame = cfg.robot.ee_frame or None
-    if spec == "wam4":
-        robot = RobotModel.wam4()
-        if frame and frame != robot.ee_frame:
-            robot = RobotModel(robot.urdf_path, frame, q_home=robot.q_home, name="wam4")
-        return robot
-    if spec.startswith("example-robot-data:"):
-        return RobotModel.from_example_robot_data(spec.split(":", 1)[1], ee_frame=frame)
-    if frame is None:
-        raise InputError("robot.ee_frame", "an end-effector frame name for a URDF file", "")
-    return RobotModel(cfg.resolve(spec), frame)
+    try:
+        if spec == "wam4":
+            robot = RobotModel.wam4()
+            if frame and frame != robot.ee_frame:
+                robot = RobotModel(robot.urdf_path, frame, q_home=robot.q_home, name="wam4")
+            return robot
+        if spec.startswith("example-robot-data:"):
+            name = spec.split(":", 1)[1]
+            if name not in EXAMPLE_ROBOTS:
+                raise InputError(
+                    "robot.urdf",
+                    "example-robot-data:NAME with NAME one of "
+                    + ", ".join(repr(k) for k in sorted(EXAMPLE_ROBOTS)),
+                    spec,
+                )
+            return RobotModel.from_example_robot_data(name, ee_frame=frame)
+        path = cfg.resolve(spec)
+        if frame is None:
+            if not path.is_file():  # the missing file is the first thing to fix
+                raise InputError("robot.urdf", "an existing URDF file", str(path))
+            raise InputError("robot.ee_frame", "an end-effector frame name for a URDF file", "")
+        return RobotModel(path, frame)
+    except InputError as exc:
+        key = _ROBOT_KEYS.get(exc.argument)
+        raise (exc if key is None else exc.with_argument(key)) from None
 
 
 @dataclass
