@@ -63,6 +63,13 @@ def add_view_parser(subparsers: Any) -> argparse.ArgumentParser:
         help="use a running meshcat server (e.g. tcp://127.0.0.1:6000) instead of starting one",
     )
     p.add_argument(
+        "--host",
+        default="127.0.0.1",
+        metavar="ADDRESS",
+        help="address the viewer's own server listens on (default: %(default)s, this machine "
+        "only; 0.0.0.0 shares it with the network, with a warning)",
+    )
+    p.add_argument(
         "--motion",
         choices=("optimized", "initial", "both"),
         default="optimized",
@@ -138,6 +145,9 @@ def cmd_view(args: argparse.Namespace) -> int:
         still_time=args.at,
         urdf_colors=args.urdf_colors,
     )
+    if args.zmq_url is not None and args.host != "127.0.0.1":
+        raise InputError("--host", "no --host with --zmq-url (that server chose its address)")
+    _check_host(args.host)
     data = _load(args.source)
     if args.html or args.screenshot:
         if args.html:
@@ -146,7 +156,9 @@ def cmd_view(args: argparse.Namespace) -> int:
         if args.screenshot:
             _screenshot(data, Path(args.screenshot), options, args.html)
         return 0
-    session = view(data, zmq_url=args.zmq_url, open_browser=not args.no_open, options=options)
+    session = view(
+        data, zmq_url=args.zmq_url, open_browser=not args.no_open, options=options, host=args.host
+    )
     if not session.owns_server:
         print(f"meshcat viewer: {session.url}", flush=True)
         session.close()  # the external server keeps the scene
@@ -155,14 +167,36 @@ def cmd_view(args: argparse.Namespace) -> int:
     return 0
 
 
+def _check_host(host: str) -> None:
+    """Warn on stderr (one line) if the viewer would be reachable from other machines."""
+    from wamopt.viz.viewer import is_loopback
+
+    try:
+        shared = not is_loopback(host)
+    except InputError as exc:
+        raise exc.with_argument("--host") from None
+    if shared:
+        print(
+            f"wamopt: warning: the viewer listens on {host}, not only on this machine: "
+            "anyone who can reach it sees the scene",
+            file=sys.stderr,
+            flush=True,
+        )
+
+
 def show_result(
-    result_dir: str | Path, *, open_browser: bool = True, zmq_url: str | None = None
+    result_dir: str | Path,
+    *,
+    open_browser: bool = True,
+    zmq_url: str | None = None,
+    host: str = "127.0.0.1",
 ) -> None:
     """Show a result directory live (prints the URL) and serve until Ctrl-C; for
-    ``wamopt run ... --view``."""
+    ``wamopt run ... --view``. The viewer's own server listens on ``host``."""
     from wamopt.viz import view
 
-    session = view(result_dir, zmq_url=zmq_url, open_browser=open_browser)
+    _check_host(host)
+    session = view(result_dir, zmq_url=zmq_url, open_browser=open_browser, host=host)
     if session.owns_server:
         serve(session, announce=f"meshcat viewer: {session.url}")
     else:

@@ -5,8 +5,12 @@ from __future__ import annotations
 import contextlib
 import html
 import io
+import ipaddress
 import os
+import socket
+import subprocess
 import sys
+import tempfile
 import webbrowser
 from pathlib import Path
 
@@ -18,29 +22,56 @@ from wamopt.viz.loader import ResultData, load_result
 from wamopt.viz.robot import display_robot
 from wamopt.viz.scene import Scene, SceneOptions, build_scene, set_motion
 
-__all__ = ["MeshcatServerError", "ViewerSession", "static_html", "view", "write_static_html"]
+__all__ = [
+    "MeshcatServerError",
+    "ViewerSession",
+    "is_loopback",
+    "static_html",
+    "view",
+    "write_static_html",
+]
 
 
 class MeshcatServerError(WamoptError):
     """The meshcat server could not be started or reached."""
 
 
+def is_loopback(host: str) -> bool:
+    """Whether ``host`` (an IP address or a name of this machine) is reachable only from
+    this machine; :class:`InputError` naming ``host`` if the name does not resolve."""
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        pass
+    try:
+        infos = socket.getaddrinfo(host, None, proto=socket.IPPROTO_TCP)
+    except (socket.gaierror, UnicodeError):
+        raise InputError("host", "an IP address or a host name of this machine", host) from None
+    return all(ipaddress.ip_address(info[4][0].split("%")[0]).is_loopback for info in infos)
+
+
 class ViewerSession:
     """A meshcat visualizer connected to a server (started here unless ``zmq_url`` is given).
 
-    Use as a context manager, or call :meth:`close`, to stop a server this session started;
-    a server reached through ``zmq_url`` is left running.
+    A server started here serves the web page on ``host`` only (default 127.0.0.1, this
+    machine alone; see :func:`is_loopback`), keeps its ZeroMQ command socket on 127.0.0.1
+    and ends when this process ends, however it ends (on Linux through ``PR_SET_PDEATHSIG``,
+    which fires when the *thread* that started the server exits: start sessions from a
+    thread that outlives them). Use as a context manager, or call :meth:`close`, to stop it
+    earlier; a server reached through ``zmq_url`` is left running.
     """
 
-    def __init__(self, zmq_url: str | None = None) -> None:
+    def __init__(self, zmq_url: str | None = None, *, host: str = "127.0.0.1") -> None:
         if zmq_url is not None and not zmq_url.startswith(("tcp://", "ipc://")):
             raise InputError("zmq_url", "a ZeroMQ URL such as tcp://127.0.0.1:6000", zmq_url)
+        if not isinstance(host, str) or not host:
+            raise InputError("host", "an IP address or a host name of this machine", host)
         try:
             with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints the URL itself
                 if zmq_url is not None:
                     self._vis = _connect(zmq_url)
                 else:
-                    self._vis = meshcat.Visualizer()
+                    self._vis = _start_server(host)
         except (RuntimeError, OSError) as exc:
             raise MeshcatServerError(f"cannot start the meshcat server: {exc}") from None
         self.scene: Scene | None = None
@@ -52,7 +83,7 @@ class ViewerSession:
 
     @property
     def url(self) -> str:
-        """The viewer's web address (``http://127.0.0.1:<port>/static/``)."""
+        """The viewer's web address (``http://127.0.0.1:<port>/static/`` by default)."""
         return self._vis.url()
 
     @property
@@ -107,6 +138,42 @@ class ViewerSession:
         self.close()
 
 
+def _start_server(host: str) -> meshcat.Visualizer:
+    """Start :mod:`wamopt.viz._server` listening on ``host`` and connect to it."""
+    from meshcat.visualizer import ViewerWindow
+
+    args = ["-u", "-m", "wamopt.viz._server", "--host", host, "--parent", str(os.getpid())]
+    with tempfile.TemporaryFile() as log:  # the server's messages until it listens
+        proc = subprocess.Popen(
+            [sys.executable, *args],
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.PIPE,
+            stderr=log,
+            start_new_session=True,  # a Ctrl-C for the parent (or a notebook cell) is not for it
+        )
+        try:
+            urls = {}
+            for line in proc.stdout:
+                key, _, value = line.decode("utf-8", "replace").strip().partition("=")
+                urls[key] = value
+                if "web_url" in urls:
+                    break
+            if "zmq_url" not in urls or "web_url" not in urls:
+                proc.wait(timeout=10)
+                log.seek(0)
+                lines = log.read().decode("utf-8", "replace").strip().splitlines()
+                raise RuntimeError(lines[-1] if lines else f"exit status {proc.returncode}")
+            window = ViewerWindow(zmq_url=urls["zmq_url"], start_server=False, server_args=[])
+        except BaseException:
+            proc.kill()
+            proc.wait()
+            raise
+    proc.stdout.close()
+    window.server_proc = proc
+    window.web_url = urls["web_url"]
+    return meshcat.Visualizer(window=window)
+
+
 def _connect(zmq_url: str) -> meshcat.Visualizer:
     """Connect to a running meshcat server, failing after a timeout instead of hanging."""
     import zmq
@@ -133,15 +200,17 @@ def view(
     zmq_url: str | None = None,
     open_browser: bool = False,
     options: SceneOptions | None = None,
+    host: str = "127.0.0.1",
 ) -> ViewerSession:
-    """Show a result in a live meshcat viewer and return the session (``session.url``).
+    """Show a result in a live meshcat viewer and return the session (``session.url``);
+    a server started for it listens on ``host`` (see :class:`ViewerSession`).
 
     The result is validated before any server is started, so bad input fails fast with a
     :class:`ResultFormatError`. Close the session to stop a server it started.
     """
     data = source if isinstance(source, ResultData) else load_result(source)
     robot = display_robot(data)
-    session = ViewerSession(zmq_url)
+    session = ViewerSession(zmq_url, host=host)
     try:
         session.scene = build_scene(session.visualizer, data, robot, options)
         session.result = data
