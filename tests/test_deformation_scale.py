@@ -120,3 +120,12 @@ def test_scenario_path_beyond_float_range_is_one_line_exit_2():
     assert out.returncode == 2, out.stderr
     lines = out.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("wamopt: error: path.start:"), out.stderr
+
+
+def test_result_beyond_the_float64_range_is_an_input_error():
+    """One hard constraint translates the path; here past 1.8e308."""
+    P = np.c_[np.linspace(0.0, 1e308, 50), np.zeros(50), np.linspace(0.0, 1e307, 50)]
+    with pytest.raises(InputError, match=r"^positions: expected values whose deformed path"):
+        lte(P, [0], [[1.7e308, 0.0, 0.0]])
+    X = lte(P, [0], [[-1e307, 0.0, 0.0]])  # in range: the exact translation
+    np.testing.assert_allclose(X, P + np.array([-1e307, 0.0, 0.0]), rtol=1e-12)
