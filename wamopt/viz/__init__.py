@@ -9,12 +9,15 @@ Typical use::
     session.show_motion("initial")               # compare with the demonstrated motion
     session.close()                              # stops the server this process started
 
+The server listens on 127.0.0.1 alone unless ``view(..., host=...)`` says otherwise, and it
+never outlives the process that started it.
+
     write_static_html("results/wam4_ball", "wam4_ball.html")   # offline, self-contained
 
 Modules: :mod:`.loader` (validated ``result.json``), :mod:`.robot` (the result's robot with
 visual geometry), :mod:`.scene` (meshcat scene tree and animation), :mod:`.viewer` (server
-session, static page), :mod:`.browser` (headless-Chromium screenshots), :mod:`.cli`
-(``wamopt view``).
+session, static page), :mod:`._server` (the meshcat server process), :mod:`.browser`
+(headless-Chromium screenshots), :mod:`.cli` (``wamopt view``).
 
 This package depends on the rest of wamopt (the robot layer and the scenario runner's result
 format); nothing else in wamopt imports it or meshcat, except that the ``wamopt`` command
