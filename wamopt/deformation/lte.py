@@ -79,7 +79,7 @@ def lte(
         Their new positions [m].
     omega : float, optional
         Constraint weight ``ω > 0``; ``numpy.inf`` (default) = hard constraints, met exactly
-        (as is any ``ω ≥ 1e8`` for a path of unit magnitude, see :class:`Deformer`).
+        (as is any ``ω ≥ 1e8``, see :class:`Deformer`).
     weights : {"uniform", "scale"}
         Umbrella weights of the Laplacian (Eq. (1)).
 
@@ -88,7 +88,8 @@ def lte(
     array, shape (n, d)
         The deformed path ``P_s`` [m].
     """
-    # The Deformer normalises extreme magnitudes and ω; it imports this module's solver.
+    # The Deformer normalises extreme magnitudes and hardens a huge ω; it imports this
+    # module's solver.
     from wamopt.deformation.deformer import Deformer
 
     return Deformer(P, indices, method="lte", omega=omega, weights=weights).deform(positions)

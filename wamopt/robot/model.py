@@ -183,7 +183,7 @@ class RobotModel:
             else:
                 failure = None
         if failure is not None:
-            urdfdom = [ln.strip() for ln in log.text().splitlines() if ln.startswith("Error:")]
+            urdfdom = [ln.strip() for ln in log.text.splitlines() if ln.startswith("Error:")]
             detail = urdfdom[0].removeprefix("Error:").strip() if urdfdom else failure
             raise UrdfError("urdf_path", "a parsable URDF file", str(path), detail=detail)
         if len(geom.geometryObjects) != n_collision:
@@ -414,8 +414,11 @@ class RobotModel:
 
 class _CapturedStderr:
     """Redirect file descriptor 2 into a temporary file while the block runs: urdfdom (C++,
-    inside Pinocchio) reports parse errors there directly, past Python's ``sys.stderr``;
-    :meth:`text` returns what it wrote."""
+    inside Pinocchio) reports parse errors there directly, past Python's ``sys.stderr``.
+    Afterwards :attr:`text` holds what was written. (Process-wide: another thread's stderr
+    output in the meantime is captured too.)"""
+
+    text = ""
 
     def __enter__(self) -> _CapturedStderr:
         sys.stderr.flush()
@@ -427,12 +430,9 @@ class _CapturedStderr:
     def __exit__(self, *exc: object) -> None:
         os.dup2(self._saved, 2)
         os.close(self._saved)
-
-    def text(self) -> str:
-        self._file.seek(0)
-        out = self._file.read().decode("utf-8", "replace")
-        self._file.close()
-        return out
+        with self._file:
+            self._file.seek(0)
+            self.text = self._file.read().decode("utf-8", "replace")
 
 
 def _count_collision_elements(path: Path) -> int:

@@ -39,7 +39,7 @@ RESULT_FORMAT = "wamopt-result/1"
 
 #: The scenario keys behind the arguments of :class:`~wamopt.robot.RobotModel`, so that its
 #: errors name what the user wrote.
-_ROBOT_KEYS = {"urdf_path": "robot.urdf", "name": "robot.urdf", "ee_frame": "robot.ee_frame"}
+_ROBOT_KEYS = {"urdf_path": "robot.urdf", "ee_frame": "robot.ee_frame"}
 
 
 def load_robot(cfg: ScenarioConfig):
