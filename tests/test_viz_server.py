@@ -21,7 +21,7 @@ import pytest
 from wamopt.errors import InputError
 from wamopt.viz import ViewerSession
 from wamopt.viz._testing import write_example_result
-from wamopt.viz.cli import _check_host
+from wamopt.viz.cli import check_host
 from wamopt.viz.cli import main as view_main
 from wamopt.viz.viewer import is_loopback
 
@@ -117,21 +117,21 @@ def test_cli_view_host_option(tmp_path, capsys):
 @pytest.mark.parametrize("host", ["127.0.0.1", "127.0.0.2", "::1", "localhost"])
 def test_loopback_hosts_give_no_warning(host, capsys):
     assert is_loopback(host)
-    _check_host(host)
+    check_host(host)
     assert capsys.readouterr().err == ""
 
 
 @pytest.mark.parametrize("host", ["0.0.0.0", "::", "192.0.2.7"])
 def test_shared_hosts_give_one_warning_line(host, capsys):
     assert not is_loopback(host)
-    _check_host(host)
+    check_host(host)
     err = capsys.readouterr().err.splitlines()
     assert len(err) == 1 and err[0].startswith("wamopt: warning:") and host in err[0], err
 
 
 def test_unknown_host_name_is_an_input_error_naming_host(tmp_path, capsys):
     with pytest.raises(InputError, match=r"^--host: "):
-        _check_host("no-such-host.invalid")
+        check_host("no-such-host.invalid")
     res = write_example_result(tmp_path / "r", n=30)
     assert view_main(["view", str(res), "--no-open", "--host", "no-such-host.invalid"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
@@ -220,3 +220,60 @@ def test_port_is_free_again_after_the_parent_is_killed():
     finally:
         if alive(int(pid)):  # never leave a server behind, even when the test fails
             os.kill(int(pid), signal.SIGKILL)
+
+
+def _run_cli(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "wamopt.cli", *args],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env={**os.environ, "DISPLAY": ""},
+    )
+
+
+@pytest.mark.parametrize(
+    "extra", [("--view", "--host", "no-such-host.invalid"), ("--host", "127.0.0.2")]
+)
+def test_run_host_is_checked_before_the_work(tmp_path, extra):
+    """A bad ``--host`` (or one without ``--view``) ends `wamopt run` before it optimises."""
+    out = _run_cli("run", "scenarios/wam4_ball.toml", "--out", str(tmp_path / "r"), *extra)
+    assert out.returncode == 2, out.stderr
+    err = out.stderr.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("wamopt: error: --host:"), err
+    assert not (tmp_path / "r").exists()
+
+
+def test_run_view_serves_on_the_given_host(tmp_path):
+    out = tmp_path / "r"
+    proc = subprocess.Popen(
+        [
+            *(sys.executable, "-m", "wamopt.cli", "run", "scenarios/wam4_ball.toml", "--quiet"),
+            *("--no-plot", "--out", str(out), "--set", "optimizer.max_iterations=3"),
+            *("--view", "--host", "127.0.0.2"),
+        ],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "DISPLAY": ""},
+    )
+    url = None
+    try:
+        for line in proc.stdout:
+            if line.startswith("meshcat viewer: "):
+                url = line.split(": ", 1)[1].strip()
+                break
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(timeout=30)
+        except subprocess.TimeoutExpired:  # pragma: no cover - reported as a failure below
+            proc.kill()
+            pytest.fail("the viewer did not stop on SIGTERM")
+    err = proc.stderr.read()
+    proc.stdout.close()
+    proc.stderr.close()
+    assert url is not None and url.startswith("http://127.0.0.2:"), err
+    assert "warning" not in err and "Traceback" not in err

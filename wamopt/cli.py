@@ -41,6 +41,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
         raise InputError("SCENARIO", "a scenario TOML file (or --options)", detail="missing")
     cfg = load_scenario(args.scenario, args.set or [])
     out = args.out or f"results/{cfg.name}"
+    if args.view:
+        from wamopt.viz.cli import check_host
+
+        check_host(args.host)  # before the work, not after it
+    elif args.host != "127.0.0.1":
+        raise InputError("--host", "--view with it (the address the viewer listens on)")
 
     def progress(row: dict) -> None:
         if row["iteration"] == 0:
@@ -60,7 +66,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.view:
         from wamopt.viz.cli import show_result
 
-        show_result(out)
+        show_result(out, host=args.host)
     return 0
 
 
@@ -153,6 +159,13 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--quiet", action="store_true", help="no per-iteration progress")
     run.add_argument(
         "--view", action="store_true", help="show the result in the meshcat viewer when it ends"
+    )
+    run.add_argument(
+        "--host",
+        default="127.0.0.1",
+        metavar="ADDRESS",
+        help="with --view: the address the viewer listens on (default: %(default)s, this "
+        "machine only)",
     )
     run.set_defaults(func=_cmd_run)
     sweep = sub.add_parser(

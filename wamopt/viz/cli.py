@@ -22,7 +22,7 @@ from typing import Any
 
 from wamopt.errors import InputError
 
-__all__ = ["add_view_parser", "cmd_view", "main", "serve", "show_result"]
+__all__ = ["add_view_parser", "check_host", "cmd_view", "main", "serve", "show_result"]
 
 
 def add_view_parser(subparsers: Any) -> argparse.ArgumentParser:
@@ -147,7 +147,8 @@ def cmd_view(args: argparse.Namespace) -> int:
     )
     if args.zmq_url is not None and args.host != "127.0.0.1":
         raise InputError("--host", "no --host with --zmq-url (that server chose its address)")
-    _check_host(args.host)
+    if not (args.html or args.screenshot):  # static pages use a private loopback server
+        check_host(args.host)
     data = _load(args.source)
     if args.html or args.screenshot:
         if args.html:
@@ -167,8 +168,9 @@ def cmd_view(args: argparse.Namespace) -> int:
     return 0
 
 
-def _check_host(host: str) -> None:
-    """Warn on stderr (one line) if the viewer would be reachable from other machines."""
+def check_host(host: str) -> None:
+    """Check ``--host`` (an :class:`InputError` naming it if the name does not resolve) and
+    warn on stderr, in one line, if the viewer would be reachable from other machines."""
     from wamopt.viz.viewer import is_loopback
 
     try:
@@ -192,10 +194,10 @@ def show_result(
     host: str = "127.0.0.1",
 ) -> None:
     """Show a result directory live (prints the URL) and serve until Ctrl-C; for
-    ``wamopt run ... --view``. The viewer's own server listens on ``host``."""
+    ``wamopt run ... --view``. The viewer's own server listens on ``host``, which the caller
+    has passed through :func:`check_host` before its work."""
     from wamopt.viz import view
 
-    _check_host(host)
     session = view(result_dir, zmq_url=zmq_url, open_browser=open_browser, host=host)
     if session.owns_server:
         serve(session, announce=f"meshcat viewer: {session.url}")
