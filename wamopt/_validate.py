@@ -211,17 +211,18 @@ def scale_exponent(P: np.ndarray) -> int:
     and dividing by a power of two is exact, so paths of any finite magnitude (1e-300 …
     1e308) give the result of the unit-magnitude path, scaled.
     """
-    m = float(np.abs(P).max()) if P.size else 0.0
+    m = max(float(P.max()), -float(P.min())) if P.size else 0.0
     if m == 0.0 or 2.0**-MAGNITUDE_BAND <= m <= 2.0**MAGNITUDE_BAND:
         return 0
     return math.frexp(m)[1]
 
 
 def to_normalised(value: np.ndarray, e: int, argument: str) -> np.ndarray:
-    """``value / 2**e``, ``array`` of ``value``'s shape; :class:`InputError` naming
-    ``argument`` if a coordinate is beyond :data:`MAX_NORMALISED` path magnitudes."""
-    out = np.ldexp(value, -e)
-    if out.size and float(np.abs(out).max()) > MAX_NORMALISED:
+    """``value / 2**e``, ``array`` of ``value``'s shape (``value`` itself if ``e == 0``);
+    :class:`InputError` naming ``argument`` if a coordinate is beyond
+    :data:`MAX_NORMALISED`."""
+    out = np.ldexp(value, -e) if e else value
+    if out.size and max(float(out.max()), -float(out.min())) > MAX_NORMALISED:
         with np.errstate(over="ignore"):
             limit = float(np.ldexp(MAX_NORMALISED, e))
         raise InputError(
