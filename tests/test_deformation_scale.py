@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from conftest import rotate_far_half
 
-from wamopt import Deformer, arap, lte, multires
+from wamopt import Deformer, arap, downsample, lte, multires
 from wamopt.errors import InputError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -53,6 +53,14 @@ def test_scale_equivariance(method, s):
     X = f(P * s, idx, pos * s)
     assert np.isfinite(X).all()
     np.testing.assert_allclose(X / s, ref, rtol=0, atol=1e-9 * np.abs(ref).max())
+
+
+@pytest.mark.parametrize("s", [1e-300, 1e-100, 1e160, 1e300])
+@pytest.mark.parametrize("method", ["every", "sma", "fft"])
+def test_downsampling_is_scale_invariant(method, s):
+    P, idx, _ = _problem()
+    ref = downsample(P, 20, method=method, keep=idx)
+    np.testing.assert_array_equal(downsample(P * s, 20, method=method, keep=idx), ref)
 
 
 @pytest.mark.parametrize("method", ["lte", "arap", "multires"])

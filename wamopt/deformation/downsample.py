@@ -26,7 +26,7 @@ import numpy as np
 import scipy.fft
 from numba import njit
 
-from wamopt._validate import as_int, as_points
+from wamopt._validate import as_int, as_points, scale_exponent, to_normalised
 from wamopt.errors import InputError
 from wamopt.registry import Registry
 
@@ -236,4 +236,6 @@ def downsample(P: Any, n_support: int, *, method: str = "sma", keep: Any = None)
         bad = np.flatnonzero((keep_idx < 0) | (keep_idx >= n))
         if bad.size:
             raise InputError("keep", f"indices in [0, {n - 1}]", int(keep_idx[bad[0]]))
-    return support_indices(P, n_support, method, keep_idx)
+    # scale-invariant choice; normalised so that squared spacings cannot over/underflow
+    e = scale_exponent(P)
+    return support_indices(to_normalised(P, e, "P"), n_support, method, keep_idx)
