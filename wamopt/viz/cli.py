@@ -22,7 +22,7 @@ from typing import Any
 
 from wamopt.errors import InputError
 
-__all__ = ["add_view_parser", "cmd_view", "main", "serve", "show_result"]
+__all__ = ["add_view_parser", "check_host", "cmd_view", "main", "serve", "show_result"]
 
 
 def add_view_parser(subparsers: Any) -> argparse.ArgumentParser:
@@ -61,6 +61,13 @@ def add_view_parser(subparsers: Any) -> argparse.ArgumentParser:
         "--zmq-url",
         metavar="URL",
         help="use a running meshcat server (e.g. tcp://127.0.0.1:6000) instead of starting one",
+    )
+    p.add_argument(
+        "--host",
+        default="127.0.0.1",
+        metavar="ADDRESS",
+        help="address the viewer's own server listens on (default: %(default)s, this machine "
+        "only; 0.0.0.0 shares it with the network, with a warning)",
     )
     p.add_argument(
         "--motion",
@@ -128,6 +135,7 @@ def _screenshot(data: Any, png: Path, options: Any, html: Path | None) -> None:
 
 def cmd_view(args: argparse.Namespace) -> int:
     """Handler of ``wamopt view``."""
+    from wamopt.outputs import check_output_file
     from wamopt.viz import SceneOptions, view, write_static_html
 
     if args.loop < 1:
@@ -138,8 +146,10 @@ def cmd_view(args: argparse.Namespace) -> int:
         still_time=args.at,
         urdf_colors=args.urdf_colors,
     )
-    from wamopt.outputs import check_output_file
-
+    if args.zmq_url is not None and args.host != "127.0.0.1":
+        raise InputError("--host", "no --host with --zmq-url (that server chose its address)")
+    if not (args.html or args.screenshot):  # static pages use a private loopback server
+        check_host(args.host)
     # both outputs are checked before a scenario source is solved
     html = check_output_file(args.html, argument="--html") if args.html else None
     png = check_output_file(args.screenshot, argument="--screenshot") if args.screenshot else None
@@ -150,7 +160,9 @@ def cmd_view(args: argparse.Namespace) -> int:
         if png:
             _screenshot(data, png, options, html)
         return 0
-    session = view(data, zmq_url=args.zmq_url, open_browser=not args.no_open, options=options)
+    session = view(
+        data, zmq_url=args.zmq_url, open_browser=not args.no_open, options=options, host=args.host
+    )
     if not session.owns_server:
         print(f"meshcat viewer: {session.url}", flush=True)
         session.close()  # the external server keeps the scene
@@ -159,14 +171,37 @@ def cmd_view(args: argparse.Namespace) -> int:
     return 0
 
 
+def check_host(host: str) -> None:
+    """Check ``--host`` (an :class:`InputError` naming it if the name does not resolve) and
+    warn on stderr, in one line, if the viewer would be reachable from other machines."""
+    from wamopt.viz.viewer import is_loopback
+
+    try:
+        shared = not is_loopback(host)
+    except InputError as exc:
+        raise exc.with_argument("--host") from None
+    if shared:
+        print(
+            f"wamopt: warning: the viewer listens on {host}, not only on this machine: "
+            "anyone who can reach it sees the scene",
+            file=sys.stderr,
+            flush=True,
+        )
+
+
 def show_result(
-    result_dir: str | Path, *, open_browser: bool = True, zmq_url: str | None = None
+    result_dir: str | Path,
+    *,
+    open_browser: bool = True,
+    zmq_url: str | None = None,
+    host: str = "127.0.0.1",
 ) -> None:
     """Show a result directory live (prints the URL) and serve until Ctrl-C; for
-    ``wamopt run ... --view``."""
+    ``wamopt run ... --view``. The viewer's own server listens on ``host``, which the caller
+    has passed through :func:`check_host` before its work."""
     from wamopt.viz import view
 
-    session = view(result_dir, zmq_url=zmq_url, open_browser=open_browser)
+    session = view(result_dir, zmq_url=zmq_url, open_browser=open_browser, host=host)
     if session.owns_server:
         serve(session, announce=f"meshcat viewer: {session.url}")
     else:
