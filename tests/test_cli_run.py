@@ -9,25 +9,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _scenarios import SMALL
 
 from wamopt.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
-
-SMALL = """
-name = "small"
-safety_margin = 0.02
-[path]
-samples = 60
-[[obstacles]]
-center = [0.65, 0.0, 0.45]
-radius = 0.06
-[deformation]
-n_support = 8
-[optimizer]
-e_prime_limit = 0.05
-max_iterations = 15
-"""
 
 
 def _write(tmp_path: Path, text: str, name: str = "s.toml") -> Path:

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _scenarios import SMALL
 
 from wamopt.cli import _raise_terminated
 from wamopt.outputs import (
@@ -32,20 +33,16 @@ from wamopt.outputs import (
 
 ROOT = Path(__file__).resolve().parents[1]
 
-SMALL = """
-name = "small"
-safety_margin = 0.02
-[path]
-samples = 60
-[[obstacles]]
-center = [0.65, 0.0, 0.45]
-radius = 0.06
-[deformation]
-n_support = 8
-[optimizer]
-e_prime_limit = 0.05
-max_iterations = 12
-"""
+#: the three commands that take --out, with what they need besides it
+COMMANDS = {
+    "run": ["run", "SCENARIO"],
+    "demo": ["demo"],
+    "sweep": ["sweep", str(ROOT / "scenarios/sweeps/fig4_timing.toml")],
+}
+
+
+def _args(command: str, scenario: Path) -> list[str]:
+    return [str(scenario) if a == "SCENARIO" else a for a in COMMANDS[command]]
 
 
 def _cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
@@ -100,11 +97,7 @@ def small_run(scenario):
 @pytest.mark.parametrize("command", ["run", "demo", "sweep"])
 def test_a_users_folder_is_refused_and_kept(tmp_path, scenario, command):
     d, files = _user_folder(tmp_path)
-    args = {
-        "run": ["run", str(scenario)],
-        "demo": ["demo"],
-        "sweep": ["sweep", str(ROOT / "scenarios/sweeps/fig4_timing.toml")],
-    }[command]
+    args = _args(command, scenario)
     p = _cli(*args, "--out", str(d))
     _one_line_error(p, 2, "--out", "wamopt replaces only its own results")
     assert _unchanged(files) and sorted(x.name for x in d.iterdir()) == ["notes.txt", "sub"]
@@ -114,11 +107,7 @@ def test_a_users_folder_is_refused_and_kept(tmp_path, scenario, command):
 def test_an_existing_file_as_out_is_refused_and_kept(tmp_path, scenario, command):
     f = tmp_path / "thesis.tex"
     f.write_text("thesis\n")
-    args = {
-        "run": ["run", str(scenario)],
-        "demo": ["demo"],
-        "sweep": ["sweep", str(ROOT / "scenarios/sweeps/fig4_timing.toml")],
-    }[command]
+    args = _args(command, scenario)
     p = _cli(*args, "--out", str(f))
     _one_line_error(p, 2, "--out", "existing file")
     assert f.read_text() == "thesis\n"
@@ -149,12 +138,7 @@ def test_unsafe_sweep_name_is_rejected(tmp_path):
 
 @pytest.mark.parametrize("command", ["run", "demo", "sweep"])
 def test_an_unwritable_place_is_refused_before_any_work(tmp_path, scenario, command):
-    # /sys refuses new entries even to root, unlike a chmod-ed folder
-    args = {
-        "run": ["run", str(scenario)],
-        "demo": ["demo"],
-        "sweep": ["sweep", str(ROOT / "scenarios/sweeps/fig4_timing.toml")],
-    }[command]
+    args = _args(command, scenario)  # /sys refuses new entries even to root, unlike chmod
     p = _cli(*args, "--out", "/sys/wamopt-test/out")
     _one_line_error(p, 2, "--out", "a place wamopt can write")
     assert "iter" not in p.stdout and "results written" not in p.stdout  # before any work

@@ -17,6 +17,7 @@ import time
 from pathlib import Path
 
 import pytest
+from _viewer_run import run_and_view
 
 from wamopt.errors import InputError
 from wamopt.viz import ViewerSession
@@ -246,34 +247,6 @@ def test_run_host_is_checked_before_the_work(tmp_path, extra):
 
 
 def test_run_view_serves_on_the_given_host(tmp_path):
-    out = tmp_path / "r"
-    proc = subprocess.Popen(
-        [
-            *(sys.executable, "-m", "wamopt.cli", "run", "scenarios/wam4_ball.toml", "--quiet"),
-            *("--no-plot", "--out", str(out), "--set", "optimizer.max_iterations=3"),
-            *("--view", "--host", "127.0.0.2"),
-        ],
-        cwd=ROOT,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        env={**os.environ, "DISPLAY": ""},
-    )
-    url = None
-    try:
-        for line in proc.stdout:
-            if line.startswith("meshcat viewer: "):
-                url = line.split(": ", 1)[1].strip()
-                break
-    finally:
-        proc.send_signal(signal.SIGTERM)
-        try:
-            proc.wait(timeout=30)
-        except subprocess.TimeoutExpired:  # pragma: no cover - reported as a failure below
-            proc.kill()
-            pytest.fail("the viewer did not stop on SIGTERM")
-    err = proc.stderr.read()
-    proc.stdout.close()
-    proc.stderr.close()
+    url, err = run_and_view(tmp_path / "r", "--host", "127.0.0.2")
     assert url is not None and url.startswith("http://127.0.0.2:"), err
     assert "warning" not in err and "Traceback" not in err
