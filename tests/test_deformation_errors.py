@@ -100,6 +100,7 @@ def test_unknown_names_list_the_valid_ones():
     raises(UnknownNameError, "'tangent'", multires, P, IDX, POS, adaption="x")
     raises(UnknownNameError, "'both', 'none', 'reconstruction'", multires, P, IDX, POS, scaling="x")
     raises(UnknownNameError, "'every', 'fft', 'sma'", downsample, P, 10, method="x")
+    raises(UnknownNameError, "join.*'c1', 'c2'", multires, P, IDX, POS, join="c3")
     raises(UnknownNameError, "'scale', 'uniform'", lte, P, IDX, POS, weights="x")
     raises(UnknownNameError, "'E1', 'E2', 'E3', 'E4'", similarity, P, P, "E9")
     raises(WamoptError, "did you mean 'n_support'", multires, P, IDX, POS, n_suport=5)

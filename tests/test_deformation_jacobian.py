@@ -4,7 +4,7 @@ Every support point is a hard constraint (the optimiser's setting). The cases ex
 branch the derivative follows: well-determined 1-ring fits, the rank-1 fallback to a
 neighbour's rotation (end points, straight stretches), the tangent-only rotation (a
 straight line), the unit-edge alignment (adjacent support samples), segments of 2, 3 and
-more edges, every adaption variant, scaling and both Laplacian weights.
+more edges, every adaption variant, scaling, both Laplacian weights and both joins.
 """
 
 from __future__ import annotations
@@ -47,49 +47,57 @@ def _straight_then_curved(n=120):
     return np.c_[s, y, z]
 
 
+JOINS = ["c1", "c2"]
+
 #: support samples with adjacent pairs (unit coarse edges) and 2- and 3-edge segments
 _MIXED_S = [0, 10, 11, 20, 22, 30, 33, 45, 60, 61, 62, 75, 90, 100, 101, 119]
 
 
+@pytest.mark.parametrize("join", JOINS)
 @pytest.mark.parametrize("adaption", ["arap", "arun", "tangent"])
 @pytest.mark.parametrize("scaling", ["none", "reconstruction"])
 @pytest.mark.parametrize("weights", ["uniform", "scale"])
-def test_jacobian_matches_finite_differences_on_a_helix(adaption, scaling, weights, rng):
+def test_jacobian_matches_finite_differences_on_a_helix(adaption, scaling, weights, join, rng):
     P = _helix()
     S = downsample(P, 16, method="sma")
-    d = Deformer(P, S, n_support=S.size, adaption=adaption, scaling=scaling, weights=weights)
+    d = Deformer(
+        P, S, n_support=S.size, adaption=adaption, scaling=scaling, weights=weights, join=join
+    )
     Y = P[S] + rng.normal(scale=0.02, size=(S.size, 3))
     J = multires_jacobian(d.plan, Y)
     assert J.shape == (3 * P.shape[0], 3 * S.size)
     assert _rel(J.toarray(), _fd_jacobian(d, Y)) < 1e-6
 
 
+@pytest.mark.parametrize("join", JOINS)
 @pytest.mark.parametrize("adaption", ["arap", "arun", "tangent"])
 @pytest.mark.parametrize("scaling", ["none", "reconstruction"])
-def test_jacobian_on_every_branch(adaption, scaling, rng):
+def test_jacobian_on_every_branch(adaption, scaling, join, rng):
     P = _straight_then_curved()
     S = np.array(_MIXED_S)
-    d = Deformer(P, S, n_support=S.size, adaption=adaption, scaling=scaling)
+    d = Deformer(P, S, n_support=S.size, adaption=adaption, scaling=scaling, join=join)
     for Y in (P[S].copy(), P[S] + rng.normal(scale=0.01, size=(S.size, 3))):
         assert _rel(multires_jacobian(d.plan, Y).toarray(), _fd_jacobian(d, Y)) < 1e-6
 
 
-def test_jacobian_of_a_straight_line_uses_tangent_rotations(rng):
+@pytest.mark.parametrize("join", JOINS)
+def test_jacobian_of_a_straight_line_uses_tangent_rotations(join, rng):
     s = np.linspace(0.0, 1.0, 120)
     P = np.c_[s, 2.0 * s, 0.0 * s]  # every 1-ring is rank 1
     S = np.array(_MIXED_S)
-    d = Deformer(P, S, n_support=S.size)
+    d = Deformer(P, S, n_support=S.size, join=join)
     Y = P[S] + rng.normal(scale=0.01, size=(S.size, 3))
     assert _rel(multires_jacobian(d.plan, Y).toarray(), _fd_jacobian(d, Y)) < 1e-6
 
 
-def test_jacobian_support_rows_and_translations(rng):
+@pytest.mark.parametrize("join", JOINS)
+def test_jacobian_support_rows_and_translations(join, rng):
     """Rows of support samples are the identity (``X[S] = Y``); a common translation of all
     support points leaves the rotations alone and translates the path: ``J`` and the
     frozen-rotation map ``W`` agree on it."""
     P = _helix()
     S = downsample(P, 16, method="sma")
-    d = Deformer(P, S, n_support=S.size)
+    d = Deformer(P, S, n_support=S.size, join=join)
     Y = P[S] + rng.normal(scale=0.02, size=(S.size, 3))
     J = multires_jacobian(d.plan, Y).toarray().reshape(P.shape[0], 3, S.size, 3)
     for k, i in enumerate(S):
@@ -102,15 +110,18 @@ def test_jacobian_support_rows_and_translations(rng):
     np.testing.assert_allclose(W @ np.broadcast_to(shift, (S.size, 3)), dX, atol=1e-12)
 
 
-def test_jacobian_is_rotation_equivariant(rng):
+@pytest.mark.parametrize("join", JOINS)
+def test_jacobian_is_rotation_equivariant(join, rng):
     """Rotating the path and the support points by ``Q`` maps ``J`` to ``Q J Qᵀ`` blockwise."""
     P = _helix()
     S = downsample(P, 16, method="sma")
     Q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
     Q *= np.sign(np.linalg.det(Q))
     Y = P[S] + rng.normal(scale=0.02, size=(S.size, 3))
-    J = multires_jacobian(Deformer(P, S, n_support=S.size).plan, Y).toarray()
-    Jq = multires_jacobian(Deformer(P @ Q.T, S, n_support=S.size).plan, Y @ Q.T).toarray()
+    J = multires_jacobian(Deformer(P, S, n_support=S.size, join=join).plan, Y).toarray()
+    Jq = multires_jacobian(
+        Deformer(P @ Q.T, S, n_support=S.size, join=join).plan, Y @ Q.T
+    ).toarray()
     n, m = P.shape[0], S.size
     J = J.reshape(n, 3, m, 3)
     Jq = Jq.reshape(n, 3, m, 3)
@@ -118,12 +129,17 @@ def test_jacobian_is_rotation_equivariant(rng):
 
 
 @settings(max_examples=15, deadline=None)
-@given(seed=st.integers(0, 2**32 - 1), m=st.integers(4, 12), scale=st.floats(0.0, 0.05))
-def test_jacobian_property(seed, m, scale):
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    m=st.integers(4, 12),
+    scale=st.floats(0.0, 0.05),
+    join=st.sampled_from(JOINS),
+)
+def test_jacobian_property(seed, m, scale, join):
     rng = np.random.default_rng(seed)
     P = _helix(90)
     S = downsample(P, m, method="every")
-    d = Deformer(P, S, n_support=S.size)
+    d = Deformer(P, S, n_support=S.size, join=join)
     Y = P[S] + rng.normal(scale=scale, size=(S.size, 3))
     assert _rel(multires_jacobian(d.plan, Y).toarray(), _fd_jacobian(d, Y)) < 1e-5
 
@@ -143,10 +159,11 @@ def test_jacobian_errors():
         multires_jacobian(Deformer(P2, [0, 30, 59], n_support=3).plan, P2[[0, 30, 59]])
 
 
-def test_vjp_equals_the_transposed_jacobian(rng):
+@pytest.mark.parametrize("join", JOINS)
+def test_vjp_equals_the_transposed_jacobian(join, rng):
     P = _straight_then_curved()
     S = np.array(_MIXED_S)
-    d = Deformer(P, S, n_support=S.size, scaling="reconstruction", weights="scale")
+    d = Deformer(P, S, n_support=S.size, scaling="reconstruction", weights="scale", join=join)
     Y = P[S] + rng.normal(scale=0.01, size=(S.size, 3))
     gX = rng.normal(size=P.shape)
     J = multires_jacobian(d.plan, Y)

@@ -141,12 +141,13 @@ def test_lowpass_downsampling_prefers_points_near_the_smooth_curve():
     assert picked_every > 0
 
 
+@pytest.mark.parametrize("join", ["c1", "c2"])
 @pytest.mark.parametrize("weights", ["uniform", "scale"])
 def test_support_weights_are_the_exact_linear_map_for_fixed_rotations(
-    spatial_comparison, rng, weights
+    spatial_comparison, rng, weights, join
 ):
     P, idx, pos = spatial_comparison
-    plan = Deformer(P, idx, n_support=20, weights=weights).plan
+    plan = Deformer(P, idx, n_support=20, weights=weights, join=join).plan
     Phat, Rhat, shat, That = plan.adapt(pos)
     W = plan.support_weights()
     assert W.shape == (P.shape[0], plan.S.size)
@@ -156,3 +157,117 @@ def test_support_weights_are_the_exact_linear_map_for_fixed_rotations(
     X1 = plan.reconstruct(Phat + dP, Rhat, shat, That)
     np.testing.assert_allclose(X1 - X0, W @ dP, atol=1e-10)
     np.testing.assert_allclose(X0, plan.deform(pos), atol=1e-12)
+
+
+# --- the curvature-continuous join (join="c2", §3.5 with the support points' own rows) ---
+
+
+def _c2_reference(plan, Phat, Rhat, shat, scale):
+    """The c2 reconstruction by a dense least-squares solve: every row of ``L`` (Eq. (3)),
+    its target the SLERPed (scipy) and stretched ``δ_i``, the support points eliminated."""
+    from scipy.spatial.transform import Slerp
+
+    from wamopt.deformation import laplacian
+
+    P, S = plan.P, plan.S
+    n, m = P.shape[0], S.size
+    L = laplacian(P, "scale" if not plan.uniform else "uniform").toarray()
+    s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(P, axis=0), axis=1))]
+    sbar = np.array([shat[max(k - 1, 0) : k + 1].mean() for k in range(m)])
+    D = np.empty_like(P)
+    for k in range(m - 1):
+        a, b = S[k], S[k + 1]
+        rows = np.arange(a, b + 1 if k == m - 2 else b)
+        tau = (s[rows] - s[a]) / (s[b] - s[a])
+        Ri = Slerp([0.0, 1.0], Rotation.from_matrix(Rhat[k : k + 2]))(tau).as_matrix()
+        f = (1 - tau) * sbar[k] + tau * sbar[k + 1] if scale else np.ones_like(tau)
+        D[rows] = f[:, None] * np.einsum("iab,ib->ia", Ri, L[rows] @ P)
+    free = np.setdiff1d(np.arange(n), S)
+    X = np.empty_like(P)
+    X[S] = Phat
+    X[free] = np.linalg.lstsq(L[:, free], D - L[:, S] @ Phat, rcond=None)[0]
+    return X
+
+
+@pytest.mark.parametrize("scaling", ["none", "reconstruction"])
+@pytest.mark.parametrize("weights", ["uniform", "scale"])
+def test_c2_join_equals_a_dense_reference_solve(rng, scaling, weights):
+    P = helix(90) + 0.01 * rng.normal(size=(90, 3))
+    idx = np.array([0, 30, 31, 89])
+    pos = P[idx] + rng.normal(scale=0.2, size=(4, 3))
+    plan = Deformer(P, idx, n_support=9, join="c2", scaling=scaling, weights=weights).plan
+    Phat, Rhat, shat, That = plan.adapt(pos)
+    X = plan.reconstruct(Phat, Rhat, shat, That)
+    np.testing.assert_array_equal(X[plan.S], Phat)  # support points are hard
+    X_ref = _c2_reference(plan, Phat, Rhat, shat, scaling != "none")
+    np.testing.assert_allclose(X, X_ref, atol=1e-10)
+
+
+def _third_differences(X):
+    """``‖Δ³x‖`` between samples ``i`` and ``i + 3``: the jump of the second difference."""
+    return np.linalg.norm(np.diff(X, 3, axis=0), axis=1)
+
+
+def _jump_ratios(X, S):
+    """At every support point with ≥ 6 samples on both sides: the largest jump of the
+    second difference across it (``Δ³`` windows touching ``S − 1 … S + 1``) over the
+    larger of the jumps three samples away on either side (1 for a smooth curve)."""
+    j3 = _third_differences(X)
+    return np.array([
+        max(j3[s - 2], j3[s - 1]) / max(j3[s - 5], j3[s + 2])
+        for k, s in enumerate(S[1:-1], start=1)
+        if s - S[k - 1] >= 6 and S[k + 1] - s >= 6
+    ])  # fmt: skip
+
+
+@pytest.mark.parametrize("scaling", ["none", "reconstruction"])
+@pytest.mark.parametrize("adaption", ADAPTIONS)
+def test_c2_join_has_no_curvature_jump_at_support_points(spatial_comparison, adaption, scaling):
+    """C¹ segments meet with a jump of the second difference at support points (measured:
+    median ratio 2.8–4.2 on this helix); the c2 join's is the size of its neighbours'."""
+    P, idx, pos = spatial_comparison
+    ratios = {}
+    for join in ("c1", "c2"):
+        d = Deformer(P, idx, adaption=adaption, scaling=scaling, join=join)
+        X = d.deform(pos)
+        np.testing.assert_array_equal(X[idx], pos)
+        ratios[join] = _jump_ratios(X, d.support_indices)
+    assert np.median(ratios["c1"]) > 2.0  # the C¹ joins are visible: the measure can fail
+    assert ratios["c2"].max() < 1.1
+    assert ratios["c2"].min() > 0.9
+
+
+def test_c2_join_is_no_less_similar_than_c1(spatial_comparison):
+    P, idx, pos = spatial_comparison
+    e2 = {j: similarity(P, multires(P, idx, pos, join=j), "E2") for j in ("c1", "c2")}
+    assert e2["c2"] <= e2["c1"]
+
+
+@settings(max_examples=10, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), adaption=st.sampled_from(ADAPTIONS))
+def test_c2_join_rigid_motion_equivariance_and_identity(seed, adaption):
+    rng = np.random.default_rng(seed)
+    P = helix(200) + 0.01 * rng.normal(size=(200, 3))
+    idx = np.array([0, 60, 140, 199])
+    opts = dict(adaption=adaption, join="c2", scaling="reconstruction")
+    np.testing.assert_allclose(multires(P, idx, P[idx], **opts), P, atol=1e-9)
+    pos = P[idx] + rng.normal(scale=0.3, size=(4, 3))
+    Q = Rotation.random(random_state=seed).as_matrix()
+    t = rng.normal(size=3)
+    X = multires(P, idx, pos, **opts)
+    Y = multires(P @ Q.T + t, idx, pos @ Q.T + t, **opts)
+    np.testing.assert_allclose(Y, X @ Q.T + t, atol=1e-7)
+
+
+@pytest.mark.parametrize("scaling", ["none", "reconstruction"])
+def test_c2_join_on_planar_paths(scaling):
+    t = np.linspace(0, 4 * np.pi, 400)
+    P = np.c_[t, np.sin(t)]
+    idx = np.array([0, 200, 399])
+    pos = P[idx] + [[0, 0], [0, 1.0], [0.5, 0.5]]
+    d = Deformer(P, idx, adaption="arun", scaling=scaling, join="c2")
+    X = d.deform(pos)
+    np.testing.assert_array_equal(X[idx], pos)
+    r = _jump_ratios(X, d.support_indices)  # c1 here: median 3.6, max 7.0
+    assert r.max() < 1.5  # the sinusoid's own Δ³ varies by up to ±40 % over 6 samples
+    assert 0.9 < np.median(r) < 1.1

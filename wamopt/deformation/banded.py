@@ -23,7 +23,7 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["SINGULAR", "banded_lstsq"]
+__all__ = ["SINGULAR", "banded_lstsq", "banded_normal_solve"]
 
 #: Return code of :func:`banded_lstsq` when the system does not determine every unknown.
 SINGULAR = -1
@@ -149,6 +149,60 @@ def banded_lstsq(lo, di, up, rhs, row_w, fixed, fixval, cidx, cval, cw, out):
             return SINGULAR
         for k in range(d):
             acc = z[j, k]
+            if j + 1 < n:
+                acc -= R[j, 1] * out[j + 1, k]
+            if j + 2 < n:
+                acc -= R[j, 2] * out[j + 2, k]
+            out[j, k] = acc / R[j, 0]
+    return 0
+
+
+@njit(cache=True)
+def banded_normal_solve(lo, di, up, fixed, g, out):
+    """``z = (A_fᵀ A_f)⁻¹ g`` for the banded rows ``A`` (all rows, weight 1; the columns of
+    ``fixed`` unknowns removed) — the adjoint of :func:`banded_lstsq`.
+
+    With ``x_f = (A_fᵀA_f)⁻¹ A_fᵀ (rhs − A_s x_s)``, a function with gradient ``g`` (n, d)
+    w.r.t. the free unknowns has gradient ``A z`` w.r.t. ``rhs``. Uses the same Givens
+    factor ``R`` (``A_fᵀA_f = RᵀR``) and two banded triangular solves, O(n); ``out`` (n, d)
+    is 0 at fixed unknowns. Returns 0 or :data:`SINGULAR`.
+    """
+    n = di.shape[0]
+    d = g.shape[1]
+    R = np.zeros((n, 3))
+    none = np.zeros((n, 0))
+    has = np.zeros(n, dtype=np.bool_)
+    b = np.empty(0)
+    scale = 0.0
+    for i in range(n):
+        c_lo = lo[i] if i > 0 and not fixed[i - 1] else 0.0
+        c_di = di[i] if not fixed[i] else 0.0
+        c_up = up[i] if i < n - 1 and not fixed[i + 1] else 0.0
+        scale = max(scale, abs(c_lo), abs(c_di), abs(c_up))
+        if i == 0:
+            _push_row(R, none, has, 0, c_di, c_up, 0.0, b, n)
+        else:
+            _push_row(R, none, has, i - 1, c_lo, c_di, c_up, b, n)
+    tol = 1e-13 * scale
+    w = np.zeros((n, d))
+    for j in range(n):  # Rᵀ w = g
+        if fixed[j]:
+            continue
+        if not has[j] or abs(R[j, 0]) <= tol:
+            return SINGULAR
+        for k in range(d):
+            acc = g[j, k]
+            if j >= 1:
+                acc -= R[j - 1, 1] * w[j - 1, k]
+            if j >= 2:
+                acc -= R[j - 2, 2] * w[j - 2, k]
+            w[j, k] = acc / R[j, 0]
+    for j in range(n - 1, -1, -1):  # R z = w
+        for k in range(d):
+            if fixed[j]:
+                out[j, k] = 0.0
+                continue
+            acc = w[j, k]
             if j + 1 < n:
                 acc -= R[j, 1] * out[j + 1, k]
             if j + 2 < n:

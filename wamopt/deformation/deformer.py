@@ -25,7 +25,7 @@ from wamopt.deformation.arap import arap_kernel
 from wamopt.deformation.downsample import DOWNSAMPLERS, support_indices
 from wamopt.deformation.laplacian import WEIGHTS, apply_bands, edge_weights, laplacian_bands
 from wamopt.deformation.lte import solve_lte
-from wamopt.deformation.multires import ADAPTIONS, SCALINGS, MultiresPlan
+from wamopt.deformation.multires import ADAPTIONS, JOINS, SCALINGS, MultiresPlan
 from wamopt.errors import InputError, SolverError
 from wamopt.registry import Registry
 
@@ -106,6 +106,10 @@ class MultiresOptions:
         Constraint weight, ``inf`` (default) = hard constraints.
     weights : {"uniform", "scale"}
         Umbrella weights of the fine Laplacian used in the reconstruction.
+    join : {"c1", "c2"}
+        How the reconstruction (§3.5) joins the segments at the support points: "c1" the
+        paper's per-segment solves with the C¹ handles of Eq. (18); "c2" one LTE solve of
+        the whole path with the support points hard, curvature-continuous across them.
     """
 
     n_support: int | None = None
@@ -115,6 +119,7 @@ class MultiresOptions:
     scaling: str = "none"
     omega: float = math.inf
     weights: str = "uniform"
+    join: str = "c1"
 
     def __post_init__(self) -> None:
         if self.n_support is not None:
@@ -126,6 +131,7 @@ class MultiresOptions:
         SCALINGS.check(self.scaling)
         object.__setattr__(self, "omega", as_positive(self.omega, "omega", allow_inf=True))
         WEIGHTS.check(self.weights)
+        JOINS.check(self.join)
         if self.scaling == "both" and self.adaption == "arap":
             raise InputError(
                 "scaling",
@@ -190,6 +196,7 @@ def _multires_plan(P: np.ndarray, idx: np.ndarray, opt: MultiresOptions) -> Mult
         iterations=iterations,
         omega=opt.omega,
         bands=laplacian_bands(P, opt.weights),
+        join=opt.join,
     )
 
 
@@ -290,7 +297,7 @@ def multires(P: Any, indices: Any, positions: Any, **options: Any) -> np.ndarray
     ``multires(P, indices, positions, **options)`` equals
     ``Deformer(P, indices, method="multires", **options).deform(positions)``; see
     :class:`MultiresOptions` for the options (``n_support``, ``downsample``, ``adaption``,
-    ``iterations``, ``scaling``, ``omega``, ``weights``).
+    ``iterations``, ``scaling``, ``omega``, ``weights``, ``join``).
 
     Returns
     -------

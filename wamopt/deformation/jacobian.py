@@ -24,7 +24,10 @@ minimal rotation taking unit ``u`` to unit ``v``.
   ``ξ_i = exp(τ_i ψ) ξ_k + τ_i J_l(τ_i ψ) J_l(ψ)⁻¹ (ξ_{k+1} − exp(ψ) ξ_k)``.
 
 Each segment's response to its 12 (21 with scaling) local parameters is one linear segment
-solve with that many right-hand sides, so the whole Jacobian costs O(n). Branch changes
+solve with that many right-hand sides, so the whole Jacobian costs O(n). The c2 join is one
+global solve, linear in ``Y`` and in the rotated coordinates: its Jacobian (dense, every
+support point moves every sample) is one banded solve with ``9m`` right-hand sides,
+O(n m); its VJP one adjoint solve, O(n). Branch changes
 (a ring becoming rank-deficient, a tangent reversal) are not differentiable; the
 derivative is that of the branch taken at ``Y``.
 """
@@ -37,8 +40,11 @@ import numpy as np
 import scipy.sparse as sp
 from numba import njit
 
+from wamopt.deformation.banded import banded_lstsq, banded_normal_solve
 from wamopt.deformation.geometry import tangents
 from wamopt.deformation.multires import (
+    JOIN_C1,
+    JOIN_C2,
     RING_FIT,
     TANGENT_ONLY,
     MultiresPlan,
@@ -48,6 +54,8 @@ from wamopt.deformation.multires import (
     _segment_banded,
     _segment_closed_form,
     _stretch,
+    join_rows,
+    join_scale,
     mean_stretch_edges,
     slerp_apply,
 )
@@ -342,6 +350,68 @@ def _segment_parameters(P, S, Y, R, That, ec, k, scale, gidx, gblk, tidx, tblk, 
 
 
 @njit(cache=True)
+def _coordinate_response(delta, tau, S, R, shat, k, scale, join, dDs):
+    """Rows ``join_rows`` of ``dDs`` (·, 3·NP): the rotated Laplacian coordinates of
+    segment ``k`` (:func:`~wamopt.deformation.multires.rotated_coordinates`) differentiated
+    w.r.t. its local parameters ``ξ_k, ξ_{k+1}`` (6 … 11) and stretch (c1: ``ŝ_k``, 20;
+    c2: ``s̄_k, s̄_{k+1}``, 18 and 19), with the SLERP's ``R_i = exp(τ_i ψ) R̂_k`` and
+    ``ξ_i = exp(τ_i ψ) ξ_k + τ_i J_l(τ_i ψ) J_l(ψ)⁻¹ (ξ_{k+1} − exp(ψ) ξ_k)`` (module
+    docstring); ``dR_i δ_i = ξ_i × R_i δ_i``. Row ``i`` is sample ``S[k] + i``."""
+    a = S[k]
+    Rr = np.ascontiguousarray(R[k].T) @ R[k + 1]
+    axis = np.zeros(3)
+    th = log_rotation(Rr, axis)
+    wax = R[k] @ axis
+    psi = th * wax
+    Mk = R[k + 1] @ np.ascontiguousarray(R[k].T)
+    Jinv = np.empty((3, 3))
+    _left_jacobian_into(psi, True, Jinv)
+    Jl = np.empty((3, 3))
+    E = np.empty((3, 3))
+    Bm = np.empty((3, 3))
+    BM = np.empty((3, 3))
+    v = np.empty(3)
+    xi = np.empty(3)
+    w = np.empty(3)
+    phiw = np.empty(3)
+    i0, i1 = join_rows(S, k, join)
+    for i in range(i0, i1):
+        ti = tau[a + i] if a + i < S[k + 1] else 1.0
+        if not scale:
+            f = 1.0
+        elif join == JOIN_C1:
+            f = shat[k]
+        else:
+            f = join_scale(shat, k, ti)
+        phi = ti * th
+        slerp_apply(R[k], axis, phi, delta[a + i], v)
+        for r in range(3):
+            phiw[r] = phi * wax[r]
+        _left_jacobian_into(phiw, False, Jl)
+        rodrigues_into(wax[0], wax[1], wax[2], math.cos(phi), math.sin(phi), E)
+        matmul_into(Jl, Jinv, Bm)
+        Bm *= ti
+        matmul_into(Bm, Mk, BM)
+        Am = E
+        Am -= BM
+        for c in range(3):
+            for which in range(2):
+                for r in range(3):
+                    xi[r] = Am[r, c] if which == 0 else Bm[r, c]
+                _cross_into(xi, v, w)
+                p = 6 + 3 * which + c
+                for r in range(3):
+                    dDs[i, 3 * p + r] = f * w[r]
+        if scale and join == JOIN_C1:
+            for r in range(3):
+                dDs[i, 3 * 20 + r] = v[r]
+        elif scale:
+            for r in range(3):
+                dDs[i, 3 * 18 + r] = (1.0 - ti) * v[r]
+                dDs[i, 3 * 19 + r] = ti * v[r]
+
+
+@njit(cache=True)
 def _segment_response(
     P, S, delta, tau, Y, R, That, shat, k, scale, uniform, lo, di, up, dX, dDs, work
 ):
@@ -358,7 +428,6 @@ def _segment_response(
         dX[ell, 3 * (3 + c) + c] = 1.0
     sa = _mean_stretch(shat, k) if scale else 1.0
     sb = _mean_stretch(shat, k + 1) if scale else 1.0
-    f = shat[k] if scale else 1.0
     sig_a = R[k] @ (P[a + 1] - P[a])
     sig_b = R[k + 1] @ (P[b - 1] - P[b])
     dbase = np.zeros(3)
@@ -396,48 +465,8 @@ def _segment_response(
                 dX[ell - 1, 3 * p + r] = hm[r]
     if ell < 4:
         return 0
-    # Rotated coordinates R_i δ_i with R_i = exp(τ_i ψ) R̂_k (module docstring).
-    Rr = np.ascontiguousarray(R[k].T) @ R[k + 1]
-    axis = np.zeros(3)
-    th = log_rotation(Rr, axis)
-    wax = R[k] @ axis
-    psi = th * wax
-    Mk = R[k + 1] @ np.ascontiguousarray(R[k].T)
-    Jinv = np.empty((3, 3))
-    _left_jacobian_into(psi, True, Jinv)
-    Jl = np.empty((3, 3))
-    E = np.empty((3, 3))
-    Bm = np.empty((3, 3))
-    BM = np.empty((3, 3))
-    v = np.empty(3)
-    xi = np.empty(3)
-    w = np.empty(3)
-    phiw = np.empty(3)
     dDs[: ell + 1] = 0.0
-    for i in range(1, ell):
-        ti = tau[a + i]
-        phi = ti * th
-        slerp_apply(R[k], axis, phi, delta[a + i], v)
-        for r in range(3):
-            phiw[r] = phi * wax[r]
-        _left_jacobian_into(phiw, False, Jl)
-        rodrigues_into(wax[0], wax[1], wax[2], math.cos(phi), math.sin(phi), E)
-        matmul_into(Jl, Jinv, Bm)
-        Bm *= ti
-        matmul_into(Bm, Mk, BM)
-        Am = E
-        Am -= BM
-        for c in range(3):
-            for which in range(2):
-                for r in range(3):
-                    xi[r] = Am[r, c] if which == 0 else Bm[r, c]
-                _cross_into(xi, v, w)
-                p = 6 + 3 * which + c
-                for r in range(3):
-                    dDs[i, 3 * p + r] = f * w[r]
-        if scale:
-            for r in range(3):
-                dDs[i, 3 * 20 + r] = v[r]
+    _coordinate_response(delta, tau, S, R, shat, k, scale, JOIN_C1, dDs)
     if uniform:
         _segment_closed_form(dX, dDs, 0, ell)
         return 0
@@ -451,12 +480,9 @@ def _segment_response(
 
 
 @njit(cache=True)
-def _jacobian_kernel(P, S, delta, tau, Pc, Y, w, Tc, ec, ring, scale, uniform, lo, di, up, gX):
-    """The Jacobian as COO triplets ``(rows, cols, vals)`` — or, if ``gX`` (3n,) is not
-    empty, only ``Jᵀ gX`` (3m,) (the triplets then empty). Returns ``(rows, cols, vals,
-    JᵀgX, rc)``."""
+def _adaption_jacobians(P, S, Pc, Y, w, Tc, ec, ring):
+    """``T̂, ŝ, R̂`` at ``P̂ = Y`` and the block lists of ``dT̂`` and ``ξ`` w.r.t. ``Y``."""
     m = S.shape[0]
-    vjp = gX.shape[0] > 0
     # with every support point fixed, P̂ = Y: the adaption's T̂ and ŝ are those of Y
     That = np.empty((m, 3))
     tangents(Y, That)
@@ -469,6 +495,98 @@ def _jacobian_kernel(P, S, delta, tau, Pc, Y, w, Tc, ec, ring, scale, uniform, l
     tblk = np.zeros((m, 3, 3, 3))
     _tangent_jacobians(Y, That, tidx, tblk)
     _rotation_jacobians(P, S, Pc, Y, w, Tc, ring, That, R, gidx, gblk, tidx, tblk)
+    return That, shat, R, gidx, gblk, tidx, tblk
+
+
+@njit(cache=True)
+def _c2_kernel(P, S, delta, tau, Pc, Y, w, Tc, ec, ring, scale, lo, di, up, on_support, gX):
+    """The c2 join's Jacobian as a dense ``(n, 9m)`` array ``out`` with
+    ``J[3i + c, col] = out[i, 3 col + c]`` — or, if ``gX`` (n, 3) is not empty, only
+    ``Jᵀ gX`` (3m,) by one adjoint solve. Returns ``(out, JᵀgX, rc)``.
+
+    The c2 solve is linear in the support positions and in the rotated coordinates
+    ``D̃``: ``dX = G(dD̃, dY)``. The Jacobian pushes the ``9m`` columns of ``∂D̃/∂Y`` (and the
+    unit support moves) through one multi-column banded solve, O(n m); the VJP applies
+    ``Gᵀ`` to ``gX`` (:func:`~wamopt.deformation.banded.banded_normal_solve`), O(n).
+    """
+    n = P.shape[0]
+    m = S.shape[0]
+    vjp = gX.shape[0] > 0
+    That, shat, R, gidx, gblk, tidx, tblk = _adaption_jacobians(P, S, Pc, Y, w, Tc, ec, ring)
+    NP = 21 if scale else 12
+    U = np.empty(_U, dtype=np.int64)
+    D = np.zeros((NP, _U, 3))
+    longest = 1
+    for k in range(m - 1):
+        longest = max(longest, S[k + 1] - S[k] + 1)
+    dDs = np.zeros((longest, 3 * NP))
+    gY = np.zeros(3 * m)
+    lam = np.zeros((n, 3))
+    rc = 0
+    if vjp:
+        # x_f = M⁻¹ A_fᵀ (D̃ − A_s Y): ∂/∂D̃ = A_f M⁻¹ g_f = λ, ∂/∂Y_k = g_{S_k} − (A_sᵀ λ)_k
+        g = gX.copy()
+        for k in range(m):
+            g[S[k]] = 0.0
+        z = np.empty((n, 3))
+        rc = banded_normal_solve(lo, di, up, on_support, g, z)
+        for i in range(n):
+            for c in range(3):
+                acc = di[i] * z[i, c]
+                if i > 0:
+                    acc += lo[i] * z[i - 1, c]
+                if i < n - 1:
+                    acc += up[i] * z[i + 1, c]
+                lam[i, c] = acc
+        for k in range(m):
+            j = S[k]
+            for c in range(3):
+                acc = di[j] * lam[j, c]
+                if j > 0:
+                    acc += up[j - 1] * lam[j - 1, c]
+                if j < n - 1:
+                    acc += lo[j + 1] * lam[j + 1, c]
+                gY[3 * k + c] = gX[j, c] - acc
+        rhs = np.zeros((0, 0))
+    else:
+        rhs = np.zeros((n, 9 * m))
+    for k in range(m - 1):
+        a = S[k]
+        nU = _segment_parameters(P, S, Y, R, That, ec, k, scale, gidx, gblk, tidx, tblk, U, D)
+        dDs[:] = 0.0
+        _coordinate_response(delta, tau, S, R, shat, k, scale, JOIN_C2, dDs)
+        i0, i1 = join_rows(S, k, JOIN_C2)
+        for i in range(i0, i1):
+            for u in range(nU):
+                for cc in range(3):
+                    for c in range(3):
+                        acc = 0.0
+                        for p in range(NP):
+                            acc += dDs[i, 3 * p + c] * D[p, u, cc]
+                        if vjp:
+                            gY[3 * U[u] + cc] += acc * lam[a + i, c]
+                        else:
+                            rhs[a + i, 3 * (3 * U[u] + cc) + c] += acc
+    if vjp:
+        return rhs, gY, rc
+    fixval = np.zeros((n, 9 * m))
+    for k in range(m):
+        for c in range(3):
+            fixval[S[k], 3 * (3 * k + c) + c] = 1.0
+    out = np.empty((n, 9 * m))
+    rc = banded_lstsq(lo, di, up, rhs, np.ones(n), on_support, fixval, np.zeros(0, dtype=np.int64),
+                      rhs[:0], 1.0, out)  # fmt: skip
+    return out, gY, rc
+
+
+@njit(cache=True)
+def _jacobian_kernel(P, S, delta, tau, Pc, Y, w, Tc, ec, ring, scale, uniform, lo, di, up, gX):
+    """The Jacobian as COO triplets ``(rows, cols, vals)`` — or, if ``gX`` (3n,) is not
+    empty, only ``Jᵀ gX`` (3m,) (the triplets then empty). Returns ``(rows, cols, vals,
+    JᵀgX, rc)``."""
+    m = S.shape[0]
+    vjp = gX.shape[0] > 0
+    That, shat, R, gidx, gblk, tidx, tblk = _adaption_jacobians(P, S, Pc, Y, w, Tc, ec, ring)
     NP = 21 if scale else 12
     U = np.empty(_U, dtype=np.int64)
     D = np.zeros((NP, _U, 3))
@@ -542,6 +660,18 @@ def _run(plan: MultiresPlan, Y: np.ndarray, gX: np.ndarray) -> tuple:
         raise InputError("Y", f"an array of shape ({m}, 3)", Y.shape)
     ring = plan.variant != 0
     w = plan.wa if plan.variant == 2 else plan.wc
+    if plan.join == JOIN_C2:
+        g = gX.reshape(-1, 3) if gX.size else np.zeros((0, 3))
+        out, gY, rc = _c2_kernel(
+            plan.P, plan.S, plan.delta, plan.tau, plan.Pc, Y, w, plan.Tc, plan.ec, ring,
+            plan.scale_recon, *plan.bands, plan.on_support, g,
+        )  # fmt: skip
+        if rc != 0:  # pragma: no cover - fixed support points make the solve regular
+            raise InputError("Y", "a non-singular reconstruction solve", rc)
+        n = plan.P.shape[0]
+        J = out.reshape(n, 3 * m, 3).transpose(0, 2, 1).reshape(3 * n, 3 * m) if out.size else out
+        coo = sp.coo_array(J) if out.size else sp.coo_array((0, 0))
+        return coo.row, coo.col, coo.data, gY
     rows, cols, vals, gY, rc = _jacobian_kernel(
         plan.P, plan.S, plan.delta, plan.tau, plan.Pc, Y, w, plan.Tc, plan.ec, ring,
         plan.scale_recon, plan.uniform, *plan.bands, gX,

@@ -26,6 +26,21 @@ Where a 1-ring cannot fix a rotation (3-D end points, collinear neighbours) the 
 the nearest well-determined neighbour's, corrected by the minimal rotation that takes the
 rotated tangent onto ``t̂_k`` (REFERENCE.md §2b).
 
+Joins (``join=``, how the reconstruction meets at the support points):
+
+* ``"c1"`` — the paper's §3.5: independent segment solves, each with its two ends and the
+  C¹ handles of Eq. (18) fixed. The first differences match across a support point, but
+  each segment's least-squares residual is its own linear function, so the second
+  differences (curvature, and acceleration along a uniformly timed path) jump there.
+* ``"c2"`` — one LTE solve (Eq. (5)) of the whole path with every row of ``L``, the
+  support samples' own rows included, and the support points as hard constraints (no
+  handles). The rotated coordinates are continuous across support points (the SLERP ends
+  at ``R̂_k`` from both sides; the stretch is interpolated, :func:`join_scale`). The
+  residual ``r = L X − D̃`` is then orthogonal to every free column, i.e. its second
+  difference vanishes on free samples: ``r`` is one continuous piecewise-linear function
+  with kinks only at support points, and the second differences ``−2(D̃ + r)`` (uniform
+  weights) are continuous across them. O(n) by the banded QR.
+
 Scaling (``scaling=``, the paper's Fig. 3): ``"none"``; ``"reconstruction"`` (Scaling1: the
 segment's Laplacian coordinates are scaled by ``ŝ_k`` and the tangential part of the C¹
 handles by the mean stretch of the two edges at the support point, Eq. (18));
@@ -56,7 +71,7 @@ from wamopt.deformation.rotations import (
 from wamopt.errors import InputError, SolverError
 from wamopt.registry import Registry
 
-__all__ = ["ADAPTIONS", "SCALINGS", "MultiresPlan"]
+__all__ = ["ADAPTIONS", "JOINS", "SCALINGS", "MultiresPlan"]
 
 #: Adaption variants by name → kernel code.
 ADAPTIONS: Registry[int] = Registry("adaption")
@@ -69,6 +84,11 @@ SCALINGS: Registry[tuple[bool, bool]] = Registry("scaling")
 SCALINGS.register("none")((False, False))
 SCALINGS.register("reconstruction")((True, False))
 SCALINGS.register("both")((True, True))
+
+#: Reconstruction joins by name → kernel code (module docstring).
+JOINS: Registry[int] = Registry("join")
+JOIN_C1 = JOINS.register("c1")(0)
+JOIN_C2 = JOINS.register("c2")(1)
 
 _NO_IDX = np.zeros(0, dtype=np.int64)
 
@@ -382,23 +402,86 @@ def _segment_banded(lo, di, up, Ds, X, a, b, out):
     )
 
 
+@njit(cache=True, inline="always")
+def join_scale(shat, k, t):
+    """Stretch factor of the c2 join at fraction ``t`` of segment ``k``: linear between the
+    mean stretches at its two support points, so the scaled coordinates stay continuous."""
+    return (1.0 - t) * _mean_stretch(shat, k) + t * _mean_stretch(shat, k + 1)
+
+
+@njit(cache=True, inline="always")
+def join_rows(S, k, join):
+    """Local rows ``lo … hi − 1`` of segment ``k`` (of ``a … b``) whose rotated Laplacian
+    coordinates the join uses: c1 the interior ``1 … ℓ − 1``; c2 also the support sample
+    ``a`` (and ``b`` for the last segment), whose own Laplacian row joins the segments."""
+    ell = S[k + 1] - S[k]
+    if join == JOIN_C1:
+        return 1, ell
+    return 0, ell + 1 if k == S.shape[0] - 2 else ell
+
+
 @njit(cache=True)
-def reconstruct(P, S, delta, tau, Phat, Rhat, shat, That, scale, uniform, lo, di, up, X):
+def rotated_coordinates(delta, tau, S, Rhat, shat, scale, join, Ds):
+    """Rotated (and stretched) Laplacian coordinates of §3.5 into ``Ds`` (n, d).
+
+    Rotations are SLERPed along each segment, ``R_i δ_i = R̂_k exp(τ_i θ [a]×) δ_i`` (the
+    exponential applied by Rodrigues), so they are continuous across support points. The
+    stretch is ``ŝ_k`` per segment for c1 (only interior rows of segments with ℓ ≥ 4 are
+    written) and :func:`join_scale` for c2 (every row is written).
+    """
+    d = Ds.shape[1]
+    m = S.shape[0]
+    axis = np.zeros(3)
+    Rr = np.empty((d, d))
+    v = np.empty(d)
+    for k in range(m - 1):
+        a = S[k]
+        i0, i1 = join_rows(S, k, join)
+        if join == JOIN_C1 and S[k + 1] - a < 4:
+            continue
+        tmatmul_into(Rhat[k], Rhat[k + 1], Rr)
+        th = log_rotation(Rr, axis)
+        for i in range(a + i0, a + i1):
+            t = tau[i] if i < S[k + 1] else 1.0
+            slerp_apply(Rhat[k], axis, t * th, delta[i], v)
+            if not scale:
+                f = 1.0
+            elif join == JOIN_C1:
+                f = shat[k]
+            else:
+                f = join_scale(shat, k, t)
+            for r in range(d):
+                Ds[i, r] = f * v[r]
+
+
+@njit(cache=True)
+def reconstruct(
+    P, S, delta, tau, Phat, Rhat, shat, That, scale, uniform, join, on_support, lo, di, up, X
+):
     """Trajectory reconstruction of §3.5, writing the full path into ``X`` (n, d).
 
     ``delta`` (n, d) are the fine Laplacian coordinates ``Δ = L P``; ``tau`` (n,) the
     arc-length fraction of every sample within its segment; ``lo, di, up`` the fine
-    Laplacian bands (used when ``uniform`` is false). Returns 0 or ``SINGULAR``.
+    Laplacian bands (used when ``uniform`` is false, and always by the c2 join);
+    ``on_support`` (n,) marks the support samples. Returns 0 or ``SINGULAR``.
+
+    c1 (the paper): per segment an LTE solve with the two ends and the C¹ handles of
+    Eq. (18) fixed. c2: one LTE solve (Eq. (5)) of the whole path with every row of ``L``,
+    the support samples' own rows included, and the support points as hard constraints.
     """
     n, d = P.shape
     m = S.shape[0]
-    Ds = np.empty((n, d))  # rows a+1..b−1 are written before the segment reads them
+    Ds = np.empty((n, d))  # only the rows the join reads are written
+    rotated_coordinates(delta, tau, S, Rhat, shat, scale, join, Ds)
+    if join == JOIN_C2:
+        fixval = np.empty((n, d))
+        for k in range(m):
+            for c in range(d):
+                fixval[S[k], c] = Phat[k, c]
+        return banded_lstsq(lo, di, up, Ds, np.ones(n), on_support, fixval, _NO_IDX, Ds[:0], 1.0, X)
     e = np.empty(d)
     cp = np.empty(d)
     cm = np.empty(d)
-    axis = np.zeros(3)
-    Rr = np.empty((d, d))
-    v = np.empty(d)
     for k in range(m - 1):
         a = S[k]
         b = S[k + 1]
@@ -425,16 +508,6 @@ def reconstruct(P, S, delta, tau, Phat, Rhat, shat, That, scale, uniform, lo, di
             X[b - 1, c] = cm[c]
         if ell == 3:
             continue
-        # Rotated (and stretched) Laplacian coordinates, rotations SLERPed along the segment:
-        # R_i δ_i = R̂_k exp(τ_i θ [a]×) δ_i, the exponential applied to δ_i by Rodrigues.
-        tmatmul_into(Rhat[k], Rhat[k + 1], Rr)
-        th = log_rotation(Rr, axis)
-        f = shat[k] if scale else 1.0
-        Rk = Rhat[k]
-        for i in range(a + 1, b):
-            slerp_apply(Rk, axis, tau[i] * th, delta[i], v)
-            for r in range(d):
-                Ds[i, r] = f * v[r]
         if uniform:
             _segment_closed_form(X, Ds, a, b)
         else:
@@ -509,7 +582,7 @@ class MultiresPlan:
         Validated constraint indices (sorted, unique).
     S : array of int64, shape (m,)
         Support indices (contain 0, n − 1 and ``idx``).
-    adaption, scaling, weights : str
+    adaption, scaling, weights, join : str
         Variant names (validated by the caller).
     iterations : int
         Adaption iterations.
@@ -531,6 +604,7 @@ class MultiresPlan:
         iterations: int,
         omega: float,
         bands: tuple[np.ndarray, np.ndarray, np.ndarray],
+        join: str = "c1",
     ) -> None:
         self.P = P
         self.S = S
@@ -544,6 +618,9 @@ class MultiresPlan:
                 '"none" or "reconstruction" with adaption="arap" (ARAP keeps edge lengths itself)',
                 scaling,
             )
+        self.join = JOINS.get(join)
+        self.on_support = np.zeros(n, dtype=np.bool_)
+        self.on_support[S] = True
         self.iterations = iterations
         self.warm_start = True
         self.omega = omega
@@ -626,10 +703,23 @@ class MultiresPlan:
         The reconstruction (§3.5) is linear in ``P̂`` once ``R̂, ŝ, T̂`` are fixed: every
         sample of segment ``k`` is ``X_i = α_i p̂_k + (1 − α_i) p̂_{k+1} + r_i(R̂, ŝ)``, the
         same scalar weights in every coordinate (the C¹ handles move with their support
-        point). Returns ``W``, ``scipy.sparse.csr_array, shape (n, m)``, with
+        point). With the c2 join every ``X_i`` is a combination of all ``p̂_k`` (one global
+        solve; the weights decay away from sample ``i``). Returns ``W``,
+        ``scipy.sparse.csr_array, shape (n, m)``, with
         ``X(P̂ + dP̂) − X(P̂) = W dP̂`` exactly for fixed rotations — what an optimiser moving
         the support points needs for its gradient (``∂c/∂P̂ = Wᵀ ∂c/∂X``).
         """
+        if self._weights is None and self.join == JOIN_C2:
+            # one global solve: every support point moves the whole path (the columns of
+            # the c2 solve's response to unit support positions, Laplacian coordinates 0)
+            n, m = self._out_shape[0], self.S.size
+            fixval = np.zeros((n, m))
+            fixval[self.S, np.arange(m)] = 1.0
+            W = np.empty((n, m))
+            zero = np.zeros((n, m))
+            banded_lstsq(*self.bands, zero, np.ones(n), self.on_support, fixval, _NO_IDX,
+                         zero[:0], 1.0, W)  # fmt: skip
+            self._weights = sp.csr_array(W)
         if self._weights is None:
             n = self._out_shape[0]
             alpha = _support_weight_values(self.S, n, self.uniform, *self.bands)
@@ -665,11 +755,13 @@ class MultiresPlan:
             np.ascontiguousarray(That, dtype=np.float64),
             self.scale_recon,
             self.uniform,
+            self.join,
+            self.on_support,
             *self.bands,
             X,
         )
-        if rc != 0:  # pragma: no cover - segments with fixed ends are never singular
-            raise SolverError("a reconstruction segment is singular")
+        if rc != 0:  # pragma: no cover - fixed segment ends make every solve regular
+            raise SolverError("a reconstruction solve is singular")
         return X
 
     def deform(self, pos: np.ndarray) -> np.ndarray:

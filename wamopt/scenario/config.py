@@ -200,6 +200,7 @@ class DeformationConfig(_Section):
     adaption: str = _opt("arap", "choice:tangent|arun|arap", "adaption variant (§3.4)")
     iterations: int = _opt(0, "int", "adaption iterations; 0 = the method's default", lo=0)
     scaling: str = _opt("none", "choice:none|reconstruction|both", "scaling variant (Fig. 3)")
+    join: str = _opt("c1", "choice:c1|c2", "segment join at support points (§3.5): c1 or c2")
 
 
 @dataclass(frozen=True)

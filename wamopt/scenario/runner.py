@@ -135,6 +135,7 @@ def prepare(cfg: ScenarioConfig) -> Setup:
         "downsample": d.downsample,
         "adaption": d.adaption,
         "scaling": d.scaling,
+        "join": d.join,
     }
     if d.iterations:
         deformation["iterations"] = d.iterations
