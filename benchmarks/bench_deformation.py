@@ -3,9 +3,9 @@
 Times ``lte``, ``multires`` (one shot, default options) and ``arap`` (10 iterations) on the
 helix spatial-comparison problem for n = 10² … 10⁶, interleaving the methods within every
 repeat so that machine noise hits all of them alike, and prints medians and the speed-up of
-multires over ARAP. Then ``Deformer.deform`` at n = 300 and a breakdown of where one-shot
-multires spends its time at n = 10⁴. Output is also written (atomically) to
-``results/bench_deformation.txt``.
+multires over ARAP. Then ``Deformer.deform`` at n = 300, a breakdown of where one-shot
+multires spends its time at n = 10⁴, and the two reconstruction joins (c1, c2). Output is
+also written (atomically) to ``results/bench_deformation.txt``.
 
 Run: ``python benchmarks/bench_deformation.py [--quick]``.
 """
@@ -24,7 +24,8 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from wamopt import Deformer, arap, lte, multires
+from wamopt import Deformer, arap, lte, multires, similarity
+from wamopt.deformation import downsample, multires_jacobian, multires_vjp
 from wamopt.deformation.deformer import _multires_plan
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -175,6 +176,36 @@ def main() -> int:
     med["reconstruction (all n samples)"] -= adapt_s  # deform = adapt + reconstruct
     lines += ["", f"where one-shot multires spends its time at n = 10^4 (m = {plan.S.size}):"]
     lines += [f"  {k:<45} {1e3 * v:8.3f} ms" for k, v in med.items()]
+    print("\n".join(lines[-4:]), flush=True)
+
+    # The reconstruction joins (§3.5): the paper's C¹ segments against the one-solve c2 join,
+    # a reused Deformer and the exact gradient at the optimiser's size (n = 200, m = 20).
+    lines += ["", "join (§3.5): Deformer.deform [ms], helix E2; gradient at n = 200, m = 20 [ms]:"]
+    for n in (1_000, 10_000):
+        P, idx, pos = problem(n)
+        ds = {j: Deformer(P, idx, join=j) for j in ("c1", "c2")}
+        med = interleaved(
+            {j: (lambda d=d, pos=pos: d.deform(pos)) for j, d in ds.items()},
+            budget_s=2.0,
+            max_repeats=501,
+        )
+        e2 = {j: similarity(P, d.deform(pos), "E2") for j, d in ds.items()}
+        lines.append(
+            f"  n = {n:>6}: "
+            + "  ".join(f"{j} {1e3 * med[j]:7.3f} ms (E2 {e2[j]:.3e})" for j in ds)
+        )
+    t = np.linspace(0.0, 2 * np.pi, 200)
+    P = np.c_[0.55 + 0 * t, 0.7 * t / (2 * np.pi) - 0.35, 0.45 + 0.1 * np.sin(t)]
+    S = downsample(P, 20, method="sma")
+    Y = P[S] + np.random.default_rng(0).normal(scale=0.01, size=(S.size, 3))
+    gX = np.random.default_rng(1).normal(size=P.shape)
+    fns = {}
+    for j in ("c1", "c2"):
+        plan = Deformer(P, S, n_support=S.size, join=j).plan
+        fns[f"{j} jacobian"] = lambda plan=plan: multires_jacobian(plan, Y)
+        fns[f"{j} vjp"] = lambda plan=plan: multires_vjp(plan, Y, gX)
+    med = interleaved(fns, budget_s=2.0, max_repeats=501)
+    lines.append("  " + "  ".join(f"{k} {1e3 * v:.3f}" for k, v in med.items()))
     print("\n".join(lines[-4:]), flush=True)
 
     # Memory: peak RSS growth of one call; linear in n means constant bytes per sample.

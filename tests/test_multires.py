@@ -163,8 +163,9 @@ def test_support_weights_are_the_exact_linear_map_for_fixed_rotations(
 
 
 def _c2_reference(plan, Phat, Rhat, shat, scale):
-    """The c2 reconstruction by a dense least-squares solve: every row of ``L`` (Eq. (3)),
-    its target the SLERPed (scipy) and stretched ``δ_i``, the support points eliminated."""
+    """The c2 reconstruction by a dense least-squares solve: the interior rows of ``L``
+    (Eq. (3)), their targets the SLERPed (scipy) and stretched ``δ_i``, the support points
+    eliminated."""
     from scipy.spatial.transform import Slerp
 
     from wamopt.deformation import laplacian
@@ -185,7 +186,8 @@ def _c2_reference(plan, Phat, Rhat, shat, scale):
     free = np.setdiff1d(np.arange(n), S)
     X = np.empty_like(P)
     X[S] = Phat
-    X[free] = np.linalg.lstsq(L[:, free], D - L[:, S] @ Phat, rcond=None)[0]
+    rows = slice(1, n - 1)
+    X[free] = np.linalg.lstsq(L[rows][:, free], (D - L[:, S] @ Phat)[rows], rcond=None)[0]
     return X
 
 
@@ -271,3 +273,22 @@ def test_c2_join_on_planar_paths(scaling):
     r = _jump_ratios(X, d.support_indices)  # c1 here: median 3.6, max 7.0
     assert r.max() < 1.5  # the sinusoid's own Δ³ varies by up to ±40 % over 6 samples
     assert 0.9 < np.median(r) < 1.1
+
+
+@pytest.mark.parametrize("shape", ["line", "helix"])
+def test_c2_join_spacing_follows_the_support_points(shape):
+    """Samples are at uniform times, so their spacing is the tool speed. Shrinking a path
+    uniformly through all its support points must shrink every edge alike: the c2 join has
+    no handle (and no end row) that keeps an original edge length."""
+    n = 120
+    s = np.linspace(0.0, 1.0, n)
+    P = np.c_[s, 0.5 * s, 0 * s] if shape == "line" else helix(n)
+    S = downsample(P, 12, method="every")
+    scalings = ["none", "reconstruction"] if shape == "line" else ["reconstruction"]
+    for scaling in scalings:
+        X = Deformer(P, S, n_support=S.size, join="c2", scaling=scaling).deform(0.6 * P[S])
+        np.testing.assert_allclose(X, 0.6 * P, atol=1e-12)
+    # the paper's C¹ handles keep the original edge at every support point (the measure fails)
+    X = Deformer(P, S, n_support=S.size, join="c1", scaling="none").deform(0.6 * P[S])
+    edges = np.linalg.norm(np.diff(X, axis=0), axis=1)
+    assert edges.max() / edges.min() > 1.5

@@ -158,12 +158,13 @@ def banded_lstsq(lo, di, up, rhs, row_w, fixed, fixval, cidx, cval, cw, out):
 
 
 @njit(cache=True)
-def banded_normal_solve(lo, di, up, fixed, g, out):
-    """``z = (A_fᵀ A_f)⁻¹ g`` for the banded rows ``A`` (all rows, weight 1; the columns of
-    ``fixed`` unknowns removed) — the adjoint of :func:`banded_lstsq`.
+def banded_normal_solve(lo, di, up, row_w, fixed, g, out):
+    """``z = (A_fᵀ A_f)⁻¹ g`` for the banded rows ``A`` (scaled by ``row_w``; the columns of
+    ``fixed`` unknowns removed) — the adjoint of :func:`banded_lstsq` without soft rows.
 
-    With ``x_f = (A_fᵀA_f)⁻¹ A_fᵀ (rhs − A_s x_s)``, a function with gradient ``g`` (n, d)
-    w.r.t. the free unknowns has gradient ``A z`` w.r.t. ``rhs``. Uses the same Givens
+    With ``x_f = (A_fᵀA_f)⁻¹ A_fᵀ (rhs_w − A_s x_s)`` (``rhs_w`` the rows' weighted right-hand
+    sides), a function with gradient ``g`` (n, d) w.r.t. the free unknowns has gradient
+    ``A z`` w.r.t. ``rhs_w``. Uses the same Givens
     factor ``R`` (``A_fᵀA_f = RᵀR``) and two banded triangular solves, O(n); ``out`` (n, d)
     is 0 at fixed unknowns. Returns 0 or :data:`SINGULAR`.
     """
@@ -175,17 +176,20 @@ def banded_normal_solve(lo, di, up, fixed, g, out):
     b = np.empty(0)
     scale = 0.0
     for i in range(n):
-        c_lo = lo[i] if i > 0 and not fixed[i - 1] else 0.0
-        c_di = di[i] if not fixed[i] else 0.0
-        c_up = up[i] if i < n - 1 and not fixed[i + 1] else 0.0
+        w = row_w[i]
+        if w == 0.0:
+            continue
+        c_lo = w * lo[i] if i > 0 and not fixed[i - 1] else 0.0
+        c_di = w * di[i] if not fixed[i] else 0.0
+        c_up = w * up[i] if i < n - 1 and not fixed[i + 1] else 0.0
         scale = max(scale, abs(c_lo), abs(c_di), abs(c_up))
         if i == 0:
             _push_row(R, none, has, 0, c_di, c_up, 0.0, b, n)
         else:
             _push_row(R, none, has, i - 1, c_lo, c_di, c_up, b, n)
     tol = 1e-13 * scale
-    w = np.zeros((n, d))
-    for j in range(n):  # Rᵀ w = g
+    y = np.zeros((n, d))
+    for j in range(n):  # Rᵀ y = g
         if fixed[j]:
             continue
         if not has[j] or abs(R[j, 0]) <= tol:
@@ -193,16 +197,16 @@ def banded_normal_solve(lo, di, up, fixed, g, out):
         for k in range(d):
             acc = g[j, k]
             if j >= 1:
-                acc -= R[j - 1, 1] * w[j - 1, k]
+                acc -= R[j - 1, 1] * y[j - 1, k]
             if j >= 2:
-                acc -= R[j - 2, 2] * w[j - 2, k]
-            w[j, k] = acc / R[j, 0]
-    for j in range(n - 1, -1, -1):  # R z = w
+                acc -= R[j - 2, 2] * y[j - 2, k]
+            y[j, k] = acc / R[j, 0]
+    for j in range(n - 1, -1, -1):  # R z = y
         for k in range(d):
             if fixed[j]:
                 out[j, k] = 0.0
                 continue
-            acc = w[j, k]
+            acc = y[j, k]
             if j + 1 < n:
                 acc -= R[j, 1] * out[j + 1, k]
             if j + 2 < n:

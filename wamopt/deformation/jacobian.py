@@ -499,7 +499,7 @@ def _adaption_jacobians(P, S, Pc, Y, w, Tc, ec, ring):
 
 
 @njit(cache=True)
-def _c2_kernel(P, S, delta, tau, Pc, Y, w, Tc, ec, ring, scale, lo, di, up, on_support, gX):
+def _c2_kernel(P, S, delta, tau, Pc, Y, w, Tc, ec, ring, scale, lo, di, up, row_w, on_support, gX):
     """The c2 join's Jacobian as a dense ``(n, 9m)`` array ``out`` with
     ``J[3i + c, col] = out[i, 3 col + c]`` — or, if ``gX`` (n, 3) is not empty, only
     ``Jᵀ gX`` (3m,) by one adjoint solve. Returns ``(out, JᵀgX, rc)``.
@@ -529,15 +529,15 @@ def _c2_kernel(P, S, delta, tau, Pc, Y, w, Tc, ec, ring, scale, lo, di, up, on_s
         for k in range(m):
             g[S[k]] = 0.0
         z = np.empty((n, 3))
-        rc = banded_normal_solve(lo, di, up, on_support, g, z)
-        for i in range(n):
+        rc = banded_normal_solve(lo, di, up, row_w, on_support, g, z)
+        for i in range(n):  # λ = W_r A z: the gradient w.r.t. the rows' unweighted targets
             for c in range(3):
                 acc = di[i] * z[i, c]
                 if i > 0:
                     acc += lo[i] * z[i - 1, c]
                 if i < n - 1:
                     acc += up[i] * z[i + 1, c]
-                lam[i, c] = acc
+                lam[i, c] = row_w[i] * row_w[i] * acc
         for k in range(m):
             j = S[k]
             for c in range(3):
@@ -574,7 +574,7 @@ def _c2_kernel(P, S, delta, tau, Pc, Y, w, Tc, ec, ring, scale, lo, di, up, on_s
         for c in range(3):
             fixval[S[k], 3 * (3 * k + c) + c] = 1.0
     out = np.empty((n, 9 * m))
-    rc = banded_lstsq(lo, di, up, rhs, np.ones(n), on_support, fixval, np.zeros(0, dtype=np.int64),
+    rc = banded_lstsq(lo, di, up, rhs, row_w, on_support, fixval, np.zeros(0, dtype=np.int64),
                       rhs[:0], 1.0, out)  # fmt: skip
     return out, gY, rc
 
@@ -664,14 +664,11 @@ def _run(plan: MultiresPlan, Y: np.ndarray, gX: np.ndarray) -> tuple:
         g = gX.reshape(-1, 3) if gX.size else np.zeros((0, 3))
         out, gY, rc = _c2_kernel(
             plan.P, plan.S, plan.delta, plan.tau, plan.Pc, Y, w, plan.Tc, plan.ec, ring,
-            plan.scale_recon, *plan.bands, plan.on_support, g,
+            plan.scale_recon, *plan.bands, plan.row_w, plan.on_support, g,
         )  # fmt: skip
         if rc != 0:  # pragma: no cover - fixed support points make the solve regular
             raise InputError("Y", "a non-singular reconstruction solve", rc)
-        n = plan.P.shape[0]
-        J = out.reshape(n, 3 * m, 3).transpose(0, 2, 1).reshape(3 * n, 3 * m) if out.size else out
-        coo = sp.coo_array(J) if out.size else sp.coo_array((0, 0))
-        return coo.row, coo.col, coo.data, gY
+        return out, gY
     rows, cols, vals, gY, rc = _jacobian_kernel(
         plan.P, plan.S, plan.delta, plan.tau, plan.Pc, Y, w, plan.Tc, plan.ec, ring,
         plan.scale_recon, plan.uniform, *plan.bands, gX,
@@ -699,6 +696,10 @@ def multires_jacobian(plan: MultiresPlan, Y: np.ndarray) -> sp.csr_array:
         ``c'`` of support point ``k``: ``dX.ravel() = J @ dY.ravel()`` to first order.
     """
     n, m = plan.P.shape[0], plan.S.size
+    if plan.join == JOIN_C2:  # dense: stored row by row, without a COO pass
+        J = _run(plan, Y, np.zeros(0))[0].reshape(n, 3 * m, 3).transpose(0, 2, 1).ravel()
+        indptr = np.arange(0, 9 * n * m + 1, 3 * m)
+        return sp.csr_array((J, np.tile(np.arange(3 * m), 3 * n), indptr), shape=(3 * n, 3 * m))
     rows, cols, vals, _ = _run(plan, Y, np.zeros(0))
     return sp.csr_array((vals, (rows, cols)), shape=(3 * n, 3 * m))
 
@@ -711,4 +712,4 @@ def multires_vjp(plan: MultiresPlan, Y: np.ndarray, gX: np.ndarray) -> np.ndarra
     gX = np.ascontiguousarray(gX, dtype=np.float64)
     if gX.shape != (n, 3):
         raise InputError("gX", f"an array of shape ({n}, 3)", gX.shape)
-    return _run(plan, Y, gX.ravel())[3].reshape(m, 3)
+    return _run(plan, Y, gX.ravel())[-1].reshape(m, 3)

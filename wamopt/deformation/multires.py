@@ -32,14 +32,19 @@ Joins (``join=``, how the reconstruction meets at the support points):
   C¹ handles of Eq. (18) fixed. The first differences match across a support point, but
   each segment's least-squares residual is its own linear function, so the second
   differences (curvature, and acceleration along a uniformly timed path) jump there.
-* ``"c2"`` — one LTE solve (Eq. (5)) of the whole path with every row of ``L``, the
-  support samples' own rows included, and the support points as hard constraints (no
+* ``"c2"`` — one LTE solve (Eq. (5)) of the whole path with every interior row of ``L``,
+  the support samples' own rows included, and the support points as hard constraints (no
   handles). The rotated coordinates are continuous across support points (the SLERP ends
   at ``R̂_k`` from both sides; the stretch is interpolated, :func:`join_scale`). The
   residual ``r = L X − D̃`` is then orthogonal to every free column, i.e. its second
   difference vanishes on free samples: ``r`` is one continuous piecewise-linear function
   with kinks only at support points, and the second differences ``−2(D̃ + r)`` (uniform
-  weights) are continuous across them. O(n) by the banded QR.
+  weights) are continuous across them. O(n) by the banded QR. The two end rows of ``L``
+  are left out: they are first differences (``p_0 − p_1``) and would pin the original end
+  speed of a path sampled at uniform times, however much its first and last segments
+  shrink (on ``wam4_ball`` that was a joint-acceleration peak at both ends with
+  ``scaling="none"``); without them ``r`` vanishes at the ends (a natural boundary) and
+  the end speed follows the segment, so "none" and "reconstruction" nearly agree.
 
 Scaling (``scaling=``, the paper's Fig. 3): ``"none"``; ``"reconstruction"`` (Scaling1: the
 segment's Laplacian coordinates are scaled by ``ŝ_k`` and the tangential part of the C¹
@@ -456,8 +461,9 @@ def rotated_coordinates(delta, tau, S, Rhat, shat, scale, join, Ds):
 
 @njit(cache=True)
 def reconstruct(
-    P, S, delta, tau, Phat, Rhat, shat, That, scale, uniform, join, on_support, lo, di, up, X
-):
+    P, S, delta, tau, Phat, Rhat, shat, That, scale, uniform, join, on_support, row_w, lo, di,
+    up, X,
+):  # fmt: skip
     """Trajectory reconstruction of §3.5, writing the full path into ``X`` (n, d).
 
     ``delta`` (n, d) are the fine Laplacian coordinates ``Δ = L P``; ``tau`` (n,) the
@@ -466,8 +472,9 @@ def reconstruct(
     ``on_support`` (n,) marks the support samples. Returns 0 or ``SINGULAR``.
 
     c1 (the paper): per segment an LTE solve with the two ends and the C¹ handles of
-    Eq. (18) fixed. c2: one LTE solve (Eq. (5)) of the whole path with every row of ``L``,
-    the support samples' own rows included, and the support points as hard constraints.
+    Eq. (18) fixed. c2: one LTE solve (Eq. (5)) of the whole path with the rows of ``L``
+    weighted by ``row_w`` (n,) (the interior ones, the support samples' own included) and
+    the support points as hard constraints.
     """
     n, d = P.shape
     m = S.shape[0]
@@ -478,7 +485,7 @@ def reconstruct(
         for k in range(m):
             for c in range(d):
                 fixval[S[k], c] = Phat[k, c]
-        return banded_lstsq(lo, di, up, Ds, np.ones(n), on_support, fixval, _NO_IDX, Ds[:0], 1.0, X)
+        return banded_lstsq(lo, di, up, Ds, row_w, on_support, fixval, _NO_IDX, Ds[:0], 1.0, X)
     e = np.empty(d)
     cp = np.empty(d)
     cm = np.empty(d)
@@ -621,6 +628,10 @@ class MultiresPlan:
         self.join = JOINS.get(join)
         self.on_support = np.zeros(n, dtype=np.bool_)
         self.on_support[S] = True
+        # c2 rows: all of L but the two end rows, which are first differences and would hold
+        # the original end speed however much the first and last segments stretch
+        self.row_w = np.ones(n)
+        self.row_w[0] = self.row_w[-1] = 0.0
         self.iterations = iterations
         self.warm_start = True
         self.omega = omega
@@ -717,7 +728,7 @@ class MultiresPlan:
             fixval[self.S, np.arange(m)] = 1.0
             W = np.empty((n, m))
             zero = np.zeros((n, m))
-            banded_lstsq(*self.bands, zero, np.ones(n), self.on_support, fixval, _NO_IDX,
+            banded_lstsq(*self.bands, zero, self.row_w, self.on_support, fixval, _NO_IDX,
                          zero[:0], 1.0, W)  # fmt: skip
             self._weights = sp.csr_array(W)
         if self._weights is None:
@@ -757,6 +768,7 @@ class MultiresPlan:
             self.uniform,
             self.join,
             self.on_support,
+            self.row_w,
             *self.bands,
             X,
         )
