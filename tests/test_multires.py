@@ -91,14 +91,26 @@ def test_deformer_equals_function_and_is_reusable(spatial_comparison, rng):
         )
 
 
-def test_closed_form_segments_match_banded_qr(spatial_comparison):
+@pytest.mark.parametrize("join", ["c1", "c2"])
+def test_closed_form_segments_match_banded_qr(spatial_comparison, join):
     """The uniform-weight closed form and the general banded QR solve the same problem."""
     P, idx, pos = spatial_comparison
-    d = Deformer(P, idx, n_support=12)
+    d = Deformer(P, idx, n_support=12, join=join)
     X_closed = d.deform(pos)
     d.plan.uniform = False
     X_qr = d.deform(pos)
     np.testing.assert_allclose(X_closed, X_qr, atol=1e-9)
+
+
+def test_c2_closed_form_on_long_and_unit_segments(rng):
+    """Support spacings from 1 to 9 000 samples: the moment equations and the banded QR agree."""
+    P = helix(10_000, turns=5.0)
+    S = np.array([0, 1, 2, 5, 9, 10, 30, 31, 100, 200, 201, 9_200, 9_997, 9_998, 9_999])
+    d = Deformer(P, S, n_support=S.size, join="c2", scaling="reconstruction")
+    Y = P[S] + rng.normal(scale=0.05, size=(S.size, 3))
+    X_closed = d.deform(Y)
+    d.plan.uniform = False
+    np.testing.assert_allclose(X_closed, d.deform(Y), atol=1e-8)
 
 
 @pytest.mark.parametrize("scaling", ["none", "reconstruction", "both"])

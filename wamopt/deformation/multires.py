@@ -379,6 +379,80 @@ def _segment_closed_form(X, Ds, a, b):
 
 
 @njit(cache=True)
+def _c2_closed_form(X, Ds, S):
+    """Uniform-weight c2 solve in closed form (exactly the banded solve of the c2 join).
+
+    With uniform weights row ``i`` of ``L`` is ``−h_i/2`` (``h_i`` the second difference),
+    so ``h_i = −2(D̃_i + r_i)`` with the residual ``r`` piecewise linear between its values
+    ``ρ_k`` at the support points and ``ρ = 0`` at both ends (module docstring). Each
+    segment's fixed ends give its first difference ``g`` in terms of ``ρ_k, ρ_{k+1}``; equal
+    first differences at every interior support point (``g_out = g_in + h``) are a
+    tridiagonal system in ``ρ`` — the moment equations of a cubic spline — solved by
+    elimination, then cumulative sums give ``X`` (n, d) between the support samples set in
+    ``X``. O(n), no factorisation of the n × n system.
+    """
+    d = X.shape[1]
+    m = S.shape[0]
+    # coefficients of the moment equations at support points q = 1 … m − 2
+    lo = np.zeros(m)
+    di = np.ones(m)
+    up = np.zeros(m)
+    rhs = np.zeros((m, d))
+    gfree = np.zeros((m - 1, d))  # (Δx_k − c_k)/ℓ_k: segment k's first difference at ρ = 0
+    sumh = np.zeros((m - 1, d))  # e_k = Σ −2D̃_i over its interior rows
+    # ∂g/∂ρ_k, ∂g/∂ρ_{k+1} of segment k: 2 Σ j²/ℓ², 2 Σ j(ℓ − j)/ℓ², j = 1 … ℓ − 1
+    cA = np.zeros(m - 1)
+    cB = np.zeros(m - 1)
+    for k in range(m - 1):
+        a = S[k]
+        b = S[k + 1]
+        ell = b - a
+        A2 = (ell - 1) * ell * (2 * ell - 1) / 6.0
+        cA[k] = 2.0 * A2 / (ell * ell)
+        cB[k] = 2.0 * (0.5 * ell * ell * (ell - 1) - A2) / (ell * ell)
+        for c in range(d):
+            ck = 0.0
+            ek = 0.0
+            for i in range(a + 1, b):
+                ck -= 2.0 * (b - i) * Ds[i, c]
+                ek -= 2.0 * Ds[i, c]
+            gfree[k, c] = (X[b, c] - X[a, c] - ck) / ell
+            sumh[k, c] = ek
+    for q in range(1, m - 1):
+        k = q - 1
+        lk = S[q] - S[k]
+        lo[q] = -cA[k] + (lk - 1)
+        di[q] = cA[q] - cB[k] + (lk - 1) + 2.0
+        up[q] = cB[q]
+        for c in range(d):
+            rhs[q, c] = -(gfree[q, c] - gfree[k, c] - sumh[k, c] + 2.0 * Ds[S[q], c])
+    lo[m - 1] = 0.0
+    up[0] = 0.0
+    rho = np.zeros((m, d))
+    for q in range(2, m - 1):  # forward elimination (ρ_0 = ρ_{m−1} = 0 stay out)
+        w = lo[q] / di[q - 1]
+        di[q] -= w * up[q - 1]
+        for c in range(d):
+            rhs[q, c] -= w * rhs[q - 1, c]
+    for q in range(m - 2, 0, -1):
+        for c in range(d):
+            nxt = rho[q + 1, c] if q + 1 < m - 1 else 0.0
+            rho[q, c] = (rhs[q, c] - up[q] * nxt) / di[q]
+    for k in range(m - 1):
+        a = S[k]
+        b = S[k + 1]
+        ell = b - a
+        for c in range(d):
+            g = gfree[k, c] + cA[k] * rho[k, c] + cB[k] * rho[k + 1, c]
+            x = X[a, c]
+            for i in range(a + 1, b):
+                x += g
+                X[i, c] = x
+                r = (rho[k, c] * (b - i) + rho[k + 1, c] * (i - a)) / ell
+                g += -2.0 * (Ds[i, c] + r)
+
+
+@njit(cache=True)
 def _segment_banded(lo, di, up, Ds, X, a, b, out):
     """General-weight segment solve: rows ``a+1 … b−1`` of ``L``, samples ``a, a+1, b−1, b``
     fixed at their values in ``X``; writes the segment ``a … b`` into ``out`` (b − a + 1, d).
@@ -468,7 +542,7 @@ def reconstruct(
 
     ``delta`` (n, d) are the fine Laplacian coordinates ``Δ = L P``; ``tau`` (n,) the
     arc-length fraction of every sample within its segment; ``lo, di, up`` the fine
-    Laplacian bands (used when ``uniform`` is false, and always by the c2 join);
+    Laplacian bands (used when ``uniform`` is false);
     ``on_support`` (n,) marks the support samples. Returns 0 or ``SINGULAR``.
 
     c1 (the paper): per segment an LTE solve with the two ends and the C¹ handles of
@@ -485,6 +559,10 @@ def reconstruct(
         for k in range(m):
             for c in range(d):
                 fixval[S[k], c] = Phat[k, c]
+        if uniform:
+            X[:] = fixval
+            _c2_closed_form(X, Ds, S)
+            return 0
         return banded_lstsq(lo, di, up, Ds, row_w, on_support, fixval, _NO_IDX, Ds[:0], 1.0, X)
     e = np.empty(d)
     cp = np.empty(d)
