@@ -39,7 +39,10 @@ Joins (``join=``, how the reconstruction meets at the support points):
   residual ``r = L X − D̃`` is then orthogonal to every free column, i.e. its second
   difference vanishes on free samples: ``r`` is one continuous piecewise-linear function
   with kinks only at support points, and the second differences ``−2(D̃ + r)`` (uniform
-  weights) are continuous across them. O(n) by the banded QR. The two end rows of ``L``
+  weights) are continuous across them. O(n): the banded QR, or for uniform weights the
+  closed form of :func:`_c2_closed_form` (a cubic spline's moment equations). The
+  displacement a support point causes is a discrete cubic spline's cardinal function:
+  it decays by about 0.27 per segment with alternating sign. The two end rows of ``L``
   are left out: they are first differences (``p_0 − p_1``) and would pin the original end
   speed of a path sampled at uniform times, however much its first and last segments
   shrink (on ``wam4_ball`` that was a joint-acceleration peak at both ends with
@@ -48,7 +51,8 @@ Joins (``join=``, how the reconstruction meets at the support points):
 
 Scaling (``scaling=``, the paper's Fig. 3): ``"none"``; ``"reconstruction"`` (Scaling1: the
 segment's Laplacian coordinates are scaled by ``ŝ_k`` and the tangential part of the C¹
-handles by the mean stretch of the two edges at the support point, Eq. (18));
+handles by the mean stretch of the two edges at the support point, Eq. (18); with the c2
+join the coordinates are scaled by :func:`join_scale`, continuous across support points);
 ``"both"`` (Scaling2: the support points' Laplacian coordinates are also scaled during the
 adaption — only meaningful for the two Laplacian-coordinate adaptions).
 """
@@ -542,8 +546,8 @@ def reconstruct(
 
     ``delta`` (n, d) are the fine Laplacian coordinates ``Δ = L P``; ``tau`` (n,) the
     arc-length fraction of every sample within its segment; ``lo, di, up`` the fine
-    Laplacian bands (used when ``uniform`` is false);
-    ``on_support`` (n,) marks the support samples. Returns 0 or ``SINGULAR``.
+    Laplacian bands (used when ``uniform`` is false); ``on_support`` (n,) marks the support
+    samples. Returns 0 or ``SINGULAR``.
 
     c1 (the paper): per segment an LTE solve with the two ends and the C¹ handles of
     Eq. (18) fixed. c2: one LTE solve (Eq. (5)) of the whole path with the rows of ``L``
