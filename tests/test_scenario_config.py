@@ -60,6 +60,7 @@ def test_unknown_keys_name_the_key_and_the_closest_valid_one(data, key, hint):
         ({"obstacles": [{"radius": 0.1}]}, "obstacles[0].center"),
         ({"deformation": {"n_support": 2}}, "deformation.n_support"),
         ({"deformation": {"n_support": 500}}, "deformation.n_support"),
+        ({"deformation": {"join": "c3"}}, "deformation.join"),
         ({"optimizer": {"shrink": 1.5}}, "optimizer.shrink"),
         ({"optimizer": {"max_iterations": True}}, "optimizer.max_iterations"),
         ({"ik": {"tol": "small"}}, "ik.tol"),
@@ -71,6 +72,16 @@ def test_values_are_range_checked(data, key):
     with pytest.raises(InputError) as e:
         parse_scenario(data, name="x")
     assert e.value.argument == key
+
+
+def test_deformation_join_reaches_the_plan():
+    from wamopt.deformation.multires import JOINS
+    from wamopt.scenario.runner import prepare
+
+    assert parse_scenario({}, name="x").deformation.join == "c1"
+    for join in ("c1", "c2"):
+        cfg = parse_scenario({"deformation": {"join": join}}, name="x")
+        assert prepare(cfg).problem.plan.join == JOINS.get(join)
 
 
 def test_toml_syntax_error_reports_line(tmp_path):
