@@ -49,6 +49,7 @@ from wamopt.deformation.multires import (
     TANGENT_ONLY,
     MultiresPlan,
     _align_unit_edges,
+    _c2_closed_form,
     _fix_degenerate,
     _mean_stretch,
     _segment_banded,
@@ -499,14 +500,17 @@ def _adaption_jacobians(P, S, Pc, Y, w, Tc, ec, ring):
 
 
 @njit(cache=True)
-def _c2_kernel(P, S, delta, tau, Pc, Y, w, Tc, ec, ring, scale, lo, di, up, row_w, on_support, gX):
+def _c2_kernel(
+    P, S, delta, tau, Pc, Y, w, Tc, ec, ring, scale, uniform, lo, di, up, row_w, on_support, gX
+):
     """The c2 join's Jacobian as a dense ``(n, 9m)`` array ``out`` with
     ``J[3i + c, col] = out[i, 3 col + c]`` — or, if ``gX`` (n, 3) is not empty, only
     ``Jᵀ gX`` (3m,) by one adjoint solve. Returns ``(out, JᵀgX, rc)``.
 
     The c2 solve is linear in the support positions and in the rotated coordinates
     ``D̃``: ``dX = G(dD̃, dY)``. The Jacobian pushes the ``9m`` columns of ``∂D̃/∂Y`` (and the
-    unit support moves) through one multi-column banded solve, O(n m); the VJP applies
+    unit support moves) through one multi-column solve (banded QR, or the closed form for
+    uniform weights), O(n m); the VJP applies
     ``Gᵀ`` to ``gX`` (:func:`~wamopt.deformation.banded.banded_normal_solve`), O(n).
     """
     n = P.shape[0]
@@ -574,6 +578,10 @@ def _c2_kernel(P, S, delta, tau, Pc, Y, w, Tc, ec, ring, scale, lo, di, up, row_
         for c in range(3):
             fixval[S[k], 3 * (3 * k + c) + c] = 1.0
     out = np.empty((n, 9 * m))
+    if uniform:
+        out[:] = fixval
+        _c2_closed_form(out, rhs, S)
+        return out, gY, 0
     rc = banded_lstsq(lo, di, up, rhs, row_w, on_support, fixval, np.zeros(0, dtype=np.int64),
                       rhs[:0], 1.0, out)  # fmt: skip
     return out, gY, rc
@@ -664,7 +672,7 @@ def _run(plan: MultiresPlan, Y: np.ndarray, gX: np.ndarray) -> tuple:
         g = gX.reshape(-1, 3) if gX.size else np.zeros((0, 3))
         out, gY, rc = _c2_kernel(
             plan.P, plan.S, plan.delta, plan.tau, plan.Pc, Y, w, plan.Tc, plan.ec, ring,
-            plan.scale_recon, *plan.bands, plan.row_w, plan.on_support, g,
+            plan.scale_recon, plan.uniform, *plan.bands, plan.row_w, plan.on_support, g,
         )  # fmt: skip
         if rc != 0:  # pragma: no cover - fixed support points make the solve regular
             raise InputError("Y", "a non-singular reconstruction solve", rc)
