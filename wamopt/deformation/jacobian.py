@@ -26,8 +26,8 @@ minimal rotation taking unit ``u`` to unit ``v``.
 Each segment's response to its 12 (21 with scaling) local parameters is one linear segment
 solve with that many right-hand sides, so the whole Jacobian costs O(n). The c2 join is one
 global solve, linear in ``Y`` and in the rotated coordinates: its Jacobian (dense, every
-support point moves every sample) is one banded solve with ``9m`` right-hand sides,
-O(n m); its VJP one adjoint solve, O(n). Branch changes
+support point moves every sample) is one solve with ``9m`` right-hand sides, O(n m); its
+VJP one adjoint solve, O(n). Branch changes
 (a ring becoming rank-deficient, a tangent reversal) are not differentiable; the
 derivative is that of the branch taken at ``Y``.
 """
@@ -378,12 +378,7 @@ def _coordinate_response(delta, tau, S, R, shat, k, scale, join, dDs):
     i0, i1 = join_rows(S, k, join)
     for i in range(i0, i1):
         ti = tau[a + i] if a + i < S[k + 1] else 1.0
-        if not scale:
-            f = 1.0
-        elif join == JOIN_C1:
-            f = shat[k]
-        else:
-            f = join_scale(shat, k, ti)
+        f = join_scale(shat, k, ti, scale, join)
         phi = ti * th
         slerp_apply(R[k], axis, phi, delta[a + i], v)
         for r in range(3):

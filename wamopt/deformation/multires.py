@@ -486,9 +486,14 @@ def _segment_banded(lo, di, up, Ds, X, a, b, out):
 
 
 @njit(cache=True, inline="always")
-def join_scale(shat, k, t):
-    """Stretch factor of the c2 join at fraction ``t`` of segment ``k``: linear between the
-    mean stretches at its two support points, so the scaled coordinates stay continuous."""
+def join_scale(shat, k, t, scale, join):
+    """Stretch factor of the rotated coordinates at fraction ``t`` of segment ``k``: 1
+    without scaling; ``ŝ_k`` for c1 (Scaling1); for c2 linear between the mean stretches at
+    the segment's two support points, so the scaled coordinates stay continuous."""
+    if not scale:
+        return 1.0
+    if join == JOIN_C1:
+        return shat[k]
     return (1.0 - t) * _mean_stretch(shat, k) + t * _mean_stretch(shat, k + 1)
 
 
@@ -527,12 +532,7 @@ def rotated_coordinates(delta, tau, S, Rhat, shat, scale, join, Ds):
         for i in range(a + i0, a + i1):
             t = tau[i] if i < S[k + 1] else 1.0
             slerp_apply(Rhat[k], axis, t * th, delta[i], v)
-            if not scale:
-                f = 1.0
-            elif join == JOIN_C1:
-                f = shat[k]
-            else:
-                f = join_scale(shat, k, t)
+            f = join_scale(shat, k, t, scale, join)
             for r in range(d):
                 Ds[i, r] = f * v[r]
 
