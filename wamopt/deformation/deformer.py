@@ -107,9 +107,12 @@ class MultiresOptions:
     weights : {"uniform", "scale"}
         Umbrella weights of the fine Laplacian used in the reconstruction.
     join : {"c1", "c2"}
-        How the reconstruction (§3.5) joins the segments at the support points: "c1" the
-        paper's per-segment solves with the C¹ handles of Eq. (18); "c2" one LTE solve of
-        the whole path with the support points hard, curvature-continuous across them.
+        How the reconstruction (§3.5) joins the segments at the support points: "c1" (the
+        default) the paper's per-segment solves with the C¹ handles of Eq. (18); "c2" one
+        LTE solve of the whole path with the support points hard, curvature-continuous
+        across them and with no handle that keeps an original edge length (sample spacing
+        is tool speed). Same cost as c1; helix E2 0.8× c1's at n = 500, 1.2–1.3× at
+        n ≥ 10⁴.
     """
 
     n_support: int | None = None
