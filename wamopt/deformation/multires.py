@@ -26,9 +26,33 @@ Where a 1-ring cannot fix a rotation (3-D end points, collinear neighbours) the 
 the nearest well-determined neighbour's, corrected by the minimal rotation that takes the
 rotated tangent onto ``t̂_k`` (REFERENCE.md §2b).
 
+Joins (``join=``, how the reconstruction meets at the support points):
+
+* ``"c1"`` — the paper's §3.5: independent segment solves, each with its two ends and the
+  C¹ handles of Eq. (18) fixed. The first differences match across a support point, but
+  each segment's least-squares residual is its own linear function, so the second
+  differences (curvature, and acceleration along a uniformly timed path) jump there.
+* ``"c2"`` — one LTE solve (Eq. (5)) of the whole path with every interior row of ``L``,
+  the support samples' own rows included, and the support points as hard constraints (no
+  handles). The rotated coordinates are continuous across support points (the SLERP ends
+  at ``R̂_k`` from both sides; the stretch is interpolated, :func:`join_scale`). The
+  residual ``r = L X − D̃`` is then orthogonal to every free column, i.e. its second
+  difference vanishes on free samples: ``r`` is one continuous piecewise-linear function
+  with kinks only at support points, and the second differences ``−2(D̃ + r)`` (uniform
+  weights) are continuous across them. O(n): the banded QR, or for uniform weights the
+  closed form of :func:`_c2_closed_form` (a cubic spline's moment equations). The
+  displacement a support point causes is a discrete cubic spline's cardinal function:
+  it decays by about 0.27 per segment with alternating sign. The two end rows of ``L``
+  are left out: they are first differences (``p_0 − p_1``) and would pin the original end
+  speed of a path sampled at uniform times, however much its first and last segments
+  shrink (on ``wam4_ball`` that was a joint-acceleration peak at both ends with
+  ``scaling="none"``); without them ``r`` vanishes at the ends (a natural boundary) and
+  the end speed follows the segment, so "none" and "reconstruction" nearly agree.
+
 Scaling (``scaling=``, the paper's Fig. 3): ``"none"``; ``"reconstruction"`` (Scaling1: the
 segment's Laplacian coordinates are scaled by ``ŝ_k`` and the tangential part of the C¹
-handles by the mean stretch of the two edges at the support point, Eq. (18));
+handles by the mean stretch of the two edges at the support point, Eq. (18); with the c2
+join the coordinates are scaled by :func:`join_scale`, continuous across support points);
 ``"both"`` (Scaling2: the support points' Laplacian coordinates are also scaled during the
 adaption — only meaningful for the two Laplacian-coordinate adaptions).
 """
@@ -56,7 +80,7 @@ from wamopt.deformation.rotations import (
 from wamopt.errors import InputError, SolverError
 from wamopt.registry import Registry
 
-__all__ = ["ADAPTIONS", "SCALINGS", "MultiresPlan"]
+__all__ = ["ADAPTIONS", "JOINS", "SCALINGS", "MultiresPlan"]
 
 #: Adaption variants by name → kernel code.
 ADAPTIONS: Registry[int] = Registry("adaption")
@@ -69,6 +93,11 @@ SCALINGS: Registry[tuple[bool, bool]] = Registry("scaling")
 SCALINGS.register("none")((False, False))
 SCALINGS.register("reconstruction")((True, False))
 SCALINGS.register("both")((True, True))
+
+#: Reconstruction joins by name → kernel code (module docstring).
+JOINS: Registry[int] = Registry("join")
+JOIN_C1 = JOINS.register("c1")(0)
+JOIN_C2 = JOINS.register("c2")(1)
 
 _NO_IDX = np.zeros(0, dtype=np.int64)
 
@@ -354,6 +383,80 @@ def _segment_closed_form(X, Ds, a, b):
 
 
 @njit(cache=True)
+def _c2_closed_form(X, Ds, S):
+    """Uniform-weight c2 solve in closed form (exactly the banded solve of the c2 join).
+
+    With uniform weights row ``i`` of ``L`` is ``−h_i/2`` (``h_i`` the second difference),
+    so ``h_i = −2(D̃_i + r_i)`` with the residual ``r`` piecewise linear between its values
+    ``ρ_k`` at the support points and ``ρ = 0`` at both ends (module docstring). Each
+    segment's fixed ends give its first difference ``g`` in terms of ``ρ_k, ρ_{k+1}``; equal
+    first differences at every interior support point (``g_out = g_in + h``) are a
+    tridiagonal system in ``ρ`` — the moment equations of a cubic spline — solved by
+    elimination, then cumulative sums give ``X`` (n, d) between the support samples set in
+    ``X``. O(n), no factorisation of the n × n system.
+    """
+    d = X.shape[1]
+    m = S.shape[0]
+    # coefficients of the moment equations at support points q = 1 … m − 2
+    lo = np.zeros(m)
+    di = np.ones(m)
+    up = np.zeros(m)
+    rhs = np.zeros((m, d))
+    gfree = np.zeros((m - 1, d))  # (Δx_k − c_k)/ℓ_k: segment k's first difference at ρ = 0
+    sumh = np.zeros((m - 1, d))  # e_k = Σ −2D̃_i over its interior rows
+    # ∂g/∂ρ_k, ∂g/∂ρ_{k+1} of segment k: 2 Σ j²/ℓ², 2 Σ j(ℓ − j)/ℓ², j = 1 … ℓ − 1
+    cA = np.zeros(m - 1)
+    cB = np.zeros(m - 1)
+    for k in range(m - 1):
+        a = S[k]
+        b = S[k + 1]
+        ell = b - a
+        A2 = (ell - 1) * ell * (2 * ell - 1) / 6.0
+        cA[k] = 2.0 * A2 / (ell * ell)
+        cB[k] = 2.0 * (0.5 * ell * ell * (ell - 1) - A2) / (ell * ell)
+        for c in range(d):
+            ck = 0.0
+            ek = 0.0
+            for i in range(a + 1, b):
+                ck -= 2.0 * (b - i) * Ds[i, c]
+                ek -= 2.0 * Ds[i, c]
+            gfree[k, c] = (X[b, c] - X[a, c] - ck) / ell
+            sumh[k, c] = ek
+    for q in range(1, m - 1):
+        k = q - 1
+        lk = S[q] - S[k]
+        lo[q] = -cA[k] + (lk - 1)
+        di[q] = cA[q] - cB[k] + (lk - 1) + 2.0
+        up[q] = cB[q]
+        for c in range(d):
+            rhs[q, c] = -(gfree[q, c] - gfree[k, c] - sumh[k, c] + 2.0 * Ds[S[q], c])
+    lo[m - 1] = 0.0
+    up[0] = 0.0
+    rho = np.zeros((m, d))
+    for q in range(2, m - 1):  # forward elimination (ρ_0 = ρ_{m−1} = 0 stay out)
+        w = lo[q] / di[q - 1]
+        di[q] -= w * up[q - 1]
+        for c in range(d):
+            rhs[q, c] -= w * rhs[q - 1, c]
+    for q in range(m - 2, 0, -1):
+        for c in range(d):
+            nxt = rho[q + 1, c] if q + 1 < m - 1 else 0.0
+            rho[q, c] = (rhs[q, c] - up[q] * nxt) / di[q]
+    for k in range(m - 1):
+        a = S[k]
+        b = S[k + 1]
+        ell = b - a
+        for c in range(d):
+            g = gfree[k, c] + cA[k] * rho[k, c] + cB[k] * rho[k + 1, c]
+            x = X[a, c]
+            for i in range(a + 1, b):
+                x += g
+                X[i, c] = x
+                r = (rho[k, c] * (b - i) + rho[k + 1, c] * (i - a)) / ell
+                g += -2.0 * (Ds[i, c] + r)
+
+
+@njit(cache=True)
 def _segment_banded(lo, di, up, Ds, X, a, b, out):
     """General-weight segment solve: rows ``a+1 … b−1`` of ``L``, samples ``a, a+1, b−1, b``
     fixed at their values in ``X``; writes the segment ``a … b`` into ``out`` (b − a + 1, d).
@@ -382,23 +485,92 @@ def _segment_banded(lo, di, up, Ds, X, a, b, out):
     )
 
 
+@njit(cache=True, inline="always")
+def join_scale(shat, k, t, scale, join):
+    """Stretch factor of the rotated coordinates at fraction ``t`` of segment ``k``: 1
+    without scaling; ``ŝ_k`` for c1 (Scaling1); for c2 linear between the mean stretches at
+    the segment's two support points, so the scaled coordinates stay continuous."""
+    if not scale:
+        return 1.0
+    if join == JOIN_C1:
+        return shat[k]
+    return (1.0 - t) * _mean_stretch(shat, k) + t * _mean_stretch(shat, k + 1)
+
+
+@njit(cache=True, inline="always")
+def join_rows(S, k, join):
+    """Local rows ``lo … hi − 1`` of segment ``k`` (of ``a … b``) whose rotated Laplacian
+    coordinates the join uses: c1 the interior ``1 … ℓ − 1``; c2 also the support sample
+    ``a`` (and ``b`` for the last segment), whose own Laplacian row joins the segments."""
+    ell = S[k + 1] - S[k]
+    if join == JOIN_C1:
+        return 1, ell
+    return 0, ell + 1 if k == S.shape[0] - 2 else ell
+
+
 @njit(cache=True)
-def reconstruct(P, S, delta, tau, Phat, Rhat, shat, That, scale, uniform, lo, di, up, X):
+def rotated_coordinates(delta, tau, S, Rhat, shat, scale, join, Ds):
+    """Rotated (and stretched) Laplacian coordinates of §3.5 into ``Ds`` (n, d).
+
+    Rotations are SLERPed along each segment, ``R_i δ_i = R̂_k exp(τ_i θ [a]×) δ_i`` (the
+    exponential applied by Rodrigues), so they are continuous across support points. The
+    stretch is ``ŝ_k`` per segment for c1 (only interior rows of segments with ℓ ≥ 4 are
+    written) and :func:`join_scale` for c2 (every row is written).
+    """
+    d = Ds.shape[1]
+    m = S.shape[0]
+    axis = np.zeros(3)
+    Rr = np.empty((d, d))
+    v = np.empty(d)
+    for k in range(m - 1):
+        a = S[k]
+        i0, i1 = join_rows(S, k, join)
+        if join == JOIN_C1 and S[k + 1] - a < 4:
+            continue
+        tmatmul_into(Rhat[k], Rhat[k + 1], Rr)
+        th = log_rotation(Rr, axis)
+        for i in range(a + i0, a + i1):
+            t = tau[i] if i < S[k + 1] else 1.0
+            slerp_apply(Rhat[k], axis, t * th, delta[i], v)
+            f = join_scale(shat, k, t, scale, join)
+            for r in range(d):
+                Ds[i, r] = f * v[r]
+
+
+@njit(cache=True)
+def reconstruct(
+    P, S, delta, tau, Phat, Rhat, shat, That, scale, uniform, join, on_support, row_w, lo, di,
+    up, X,
+):  # fmt: skip
     """Trajectory reconstruction of §3.5, writing the full path into ``X`` (n, d).
 
     ``delta`` (n, d) are the fine Laplacian coordinates ``Δ = L P``; ``tau`` (n,) the
     arc-length fraction of every sample within its segment; ``lo, di, up`` the fine
-    Laplacian bands (used when ``uniform`` is false). Returns 0 or ``SINGULAR``.
+    Laplacian bands (used when ``uniform`` is false); ``on_support`` (n,) marks the support
+    samples. Returns 0 or ``SINGULAR``.
+
+    c1 (the paper): per segment an LTE solve with the two ends and the C¹ handles of
+    Eq. (18) fixed. c2: one LTE solve (Eq. (5)) of the whole path with the rows of ``L``
+    weighted by ``row_w`` (n,) (the interior ones, the support samples' own included) and
+    the support points as hard constraints.
     """
     n, d = P.shape
     m = S.shape[0]
-    Ds = np.empty((n, d))  # rows a+1..b−1 are written before the segment reads them
+    Ds = np.empty((n, d))  # only the rows the join reads are written
+    rotated_coordinates(delta, tau, S, Rhat, shat, scale, join, Ds)
+    if join == JOIN_C2:
+        fixval = np.empty((n, d))
+        for k in range(m):
+            for c in range(d):
+                fixval[S[k], c] = Phat[k, c]
+        if uniform:
+            X[:] = fixval
+            _c2_closed_form(X, Ds, S)
+            return 0
+        return banded_lstsq(lo, di, up, Ds, row_w, on_support, fixval, _NO_IDX, Ds[:0], 1.0, X)
     e = np.empty(d)
     cp = np.empty(d)
     cm = np.empty(d)
-    axis = np.zeros(3)
-    Rr = np.empty((d, d))
-    v = np.empty(d)
     for k in range(m - 1):
         a = S[k]
         b = S[k + 1]
@@ -425,16 +597,6 @@ def reconstruct(P, S, delta, tau, Phat, Rhat, shat, That, scale, uniform, lo, di
             X[b - 1, c] = cm[c]
         if ell == 3:
             continue
-        # Rotated (and stretched) Laplacian coordinates, rotations SLERPed along the segment:
-        # R_i δ_i = R̂_k exp(τ_i θ [a]×) δ_i, the exponential applied to δ_i by Rodrigues.
-        tmatmul_into(Rhat[k], Rhat[k + 1], Rr)
-        th = log_rotation(Rr, axis)
-        f = shat[k] if scale else 1.0
-        Rk = Rhat[k]
-        for i in range(a + 1, b):
-            slerp_apply(Rk, axis, tau[i] * th, delta[i], v)
-            for r in range(d):
-                Ds[i, r] = f * v[r]
         if uniform:
             _segment_closed_form(X, Ds, a, b)
         else:
@@ -509,7 +671,7 @@ class MultiresPlan:
         Validated constraint indices (sorted, unique).
     S : array of int64, shape (m,)
         Support indices (contain 0, n − 1 and ``idx``).
-    adaption, scaling, weights : str
+    adaption, scaling, weights, join : str
         Variant names (validated by the caller).
     iterations : int
         Adaption iterations.
@@ -531,6 +693,7 @@ class MultiresPlan:
         iterations: int,
         omega: float,
         bands: tuple[np.ndarray, np.ndarray, np.ndarray],
+        join: str = "c1",
     ) -> None:
         self.P = P
         self.S = S
@@ -544,6 +707,13 @@ class MultiresPlan:
                 '"none" or "reconstruction" with adaption="arap" (ARAP keeps edge lengths itself)',
                 scaling,
             )
+        self.join = JOINS.get(join)
+        self.on_support = np.zeros(n, dtype=np.bool_)
+        self.on_support[S] = True
+        # c2 rows: all of L but the two end rows, which are first differences and would hold
+        # the original end speed however much the first and last segments stretch
+        self.row_w = np.ones(n)
+        self.row_w[0] = self.row_w[-1] = 0.0
         self.iterations = iterations
         self.warm_start = True
         self.omega = omega
@@ -626,10 +796,23 @@ class MultiresPlan:
         The reconstruction (§3.5) is linear in ``P̂`` once ``R̂, ŝ, T̂`` are fixed: every
         sample of segment ``k`` is ``X_i = α_i p̂_k + (1 − α_i) p̂_{k+1} + r_i(R̂, ŝ)``, the
         same scalar weights in every coordinate (the C¹ handles move with their support
-        point). Returns ``W``, ``scipy.sparse.csr_array, shape (n, m)``, with
+        point). With the c2 join every ``X_i`` is a combination of all ``p̂_k`` (one global
+        solve; the weights decay away from sample ``i``). Returns ``W``,
+        ``scipy.sparse.csr_array, shape (n, m)``, with
         ``X(P̂ + dP̂) − X(P̂) = W dP̂`` exactly for fixed rotations — what an optimiser moving
         the support points needs for its gradient (``∂c/∂P̂ = Wᵀ ∂c/∂X``).
         """
+        if self._weights is None and self.join == JOIN_C2:
+            # one global solve: every support point moves the whole path (the columns of
+            # the c2 solve's response to unit support positions, Laplacian coordinates 0)
+            n, m = self._out_shape[0], self.S.size
+            fixval = np.zeros((n, m))
+            fixval[self.S, np.arange(m)] = 1.0
+            W = np.empty((n, m))
+            zero = np.zeros((n, m))
+            banded_lstsq(*self.bands, zero, self.row_w, self.on_support, fixval, _NO_IDX,
+                         zero[:0], 1.0, W)  # fmt: skip
+            self._weights = sp.csr_array(W)
         if self._weights is None:
             n = self._out_shape[0]
             alpha = _support_weight_values(self.S, n, self.uniform, *self.bands)
@@ -665,11 +848,14 @@ class MultiresPlan:
             np.ascontiguousarray(That, dtype=np.float64),
             self.scale_recon,
             self.uniform,
+            self.join,
+            self.on_support,
+            self.row_w,
             *self.bands,
             X,
         )
-        if rc != 0:  # pragma: no cover - segments with fixed ends are never singular
-            raise SolverError("a reconstruction segment is singular")
+        if rc != 0:  # pragma: no cover - fixed segment ends make every solve regular
+            raise SolverError("a reconstruction solve is singular")
         return X
 
     def deform(self, pos: np.ndarray) -> np.ndarray:
