@@ -74,6 +74,20 @@ def test_a_failed_point_is_recorded_and_the_sweep_goes_on(tmp_path):
     assert all(r["pid"] != os.getpid() for r in records)  # ran in the process pool
 
 
+def test_by_default_this_process_shares_the_points_with_the_pool(tmp_path, monkeypatch):
+    """Default workers: this process runs points while the pool workers start (a spawned
+    worker needs seconds of imports first), so its first point starts at once; each point
+    runs once, on this process or a pool worker."""
+    monkeypatch.setattr(os, "cpu_count", lambda: 2)
+    spec = _deformation_spec(n=[40, 50, 60, 70, 80, 90])
+    seen = []
+    res = run_sweep(spec, tmp_path, progress=False, report=False, on_record=seen.append)
+    assert (res.total, res.ran, res.failed) == (6, 6, 0)
+    assert seen[0]["pid"] == os.getpid()
+    assert sorted(r["id"] for r in seen) == sorted(p.id for p in spec.points)
+    assert len({r["pid"] for r in seen}) <= 2  # at most this process and one worker
+
+
 def test_existing_records_need_resume_and_resume_runs_only_missing_points(tmp_path):
     spec = _deformation_spec(n=[40, 50, 60])
     run_sweep(spec, tmp_path, workers=1, progress=False, report=False)

@@ -216,7 +216,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--workers",
         type=_workers,
         default=None,
-        help="local processes (default: all cores, at most the sweep's max_workers)",
+        help="local pool processes (default: one process per core, up to the sweep's "
+        "max_workers: this one runs points too while the pool workers start)",
     )
     sweep.add_argument(
         "--scheduler-timeout",

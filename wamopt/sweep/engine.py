@@ -30,8 +30,9 @@ import os
 import stat
 import sys
 import time
+from collections import deque
 from collections.abc import Callable, Iterator
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -325,31 +326,68 @@ def _sigterm_raises() -> Callable[[], None]:
     return lambda: signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
-def _local(todo: list[Point], ctx: dict[str, Any], workers: int) -> Iterator[tuple[Point, dict]]:
-    """Run points in a process pool (spawned workers: no forked numba/BLAS threads).
+def _warm_up() -> None:
+    """Pool worker task: import what a point needs, once, before it is given points."""
+    import wamopt.scenario.runner
+    import wamopt.sweep.tasks  # noqa: F401
 
+
+def _local(
+    todo: list[Point], ctx: dict[str, Any], workers: int, *, share: bool
+) -> Iterator[tuple[Point, dict]]:
+    """Run points on ``workers`` local processes (spawned: no forked numba/BLAS threads).
+
+    With ``share``, this process is one of them: it runs points itself beside
+    ``workers - 1`` pool workers. A pool worker pays seconds of imports and kernel-cache
+    loading before its first point, so it is given points (two at a time, so that it never
+    waits for this process) only once it has warmed up; meanwhile this process goes on. A
+    small sweep is then never slower than one in process, and a long one uses every core.
+    Without ``share`` the pool has ``workers`` workers and this process only coordinates.
     The workers exit when this process dies; SIGTERM and SIGINT stop them at once."""
     import multiprocessing as mp
+    from concurrent.futures import FIRST_COMPLETED, wait
 
-    if workers == 1:  # in process: no start-up cost, easier debugging
-        for p in todo:
+    queue = deque(todo)
+    n_pool = workers - 1 if share else workers
+    if n_pool == 0:  # in process: no start-up cost, easier debugging
+        while queue:
+            p = queue.popleft()
             yield p, run_point(p.kind, p.params, ctx)
         return
     undo = _sigterm_raises()
     pool = ProcessPoolExecutor(
-        max_workers=workers,
+        max_workers=n_pool,
         mp_context=mp.get_context("spawn"),
         initializer=_watch_parent,
         initargs=(os.getpid(),),
     )
+    warming = {pool.submit(_warm_up) for _ in range(n_pool)}
+    ready = 0  # pool workers that have warmed up
+    running: dict[Any, Point] = {}
     finished = False
     try:
-        futures = {pool.submit(run_point, p.kind, p.params, ctx): p for p in todo}
-        for fut in as_completed(futures):
-            yield futures[fut], fut.result()
+        while queue or running:
+            for fut in [f for f in warming if f.done()]:
+                warming.discard(fut)
+                fut.result()  # a worker that cannot even import: the pool is broken
+                ready += 1
+            while queue and len(running) < 2 * ready:
+                p = queue.popleft()
+                running[pool.submit(run_point, p.kind, p.params, ctx)] = p
+            for fut in [f for f in running if f.done()]:
+                yield running.pop(fut), fut.result()
+            if queue and share:  # this process takes the next point itself
+                p = queue.popleft()
+                yield p, run_point(p.kind, p.params, ctx)
+            elif running or warming:
+                done, _ = wait({*running, *warming}, return_when=FIRST_COMPLETED)
+                for fut in done & running.keys():
+                    yield running.pop(fut), fut.result()
         finished = True
     finally:
-        if not finished:  # interrupted or abandoned: no one takes the running points' results
+        # interrupted or abandoned: no one takes the running points' results; and a worker
+        # still warming up when the points ran out is not waited for
+        if not finished or warming:
             for proc in list((pool._processes or {}).values()):  # public API: Python 3.14
                 proc.terminate()
         pool.shutdown(wait=True, cancel_futures=True)
@@ -518,8 +556,10 @@ def run_sweep(
         With ``resume``: also run again the points whose record is a failure (after fixing
         what made them fail); their records are replaced atomically.
     workers : int or None
-        Local process pool size; ``None`` = the sweep's ``max_workers``, else all cores
-        (``os.cpu_count()``); 1 = in process.
+        Local process pool size; 1 = in process. ``None``: one process per core
+        (``os.cpu_count()``), at most the sweep's ``max_workers``, this process one of them:
+        it runs points while the pool workers start, so that a small sweep is never slower
+        than in process.
     scheduler : str or None
         Address of a Dask scheduler (``tcp://127.0.0.1:8786``): run the points there.
     progress : bool
@@ -600,8 +640,10 @@ def _run(
         if client is not None:
             stream = _dask(todo, ctx, client, scheduler_timeout)
         else:
+            # asked for: that many pool workers; by default this process and one worker per
+            # further core, up to the sweep's max_workers (see _local)
             n_workers = workers or min(spec.max_workers or 10**6, os.cpu_count() or 1)
-            stream = _local(todo, ctx, min(n_workers, len(todo)))
+            stream = _local(todo, ctx, min(n_workers, len(todo)), share=workers is None)
         try:
             for point, body in stream:
                 rec = _record(spec, point, body)
