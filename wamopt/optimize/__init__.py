@@ -9,8 +9,18 @@ This package may import :mod:`wamopt.deformation` and :mod:`wamopt.robot`, not v
 from wamopt.optimize.descent import DescentOptions, DescentResult, gradient_descent
 from wamopt.optimize.init import collision_free_start, repulsion_field
 from wamopt.optimize.problem import Evaluation, Problem, finite_difference_gradient
+from wamopt.optimize.quality import (
+    QUALITY_FIELDS,
+    jerk_integral,
+    max_deviation,
+    max_turning_deg,
+    motion_quality,
+    peak_joint_acceleration,
+    ripple_index,
+)
 
 __all__ = [
+    "QUALITY_FIELDS",
     "DescentOptions",
     "DescentResult",
     "Evaluation",
@@ -18,5 +28,11 @@ __all__ = [
     "collision_free_start",
     "finite_difference_gradient",
     "gradient_descent",
+    "jerk_integral",
+    "max_deviation",
+    "max_turning_deg",
+    "motion_quality",
+    "peak_joint_acceleration",
     "repulsion_field",
+    "ripple_index",
 ]

@@ -172,7 +172,12 @@ def run_scenario(
         Unreachable waypoint, obstacle covering a fixed waypoint, no collision-free path,
         E′ limit below the collision-free start, or a failed final check (exit status 1).
     """
-    from wamopt.optimize import DescentOptions, collision_free_start, gradient_descent
+    from wamopt.optimize import (
+        DescentOptions,
+        collision_free_start,
+        gradient_descent,
+        motion_quality,
+    )
     from wamopt.robot import CollisionChecker, joint_velocity_cost, track_path
 
     timing: dict[str, float] = {}
@@ -255,6 +260,8 @@ def run_scenario(
     timing["total_s"] = time.perf_counter() - t_all
 
     X_init_world = to_world(start.X)
+    # motion quality in the base frame: every figure is invariant under the base placement
+    quality = motion_quality(Q, final.X, problem.P, times)
     result = {
         # Versioned so that readers (wamopt.viz) can reject files of another layout.
         "format": RESULT_FORMAT,
@@ -288,6 +295,9 @@ def run_scenario(
         "e_prime_limit": o.e_prime_limit,
         "min_distance": min_distance,
         "min_distance_initial": start.min_distance,
+        **quality,
+        "quality_demonstration": motion_quality(initial.q, problem.P, problem.P, times),
+        "quality_collision_free_start": motion_quality(start.tracking.q, start.X, problem.P, times),
         "collision_free": collision_free,
         "within_joint_limits": within_limits,
         "waypoint_error_max": wp_err,
@@ -411,6 +421,21 @@ def _fmt(distance: float | None) -> str:
     return "no obstacles" if distance is None else f"{distance:.4f}"
 
 
+def _quality_rows(result: dict) -> list[tuple[str, str]]:
+    """The motion-quality figures: optimised (demonstration) per row."""
+    demo = result["quality_demonstration"]
+    rows = []
+    for key, label, fmt in (
+        ("jerk_integral", "jerk integral [rad^2/s^5]", ".4g"),
+        ("peak_joint_acceleration", "peak |joint acc.| [rad/s^2]", ".3g"),
+        ("ripple_index", "ripple index", ".3g"),
+        ("max_turning_deg", "max turning [deg]", ".3g"),
+        ("max_deviation", "max deviation [m]", ".4f"),
+    ):
+        rows.append((label, f"{result[key]:{fmt}} (demonstrated {demo[key]:{fmt}})"))
+    return rows
+
+
 def format_summary(result: dict) -> str:
     """A short table of the run's key numbers."""
     tm = result["timing"]
@@ -425,6 +450,7 @@ def format_summary(result: dict) -> str:
         ),
         ("collision-free (python-fcl)", str(result["collision_free"])),
         ("tracking error max [m]", f"{result['tracking_error_max']:.2e}"),
+        *_quality_rows(result),
         ("iterations", f"{result['iterations']} ({result['stop_reason']})"),
         ("time [s]", f"{tm['total_s']:.2f}"),
     ]
