@@ -35,6 +35,7 @@ the tests check the gradient against finite differences along the optimisation.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -43,6 +44,8 @@ from typing import Any
 import numpy as np
 
 from wamopt.deformation import Deformer, downsample, multires_vjp, similarity
+from wamopt.deformation.laplacian import edge_weights
+from wamopt.deformation.rings import ring_rotations
 from wamopt.errors import InputError, RobotError, SolverError
 from wamopt.robot import (
     CollisionChecker,
@@ -201,6 +204,8 @@ class Problem:
         self.arm_activation = self.margin + float(arm_clearance)
         self.ik_options = ik_options or IKOptions()
         self.q0 = robot.q_home if q0 is None else robot.check_configuration(q0, "robot.q0")
+        self._backend = backend
+        self._edge_w = edge_weights(self.Pc, self.weights)
         self.checker = (
             CollisionChecker(robot, self.obstacles, backend=backend) if self.obstacles else None
         )
@@ -215,6 +220,56 @@ class Problem:
     def e_prime(self, Y: np.ndarray) -> float:
         """E′: Eq. (8) between the original support points ``P'`` and ``Y`` [m²]."""
         return similarity(self.Pc, Y, "E2", self.weights)
+
+    def e_prime_and_gradient(self, Y: np.ndarray) -> tuple[float, np.ndarray]:
+        """E′ and ``∂E′/∂Y (m, 3)`` [m]. With ``r_ij = R_i (y_j − y_i) − (p'_j − p'_i)`` and the
+        best-fit ring rotations ``R_i`` held fixed — exact, since they minimise E′ (envelope
+        theorem) — ``∂E′/∂y_j = 2 Σ_i w_ij R_iᵀ r_ij − 2 Σ_k w_jk R_jᵀ r_jk``."""
+        Y = np.ascontiguousarray(Y, dtype=np.float64)
+        R = np.empty((Y.shape[0], 3, 3))
+        ring_rotations(Y, self.Pc, self._edge_w, R, np.empty(Y.shape[0]))
+        dy, dp = np.diff(Y, axis=0), np.diff(self.Pc, axis=0)
+        w = self._edge_w[:, None]
+        fwd = np.einsum("iab,ib->ia", R[:-1], dy) - dp  # ring of i, edge to i + 1
+        bwd = np.einsum("iab,ib->ia", R[1:], -dy) + dp  # ring of i + 1, edge to i
+        gf = 2.0 * w * np.einsum("iba,ib->ia", R[:-1], fwd)
+        gb = 2.0 * w * np.einsum("iba,ib->ia", R[1:], bwd)
+        g = np.zeros_like(Y)
+        g[1:] += gf
+        g[:-1] -= gf
+        g[:-1] += gb
+        g[1:] -= gb
+        value = float(np.sum(w * fwd * fwd) + np.sum(w * bwd * bwd))
+        return value, g
+
+    def e_prime_hessian(self) -> np.ndarray:
+        """``∂²E′/∂Y²`` for fixed ring rotations, ``array, shape (3m, 3m)``: ``2 ⊗ I₃`` times
+        the weighted path Laplacian of each ring's two edges (independent of ``Y``, since
+        ``R_iᵀ R_i = I``). Not the full Hessian (the rotations move with ``Y``): a
+        preconditioner."""
+        m = self.Pc.shape[0]
+        Lg = np.zeros((m, m))
+        for i, wi in enumerate(self._edge_w):  # each edge lies in two rings
+            Lg[[i, i + 1], [i, i + 1]] += 2.0 * wi
+            Lg[i, i + 1] -= 2.0 * wi
+            Lg[i + 1, i] -= 2.0 * wi
+        return np.kron(2.0 * Lg, np.eye(3))
+
+    def with_obstacles(self, obstacles: Sequence[Sphere]) -> Problem:
+        """The same problem (path, support points, deformation plan, IK) with other balls:
+        for re-solving warm after the obstacles moved."""
+        new = copy.copy(self)
+        new.obstacles = tuple(obstacles)
+        new.centers = np.array([o.center for o in new.obstacles], dtype=float).reshape(-1, 3)
+        new.radii = np.array([o.radius for o in new.obstacles], dtype=float)
+        new.rho = new.radii + new.margin + new.clearance
+        new.checker = (
+            CollisionChecker(self.robot, new.obstacles, backend=self._backend)
+            if new.obstacles
+            else None
+        )
+        new._fcl = None
+        return new
 
     def track(self, X: np.ndarray) -> TrackingResult:
         """IK of the path ``X`` from ``q0``."""
@@ -258,9 +313,17 @@ class Problem:
         for i, j in pairs:
             best = None
             for obj, jid in zip(fc.fcl_link_objects(Q[i]), joints, strict=True):
-                req = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
+                # separated: FCL's closed-form sphere–primitive query, exact nearest points;
+                # in contact (it returns −1) GJK/EPA's, accurate to ~1e-5 m only
+                req = fcl.DistanceRequest(enable_nearest_points=True)
                 res = fcl.DistanceResult()
                 d = fcl.distance(obj, balls[j], req, res)
+                if d < 0.0:
+                    req = fcl.DistanceRequest(
+                        enable_nearest_points=True, enable_signed_distance=True
+                    )
+                    res = fcl.DistanceResult()
+                    d = fcl.distance(obj, balls[j], req, res)
                 if best is None or d < best[0]:
                     best = (
                         d,
@@ -276,8 +339,11 @@ class Problem:
             pin.computeJointJacobians(model, data, Q[i])
             J = pin.getJointJacobian(model, data, jid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
             r = p - data.oMi[jid].translation
-            Jp = J[:3] - np.cross(r[None, :], J[3:].T).T  # v(p) = v_o + ω × r
-            out.append((float(d), Jp.T @ u))
+            # uᵀ v(p) with v(p) = v_o + ω × r: uᵀ v_o + ωᵀ (r × u) (np.cross costs ~50 µs)
+            ru = np.array(
+                [r[1] * u[2] - r[2] * u[1], r[2] * u[0] - r[0] * u[2], r[0] * u[1] - r[1] * u[0]]
+            )
+            out.append((float(d), J[:3].T @ u + J[3:].T @ ru))
         return out
 
     def arm_penalty_gradient(self, Q: np.ndarray, D: np.ndarray) -> np.ndarray:

@@ -72,13 +72,15 @@ class PathSensitivity:
         return self.A.shape[1]
 
     def jvp(self, dX: np.ndarray) -> np.ndarray:
-        """Joint-trajectory change ``dQ (n, dof)`` [rad] for a path change ``dX (n, 3)`` [m]."""
+        """Joint-trajectory change ``dQ (n, dof)`` [rad] for a path change ``dX (n, 3)`` [m];
+        several changes at once: ``dX (n, 3, K)`` gives ``dQ (n, dof, K)`` (one recursion)."""
         dX = np.asarray(dX, dtype=np.float64)
-        if dX.shape != (self.n, 3):
-            raise ShapeError("dX", f"an array of shape ({self.n}, 3)", f"shape {dX.shape}")
-        dQ = np.empty((self.n, self.dof))
-        _jvp_kernel(self.A, self.B, np.ascontiguousarray(dX), dQ)
-        return dQ
+        if dX.shape[:2] != (self.n, 3) or dX.ndim not in (2, 3):
+            raise ShapeError("dX", f"an array of shape ({self.n}, 3[, K])", f"shape {dX.shape}")
+        cols = dX if dX.ndim == 3 else dX[:, :, None]
+        dQ = np.empty((self.n, self.dof, cols.shape[2]))
+        _jvp_kernel(self.A, self.B, np.ascontiguousarray(cols), dQ)
+        return dQ if dX.ndim == 3 else dQ[:, :, 0]
 
     def vjp(self, gQ: np.ndarray) -> np.ndarray:
         """Pull a gradient ``gQ = ∂c/∂Q (n, dof)`` back to the path: ``∂c/∂X (n, 3)``.
@@ -107,20 +109,23 @@ class PathSensitivity:
 
 @njit(cache=True)
 def _jvp_kernel(A, B, dX, dQ):
-    n, dof = A.shape[0], A.shape[1]
-    prev = np.zeros(dof)
-    cur = np.empty(dof)
+    """``dQ (n, dof, K)`` from ``dX (n, 3, K)``: the recursion, column by column."""
+    n, dof, K = A.shape[0], A.shape[1], dX.shape[2]
+    prev = np.zeros((dof, K))
+    cur = np.empty((dof, K))
     for i in range(n):
         for a in range(dof):
-            s = 0.0
-            for c in range(3):
-                s += A[i, a, c] * dX[i, c]
-            for b in range(dof):
-                s += B[i, a, b] * prev[b]
-            cur[a] = s
+            for k in range(K):
+                s = 0.0
+                for c in range(3):
+                    s += A[i, a, c] * dX[i, c, k]
+                for b in range(dof):
+                    s += B[i, a, b] * prev[b, k]
+                cur[a, k] = s
         for a in range(dof):
-            prev[a] = cur[a]
-            dQ[i, a] = cur[a]
+            for k in range(K):
+                prev[a, k] = cur[a, k]
+                dQ[i, a, k] = cur[a, k]
 
 
 @njit(cache=True)

@@ -216,8 +216,15 @@ class IKConfig(_Section):
 
 @dataclass(frozen=True)
 class OptimizerConfig(_Section):
-    """``[optimizer]``: the upper level (gradient descent on the free support points)."""
+    """``[optimizer]``: the upper level (optimisation of the free support points)."""
 
+    method: str = _opt(
+        "paper",
+        "choice:paper|constrained",
+        '"paper": repulsion start and the breaking-criterion descent (§4.2); "constrained": '
+        "min c_tau s.t. E' <= e_prime_limit and the safety margin at every sample (SLSQP), "
+        "from the collision-free path of near-minimal E'",
+    )
     e_prime_limit: float = _opt(
         0.01, "float", "deviation limit E' (Eq. 8 on the support points) [m^2]", lo=0.0
     )
@@ -272,6 +279,35 @@ class OptimizerConfig(_Section):
         "the arm's last link) [m]",
         lo=0.0,
         hi=10.0,
+    )
+    max_deviation: float | None = _opt(
+        None,
+        "float",
+        "constrained: tube around the demonstration, |x_i - p_i| <= this [m]; unset = none",
+        lo=0.0,
+    )
+    slsqp_tolerance: float = _opt(
+        1e-10, "float", "constrained: SLSQP's ftol (objective scaled to 1 at the start)", lo=0.0
+    )
+    constraint_activation: float = _opt(
+        0.02,
+        "float",
+        "constrained: samples closer than this beyond the margin get a distance constraint [m]",
+        lo=0.0,
+        hi=10.0,
+    )
+    active_set_rounds: int = _opt(
+        4,
+        "int",
+        "constrained: re-solves after samples outside the active set broke the margin",
+        lo=1,
+        hi=100,
+    )
+    start_weight: float = _opt(
+        1e-3,
+        "float",
+        "constrained: weight of the support-point displacement next to E' in the start",
+        lo=0.0,
     )
     init_rounds: int = _opt(
         12, "int", "rounds of the collision-free initialisation (clearance grows)", lo=1, hi=1000

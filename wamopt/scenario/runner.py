@@ -1,10 +1,10 @@
 """Run a scenario end to end (the paper's §4.2 experiment) and write its results.
 
 Stages (timed in ``result["timing"]``): ``setup`` (robot, demonstrated path, lower level),
-``checks`` (waypoints reachable and outside the obstacles), ``initialisation`` (collision-free
-start, :func:`wamopt.optimize.collision_free_start`), ``optimisation`` (gradient descent,
-:func:`wamopt.optimize.gradient_descent`), ``final_check`` (python-fcl distances of the final
-motion, joint limits, waypoints) and ``writing``.
+``checks`` (waypoints reachable and outside the obstacles), ``initialisation`` (the
+collision-free start) and ``optimisation`` (the upper level), both by the method
+``optimizer.method`` (:data:`wamopt.optimize.METHODS`), ``final_check`` (python-fcl
+distances of the final motion, joint limits, waypoints) and ``writing``.
 
 Frames: the scenario is given in the world frame; the robot stands at ``robot.base_*``.
 Everything is solved in the robot's base frame and reported in the world frame.
@@ -12,7 +12,6 @@ Everything is solved in the robot's base frame and reported in the world frame.
 
 from __future__ import annotations
 
-import dataclasses
 import os
 import shutil
 import tempfile
@@ -162,7 +161,7 @@ def prepare(cfg: ScenarioConfig) -> Setup:
 def run_scenario(
     cfg: ScenarioConfig, progress: Callable[[dict], None] | None = None
 ) -> ScenarioRun:
-    """Solve the scenario: collision-free start, then gradient descent under the E′ limit.
+    """Solve the scenario: collision-free start, then the upper level under the E′ limit.
 
     Raises
     ------
@@ -172,12 +171,7 @@ def run_scenario(
         Unreachable waypoint, obstacle covering a fixed waypoint, no collision-free path,
         E′ limit below the collision-free start, or a failed final check (exit status 1).
     """
-    from wamopt.optimize import (
-        DescentOptions,
-        collision_free_start,
-        gradient_descent,
-        motion_quality,
-    )
+    from wamopt.optimize import METHODS, motion_quality
     from wamopt.robot import CollisionChecker, joint_velocity_cost, track_path
 
     timing: dict[str, float] = {}
@@ -212,26 +206,11 @@ def run_scenario(
     initial = track_path(robot, problem.P, times, q0=problem.q0, options=ik)  # the demonstration
     timing["checks_s"] = time.perf_counter() - t0
 
-    # --- collision-free start, then the descent ---------------------------------------------
-    t0 = time.perf_counter()
-    start, rounds = collision_free_start(problem, clearance=o.init_clearance, rounds=o.init_rounds)
-    timing["initialisation_s"] = time.perf_counter() - t0
-    if start.e_prime > o.e_prime_limit:
-        raise InfeasibleError(
-            "e_prime_limit",
-            f"the collision-free start already deviates E' = {start.e_prime:.4g} m^2 from the "
-            f"demonstrated path, above optimizer.e_prime_limit = {o.e_prime_limit:g}; raise "
-            "the limit",
-        )
-    t0 = time.perf_counter()
-    descent = gradient_descent(
-        problem,
-        start,
-        # the [optimizer] table names every descent option after its DescentOptions field
-        DescentOptions(**{f.name: getattr(o, f.name) for f in dataclasses.fields(DescentOptions)}),
-        progress,
-    )
-    timing["optimisation_s"] = time.perf_counter() - t0
+    # --- collision-free start, then the upper level ----------------------------------------
+    sol = METHODS.get(o.method)(problem, o, progress)
+    start, rounds, descent = sol.start, sol.rounds, sol.result
+    timing["initialisation_s"] = sol.initialisation_s
+    timing["optimisation_s"] = sol.optimisation_s
 
     # --- the final verdict: python-fcl, joint limits, waypoints -------------------------------
     t0 = time.perf_counter()
@@ -293,6 +272,7 @@ def run_scenario(
         "e_prime": final.e_prime,
         "e_prime_initial": start.e_prime,
         "e_prime_limit": o.e_prime_limit,
+        "method": o.method,
         "min_distance": min_distance,
         "min_distance_initial": start.min_distance,
         **quality,

@@ -1,0 +1,446 @@
+"""The upper level as a constrained problem (``optimizer.method = "constrained"``).
+
+Variables: the free support points ``Y_F`` (waypoints and via points are not variables).
+The lower level is the paper's (§3.3–3.5 deformation, then IK tracking, §4.2). Solved:
+
+    min c_τ(Y)  (Eq. 19)   s.t.   E′(Y) ≤ ε                      (Eq. 8 on the support points)
+                                  d_ij(q_i(Y)) ≥ margin + 10 µm     (every sample i, ball j)
+                                  ‖x_i(Y) − p_i‖ ≤ max_deviation    (optional tube)
+
+Joint limits are kept by the IK itself (it stops a joint at its limit). Method: scipy's
+SLSQP with exact gradients — ``∂c_τ/∂Y`` and ``∂d_ij/∂Y`` through ``dQ/dY = S · ∂X/∂Y``
+(the IK sensitivity ``S`` applied to the dense deformation Jacobian, one batched
+recursion), ``∂E′/∂Y`` with the best-fit ring rotations held fixed (envelope theorem).
+
+Conditioning: SLSQP starts from the identity as its Hessian. The variables are changed to
+``z = Lᵀ (Y_F − Y_s)`` with ``L Lᵀ`` the Gauss–Newton Hessian ``2 (D dQ/dY)ᵀ (D dQ/dY)`` of
+c_τ at the start (``D`` the velocity operator of Eq. 19), so that the identity *is* that
+Hessian in the new variables.
+
+Active set: distance constraints only for the (sample, ball) pairs within ``activation``
+of the margin at the start of a round; a round ends at SLSQP's optimum, and if any other
+pair violates the margin there, it joins the set and the next round starts from there.
+Every evaluated point that satisfies every constraint is remembered; the result is the
+best of them, so it is feasible and never costs more than the start.
+
+Start (:func:`minimal_deviation_start`): the same machinery minimises
+``E′ + μ Σ_k ‖y_k − p'_k‖² / m`` subject to the distance constraints from the
+demonstration's support points: a collision-free path of near-minimal E′ (E′ alone cannot
+see a rotation about the chord, the small displacement term picks the nearest one).
+Then a result exists for every ε at or above its E′.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.optimize as so
+
+from wamopt._validate import as_int
+from wamopt.deformation import multires_jacobian
+from wamopt.errors import InfeasibleError, RobotError, SolverError
+from wamopt.optimize.problem import Evaluation, Problem
+from wamopt.robot import path_sensitivity, velocity_operator
+
+__all__ = [
+    "ConstrainedOptions",
+    "ConstrainedResult",
+    "constrained_solve",
+    "minimal_deviation_start",
+]
+
+
+@dataclass(frozen=True)
+class ConstrainedOptions:
+    """Options of :func:`constrained_solve` and :func:`minimal_deviation_start`.
+
+    ``e_prime_limit`` ε [m²]; ``max_iterations`` SLSQP iterations per round;
+    ``slsqp_tolerance`` SLSQP's ``ftol`` on the objective scaled to 1 at the start;
+    ``constraint_activation`` [m]: pairs within this of the margin get a distance constraint;
+    ``active_set_rounds``: rounds of the active set; ``max_deviation`` [m] or ``None``: the
+    tube; ``start_weight`` μ of the start's displacement term (relative to E′).
+    """
+
+    e_prime_limit: float = 0.01
+    max_iterations: int = 200
+    slsqp_tolerance: float = 1e-10
+    constraint_activation: float = 0.02
+    active_set_rounds: int = 4
+    max_deviation: float | None = None
+    start_weight: float = 1e-3
+
+    def __post_init__(self) -> None:
+        as_int(self.max_iterations, "max_iterations", lo=1)
+        as_int(self.active_set_rounds, "active_set_rounds", lo=1)
+
+
+@dataclass
+class ConstrainedResult:
+    """Final evaluation, SLSQP iterations, lower-level evaluations, why it stopped, and one
+    history row per iteration (``iteration, cost, c_tau, e_prime, min_distance, step``)."""
+
+    evaluation: Evaluation
+    iterations: int
+    stop_reason: str
+    history: list[dict] = field(default_factory=list)
+    evaluations: int = 0
+
+
+@dataclass(eq=False)
+class _Point:
+    ev: Evaluation
+    D: np.ndarray  # (n, k) arm–ball distances [m]
+    dX: np.ndarray | None = None  # (n, 3, K) ∂X/∂Y_F
+    dQ: np.ndarray | None = None  # (n, dof, K) ∂Q/∂Y_F
+
+
+class _Model:
+    """Lower-level evaluations at free-variable vectors ``y (3·m_free,)``, cached."""
+
+    def __init__(self, problem: Problem, Y_base: np.ndarray) -> None:
+        self.pb = problem
+        self.rows = np.flatnonzero(problem.free)
+        self.cols = (3 * self.rows[:, None] + np.arange(3)).ravel()
+        self.base = np.array(Y_base, dtype=np.float64)
+        self.D = velocity_operator(problem.times)
+        self.n_eval = 0
+        self._cache: dict[bytes, _Point] = {}
+
+    def Y(self, y: np.ndarray) -> np.ndarray:
+        Y = self.base.copy()
+        Y[self.rows] = y.reshape(-1, 3)
+        return Y
+
+    def y(self, Y: np.ndarray) -> np.ndarray:
+        return np.array(Y[self.rows], dtype=np.float64).ravel()
+
+    def point(self, y: np.ndarray) -> _Point:
+        key = y.tobytes()
+        pt = self._cache.get(key)
+        if pt is None:
+            if len(self._cache) > 64:
+                self._cache.clear()
+            pb = self.pb
+            Y = self.Y(y)
+            X = pb.path(Y)
+            tr = pb.track(X)
+            ok = tr.success and (tr.converged is None or bool(tr.converged.all()))
+            self.n_eval += 1
+            c_tau = float(np.sum((self.D @ tr.q) ** 2)) if ok else math.inf
+            D = pb.arm_distances(tr.q)
+            ev = Evaluation(
+                Y=Y, X=X, tracking=tr, ok=ok, c_tau=c_tau, penalty=0.0, value=c_tau,
+                min_distance=float(D.min()) if D.size else math.inf, e_prime=pb.e_prime(Y),
+            )  # fmt: skip
+            pt = self._cache[key] = _Point(ev, D)
+        return pt
+
+    def linearise(self, pt: _Point) -> bool:
+        """Fill ``pt.dX``, ``pt.dQ``; False if the IK sensitivity does not exist."""
+        if pt.dQ is not None:
+            return True
+        if not pt.ev.ok:
+            return False
+        try:
+            sens = path_sensitivity(self.pb.robot, pt.ev.tracking)
+        except (RobotError, SolverError):
+            return False
+        J = multires_jacobian(self.pb.plan, pt.ev.Y)[:, self.cols].toarray()
+        pt.dX = J.reshape(-1, 3, self.cols.size)
+        pt.dQ = sens.jvp(pt.dX)
+        return True
+
+    def c_tau_gradient(self, pt: _Point) -> np.ndarray:
+        V = self.D @ pt.ev.tracking.q  # (n, dof)
+        DdQ = self.D @ pt.dQ.reshape(V.shape[0], -1)
+        return 2.0 * (V.reshape(-1) @ DdQ.reshape(-1, self.cols.size))
+
+    def gauss_newton(self, pt: _Point) -> np.ndarray:
+        G = (self.D @ pt.dQ.reshape(pt.dQ.shape[0], -1)).reshape(-1, self.cols.size)
+        return 2.0 * G.T @ G
+
+
+def _pairs(pt: _Point, below: float) -> np.ndarray:
+    return np.argwhere(below > pt.D)
+
+
+class _Solve:
+    """One constrained problem in the changed variables ``z`` (module docstring)."""
+
+    def __init__(
+        self,
+        model: _Model,
+        objective: str,
+        y_s: np.ndarray,
+        H: np.ndarray,
+        options: ConstrainedOptions,
+        limit: float,
+    ) -> None:
+        self.m, self.objective, self.o, self.limit = model, objective, options, limit
+        self.req = model.pb.required_distance
+        self.y_s = y_s
+        # scale: the objective is 1 at the start (c_τ), or in units of 1e-4 m² (E′)
+        self.f0 = max(abs(self.f(y_s)), 1e-12) if objective == "c_tau" else 1e-4
+        K = y_s.size
+        H = 0.5 * (H + H.T) / self.f0
+        H += 1e-8 * np.trace(H) / K * np.eye(K)
+        self.T = np.linalg.inv(np.linalg.cholesky(H)).T  # y = y_s + T z: Hessian I in z
+        self.best: tuple[float, np.ndarray] | None = None
+        self.pairs = np.zeros((0, 2), dtype=np.int64)
+        self.tube = np.zeros(0, dtype=np.int64)
+
+    # --- values --------------------------------------------------------------------------
+
+    def point(self, y: np.ndarray) -> _Point:
+        return self.m.point(y)
+
+    def _f_start(self, pt: _Point) -> float:
+        pb = self.m.pb
+        dY = pt.ev.Y - pb.Y0
+        return pt.ev.e_prime + self.o.start_weight * float(np.sum(dY * dY)) / dY.shape[0]
+
+    def f(self, y: np.ndarray) -> float:
+        pt = self.point(y)
+        if self.objective == "c_tau":
+            return pt.ev.c_tau
+        return self._f_start(pt)
+
+    def feasible(self, pt: _Point) -> bool:
+        if not pt.ev.ok or (pt.D.size and pt.D.min() <= self.req):
+            return False
+        if self.objective == "c_tau" and pt.ev.e_prime > self.o.e_prime_limit:
+            return False
+        dmax = self.o.max_deviation
+        return dmax is None or float(np.linalg.norm(pt.ev.X - self.m.pb.P, axis=1).max()) <= dmax
+
+    def remember(self, y: np.ndarray) -> None:
+        pt = self.point(y)
+        if self.feasible(pt):
+            v = self.f(y)
+            if self.best is None or v < self.best[0]:
+                self.best = (v, y.copy())
+
+    # --- SLSQP callbacks in z ------------------------------------------------------------
+
+    def yz(self, z: np.ndarray) -> np.ndarray:
+        return self.y_s + self.T @ z
+
+    def fun(self, z: np.ndarray) -> float:
+        y = self.yz(z)
+        pt = self.point(y)
+        if not pt.ev.ok:
+            return 1e3  # the line search backs off
+        self.remember(y)
+        return self.f(y) / self.f0
+
+    def jac(self, z: np.ndarray) -> np.ndarray:
+        y = self.yz(z)
+        pt = self.point(y)
+        if self.objective == "c_tau":
+            if not self.m.linearise(pt):
+                return np.zeros_like(z)
+            g = self.m.c_tau_gradient(pt)
+        else:
+            _, gE = self.m.pb.e_prime_and_gradient(pt.ev.Y)
+            dY = pt.ev.Y - self.m.pb.Y0
+            gY = gE + 2.0 * self.o.start_weight * dY / dY.shape[0]
+            g = gY[self.m.rows].ravel()
+        return self.T.T @ g / self.f0
+
+    def cons(self, z: np.ndarray) -> np.ndarray:
+        y = self.yz(z)
+        pt = self.point(y)
+        out = []
+        if self.objective == "c_tau":
+            out.append([(self.limit - pt.ev.e_prime) / self.limit])
+        if self.pairs.size:
+            i, j = self.pairs.T
+            d = pt.D[i, j] if pt.ev.ok else np.full(i.size, -1.0)
+            out.append((d - self.req - 1e-8) / 0.01)  # a hair inside: see feasible()
+        if self.tube.size:
+            dmax = self.o.max_deviation
+            r = pt.ev.X[self.tube] - self.m.pb.P[self.tube]
+            out.append((dmax * dmax - np.einsum("ij,ij->i", r, r)) / dmax**2)
+        return np.concatenate(out) if out else np.zeros(0)
+
+    def cons_jac(self, z: np.ndarray) -> np.ndarray:
+        y = self.yz(z)
+        pt = self.point(y)
+        pb = self.m.pb
+        rows = []
+        if self.objective == "c_tau":
+            _, gE = pb.e_prime_and_gradient(pt.ev.Y)
+            rows.append(-gE[self.m.rows].ravel()[None, :] / self.limit)
+        need = self.pairs.size or self.tube.size
+        if need and not self.m.linearise(pt):
+            K = self.y_s.size
+            rows.append(np.zeros((self.pairs.shape[0] + self.tube.size, K)))
+            return np.vstack(rows) @ self.T
+        if self.pairs.size:
+            grads = pb.distance_gradients(pt.ev.tracking.q, self.pairs)
+            G = np.array([gq @ pt.dQ[i] for (i, _), (_, gq) in zip(self.pairs, grads, strict=True)])
+            rows.append(G / 0.01)
+        if self.tube.size:
+            r = pt.ev.X[self.tube] - pb.P[self.tube]
+            G = -2.0 * np.einsum("ic,ick->ik", r, pt.dX[self.tube])
+            rows.append(G / self.o.max_deviation**2)
+        if not rows:
+            return np.zeros((0, self.y_s.size))
+        return np.vstack(rows) @ self.T
+
+    def n_cons(self) -> int:
+        return int(self.objective == "c_tau") + self.pairs.shape[0] + self.tube.size
+
+    def activate(self, pt: _Point) -> bool:
+        """Add the pairs / tube samples that are near-active at ``pt``; True if any new."""
+        new = False
+        if pt.ev.ok and pt.D.size:
+            near = _pairs(pt, self.req + self.o.constraint_activation)
+            known = {tuple(p) for p in self.pairs.tolist()}
+            add = [p for p in near.tolist() if tuple(p) not in known]
+            if add:
+                self.pairs = np.vstack([self.pairs, np.array(add, dtype=np.int64)])
+                new = True
+        dmax = self.o.max_deviation
+        if dmax is not None and pt.ev.ok:
+            dev = np.linalg.norm(pt.ev.X - self.m.pb.P, axis=1)
+            near = np.setdiff1d(np.flatnonzero(dev > 0.5 * dmax), self.tube)
+            if near.size:
+                self.tube = np.union1d(self.tube, near)
+                new = True
+        return new
+
+
+def _run(
+    model: _Model,
+    objective: str,
+    y_s: np.ndarray,
+    H: np.ndarray,
+    options: ConstrainedOptions,
+    limit: float,
+    history: list[dict],
+    progress: Callable[[dict], None] | None,
+) -> tuple[_Solve, int, str]:
+    s = _Solve(model, objective, y_s, H, options, limit)
+    s.remember(y_s)
+    z = np.zeros(y_s.size)
+    iterations = 0
+    reason = "converged"
+    s.activate(s.point(y_s))
+    for _ in range(options.active_set_rounds):
+
+        def callback(zk: np.ndarray) -> None:
+            pt = s.point(s.yz(zk))
+            row = {
+                "iteration": len(history),
+                "cost": s.f(s.yz(zk)),
+                "c_tau": pt.ev.c_tau,
+                "e_prime": pt.ev.e_prime,
+                "min_distance": pt.ev.min_distance,
+                "step": float(np.abs(s.yz(zk) - y_s).max()),
+            }
+            history.append(row)
+            if progress:
+                progress(row)
+
+        cons = []
+        if s.n_cons():
+            cons = [{"type": "ineq", "fun": s.cons, "jac": s.cons_jac}]
+        res = so.minimize(
+            s.fun, z, jac=s.jac, method="SLSQP", constraints=cons, callback=callback,
+            options={"maxiter": options.max_iterations, "ftol": options.slsqp_tolerance},
+        )  # fmt: skip
+        iterations += int(res.nit)
+        reason = "converged" if res.success else f"SLSQP: {res.message}"
+        z = res.x
+        s.remember(s.yz(z))
+        if not s.activate(s.point(s.yz(z))):
+            break
+    return s, iterations, reason
+
+
+def _result(
+    s: _Solve, iterations: int, reason: str, history: list[dict], model: _Model
+) -> tuple[Evaluation | None, int, str]:
+    if s.best is None:
+        return None, iterations, reason
+    pt = model.point(s.best[1])
+    return pt.ev, iterations, reason
+
+
+def minimal_deviation_start(
+    problem: Problem,
+    options: ConstrainedOptions | None = None,
+    Y0: np.ndarray | None = None,
+) -> Evaluation:
+    """A collision-free start of near-minimal E′ (module docstring), from ``Y0 (m, 3)``
+    (default: the demonstration's support points ``problem.Y0``).
+
+    Raises
+    ------
+    InfeasibleError
+        ``"untrackable_path"`` if the IK cannot follow the demonstrated path,
+        ``"no_collision_free_path"`` if no collision-free path was found.
+    """
+    o = options or ConstrainedOptions()
+    model = _Model(problem, problem.Y0)
+    Ys = problem.Y0 if Y0 is None else np.asarray(Y0, dtype=np.float64)
+    y_s = model.y(Ys)
+    pt = model.point(y_s)
+    if not pt.ev.ok and Y0 is None:
+        f = pt.ev.tracking.failures
+        where = f"{f[0]}" if f else "a sample did not converge"
+        raise InfeasibleError(
+            "untrackable_path", f"the IK cannot follow the demonstrated path ({where})"
+        )
+    H = problem.e_prime_hessian()[np.ix_(model.cols, model.cols)]
+    H += 2.0 * o.start_weight / problem.Pc.shape[0] * np.eye(H.shape[0])
+    s, _, _ = _run(model, "start", y_s, H, o, math.inf, [], None)
+    if s.best is None:
+        raise InfeasibleError(
+            "no_collision_free_path",
+            "no collision-free path found: minimising E' subject to the arm-obstacle "
+            f"distances ended {s.point(s.y_s).ev.min_distance:.4f} m from an obstacle "
+            f"(safety margin {problem.margin} m)",
+        )
+    ev = model.point(s.best[1]).ev
+    return ev
+
+
+def constrained_solve(
+    problem: Problem,
+    start: Evaluation,
+    options: ConstrainedOptions,
+    progress: Callable[[dict], None] | None = None,
+) -> ConstrainedResult:
+    """A local optimum of min c_τ subject to the constraints of the module docstring, from
+    a feasible ``start`` (E′ ≤ ε, collision-free; e.g. :func:`minimal_deviation_start`
+    or a previous solution).
+
+    Raises
+    ------
+    InfeasibleError
+        ``"e_prime_limit"`` if the start's E′ exceeds ε.
+    """
+    if start.e_prime > options.e_prime_limit:
+        raise InfeasibleError(
+            "e_prime_limit",
+            f"optimizer.e_prime_limit = {options.e_prime_limit:g} is below the smallest E' "
+            f"found for a collision-free path, {start.e_prime:.4g} m^2",
+        )
+    model = _Model(problem, start.Y)
+    y_s = model.y(start.Y)
+    pt = model.point(y_s)
+    if not model.linearise(pt):
+        return ConstrainedResult(start, 0, "tracking sensitivity unavailable", [], 1)
+    H = model.gauss_newton(pt)
+    history: list[dict] = []
+    # SLSQP aims a hair inside ε, so that its tolerated violation stays within the limit
+    s, its, reason = _run(
+        model, "c_tau", y_s, H, options, options.e_prime_limit * (1 - 1e-7), history, progress
+    )
+    ev = model.point(s.best[1]).ev if s.best is not None else start
+    return ConstrainedResult(ev, its, reason, history, model.n_eval)
