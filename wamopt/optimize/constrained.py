@@ -133,7 +133,9 @@ class _Model:
             D = pb.arm_distances(tr.q)
             ev = Evaluation(
                 Y=Y, X=X, tracking=tr, ok=ok, c_tau=c_tau, penalty=0.0, value=c_tau,
-                min_distance=float(D.min()) if D.size else math.inf, e_prime=pb.e_prime(Y),
+                min_distance=float(D.min()) if D.size else math.inf,
+                # the residual form: no cancellation near E′ = 0, where the start lives
+                e_prime=pb.e_prime_and_gradient(Y)[0],
             )  # fmt: skip
             pt = self._cache[key] = _Point(ev, D)
         return pt
@@ -280,7 +282,7 @@ class _Solve:
             rows.append(np.zeros((self.pairs.shape[0] + self.tube.size, K)))
             return np.vstack(rows) @ self.T
         if self.pairs.size:
-            grads = pb.distance_gradients(pt.ev.tracking.q, self.pairs)
+            grads = pb.distance_gradients(pt.ev.tracking.q, self.pairs, exact=True)
             G = np.array([gq @ pt.dQ[i] for (i, _), (_, gq) in zip(self.pairs, grads, strict=True)])
             rows.append(G / 0.01)
         if self.tube.size:

@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -287,10 +288,15 @@ class Problem:
         return self.penalty_weight * float(np.sum(gap * gap))
 
     def distance_gradients(
-        self, Q: np.ndarray, pairs: np.ndarray
+        self, Q: np.ndarray, pairs: np.ndarray, *, exact: bool = False
     ) -> list[tuple[float, np.ndarray]]:
         """``(d_ij, ∂d_ij/∂q_i (dof,))`` for sample–ball pairs ``(i, j)`` (module docstring;
-        python-fcl nearest points and Pinocchio joint Jacobians)."""
+        python-fcl nearest points and Pinocchio joint Jacobians).
+
+        ``exact=False``: nearest points from FCL's signed-distance query (GJK, ~1e-5 m; the
+        paper method's repulsion and penalty use it, unchanged); ``True``: from its
+        closed-form sphere–primitive query wherever the pair is separated (exact; GJK/EPA's
+        only in contact)."""
         import fcl
         import pinocchio as pin
 
@@ -306,38 +312,37 @@ class Problem:
                 )
                 for o in self.obstacles
             ]
-            self._fcl = (fc, joints, balls, self.robot.model.createData())
-        fc, joints, balls, data = self._fcl
+            # separated: FCL's closed-form sphere–primitive query, exact nearest points;
+            # in contact (it returns −1) GJK/EPA's, accurate to ~1e-5 m only
+            requests = (
+                fcl.DistanceRequest(enable_nearest_points=True),
+                fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True),
+            )
+            self._fcl = (fc, joints, balls, self.robot.model.createData(), requests)
+        fc, joints, balls, data, (plain, signed) = self._fcl
         model = self.robot.model
+        world = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         out = []
         for i, j in pairs:
             best = None
             for obj, jid in zip(fc.fcl_link_objects(Q[i]), joints, strict=True):
-                # separated: FCL's closed-form sphere–primitive query, exact nearest points;
-                # in contact (it returns −1) GJK/EPA's, accurate to ~1e-5 m only
-                req = fcl.DistanceRequest(enable_nearest_points=True)
-                res = fcl.DistanceResult()
-                d = fcl.distance(obj, balls[j], req, res)
-                if d < 0.0:
-                    req = fcl.DistanceRequest(
-                        enable_nearest_points=True, enable_signed_distance=True
-                    )
+                res = fcl.DistanceResult()  # fresh: a reused result keeps the smaller distance
+                d = fcl.distance(obj, balls[j], plain if exact else signed, res)
+                if exact and d < 0.0:
                     res = fcl.DistanceResult()
-                    d = fcl.distance(obj, balls[j], req, res)
+                    d = fcl.distance(obj, balls[j], signed, res)
                 if best is None or d < best[0]:
-                    best = (
-                        d,
-                        np.array(res.nearest_points[0]),
-                        np.array(res.nearest_points[1]),
-                        jid,
-                    )
-            d, p, p_ball, jid = best
+                    best = (d, res, jid)
+            d, res, jid = best
+            p = np.asarray(res.nearest_points[0], dtype=np.float64)
             u = p - self.centers[j]
-            if np.linalg.norm(u) < 1e-9:  # the centre lies on the link's surface
-                u = p - p_ball
-            u = u / max(np.linalg.norm(u), 1e-12)
+            nu = math.sqrt(float(u @ u))
+            if nu < 1e-9:  # the centre lies on the link's surface
+                u = p - np.asarray(res.nearest_points[1], dtype=np.float64)
+                nu = math.sqrt(float(u @ u))
+            u = u / max(nu, 1e-12)
             pin.computeJointJacobians(model, data, Q[i])
-            J = pin.getJointJacobian(model, data, jid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+            J = pin.getJointJacobian(model, data, jid, world)
             r = p - data.oMi[jid].translation
             # uᵀ v(p) with v(p) = v_o + ω × r: uᵀ v_o + ωᵀ (r × u) (np.cross costs ~50 µs)
             ru = np.array(

@@ -1,0 +1,166 @@
+"""The constrained upper level (optimizer.method = "constrained").
+
+Gradients of every new term against central differences (E′ with its rotations refitted,
+c_τ, arm–ball distances and the tube through IK and deformation), the constraints at the
+result by python-fcl, c_τ non-increasing in ε, independence of a 1e-9 m perturbation of the
+start, and the E′ limit below the minimal-deviation start.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from wamopt.errors import InfeasibleError
+from wamopt.optimize import (
+    ConstrainedOptions,
+    Problem,
+    constrained_solve,
+    minimal_deviation_start,
+)
+from wamopt.optimize import constrained as C
+from wamopt.robot import CollisionChecker, RobotModel, Sphere
+from wamopt.scenario.config import PathConfig
+from wamopt.scenario.path import sinusoid
+
+
+@pytest.fixture(scope="module")
+def problem():
+    t, P = sinusoid(PathConfig(samples=60))
+    n = t.size
+    return Problem(
+        RobotModel.wam4(), t, P, [0, n - 1], P[[0, n - 1]], [Sphere((0.65, 0.0, 0.45), 0.06)],
+        n_support=8,
+    )  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def start(problem):
+    return minimal_deviation_start(problem)
+
+
+def _rel(a, b):
+    return float(np.linalg.norm(a - b) / np.linalg.norm(b))
+
+
+def test_e_prime_gradient_is_exact(problem, rng):
+    Y = problem.Y0 + rng.normal(scale=0.03, size=problem.Y0.shape)
+    value, g = problem.e_prime_and_gradient(Y)
+    assert value == pytest.approx(problem.e_prime(Y), rel=1e-12)
+    fd = np.zeros_like(Y)
+    h = 1e-6
+    for i in range(Y.shape[0]):
+        for c in range(3):
+            Yp, Ym = Y.copy(), Y.copy()
+            Yp[i, c] += h
+            Ym[i, c] -= h
+            fd[i, c] = (problem.e_prime(Yp) - problem.e_prime(Ym)) / (2 * h)
+    assert _rel(g, fd) < 1e-7
+
+
+def test_batched_sensitivity_jvp_matches_single_columns(problem, start, rng):
+    from wamopt.robot import path_sensitivity
+
+    sens = path_sensitivity(problem.robot, start.tracking)
+    dX = rng.normal(size=(problem.P.shape[0], 3, 4))
+    many = sens.jvp(dX)
+    for k in range(4):
+        np.testing.assert_allclose(many[:, :, k], sens.jvp(dX[:, :, k]), rtol=0, atol=1e-13)
+
+
+@pytest.mark.parametrize("objective", ["c_tau", "start"])
+def test_objective_and_constraint_gradients_are_exact(problem, start, objective):
+    """What SLSQP sees, in its changed variables z: objective, E′ limit, every near-active
+    distance and the tube, against central differences of the same functions."""
+    o = ConstrainedOptions(e_prime_limit=0.01, max_deviation=0.05, constraint_activation=0.05)
+    model = C._Model(problem, start.Y)
+    y = model.y(start.Y)
+    pt = model.point(y)
+    assert model.linearise(pt)
+    H = model.gauss_newton(pt)
+    s = C._Solve(model, objective, y, H, o, o.e_prime_limit)
+    assert s.activate(pt) and s.pairs.shape[0] >= 3 and s.tube.size >= 1
+    z = 1e-3 * np.linspace(-1.0, 1.0, y.size)  # off the start, away from any kink
+    g, Jc = s.jac(z), s.cons_jac(z)
+    # z is scaled so that the Hessian is about I: h = 1e-4 keeps the truncation error tiny
+    # and the rounding error of E′ ≈ 1e-9 m² (its sum of squares, 1e-17 m²) far below
+    h = 1e-4
+    fd_g = np.zeros_like(z)
+    fd_c = np.zeros_like(Jc)
+    for k in range(z.size):
+        zp, zm = z.copy(), z.copy()
+        zp[k] += h
+        zm[k] -= h
+        fd_g[k] = (s.fun(zp) - s.fun(zm)) / (2 * h)
+        fd_c[:, k] = (s.cons(zp) - s.cons(zm)) / (2 * h)
+    assert _rel(g, fd_g) < 1e-5
+    for r in range(Jc.shape[0]):
+        assert _rel(Jc[r], fd_c[r]) < 1e-5, r
+
+
+def test_start_is_collision_free_with_small_deviation(problem, start):
+    assert start.e_prime < 1e-4
+    assert start.min_distance > problem.required_distance
+    assert np.linalg.norm(start.X - problem.P, axis=1).max() < 0.1  # about the ball's size
+
+
+def _check_feasible(problem, ev, limit, max_deviation=None):
+    assert ev.e_prime <= limit
+    fcl_report = CollisionChecker(problem.robot, problem.obstacles, backend="fcl")
+    assert fcl_report.distances(ev.tracking.q).distance.min() > problem.margin
+    lo, hi = problem.robot.lower, problem.robot.upper
+    assert np.all((lo <= ev.tracking.q) & (ev.tracking.q <= hi))
+    np.testing.assert_allclose(ev.X[problem.waypoint_indices], problem.waypoint_positions,
+                               atol=1e-9)  # fmt: skip
+    if max_deviation is not None:
+        assert np.linalg.norm(ev.X - problem.P, axis=1).max() <= max_deviation + 1e-9
+
+
+def test_result_is_feasible_and_c_tau_non_increasing_in_the_limit(problem, start):
+    costs = []
+    for eps in (2e-4, 1e-3, 5e-3):
+        res = constrained_solve(problem, start, ConstrainedOptions(e_prime_limit=eps))
+        _check_feasible(problem, res.evaluation, eps)
+        assert res.evaluation.c_tau < start.c_tau
+        costs.append(res.evaluation.c_tau)
+    assert costs[0] >= costs[1] >= costs[2]
+
+
+def test_tube_is_kept(problem, start):
+    free = constrained_solve(problem, start, ConstrainedOptions(e_prime_limit=5e-3))
+    dev = np.linalg.norm(free.evaluation.X - problem.P, axis=1).max()
+    tube = 0.7 * dev
+    res = constrained_solve(
+        problem, start, ConstrainedOptions(e_prime_limit=5e-3, max_deviation=tube)
+    )
+    _check_feasible(problem, res.evaluation, 5e-3, tube)
+    assert res.evaluation.c_tau >= free.evaluation.c_tau - 1e-9
+
+
+def test_a_1e_9_perturbation_of_the_start_does_not_move_the_result(problem, start, rng):
+    o = ConstrainedOptions(e_prime_limit=1e-3)
+    base = constrained_solve(problem, start, o).evaluation.c_tau
+    Y = start.Y.copy()
+    Y[problem.free] += 1e-9 * rng.standard_normal(Y[problem.free].shape)
+    moved = problem.evaluate(Y)
+    again = constrained_solve(problem, moved, o).evaluation.c_tau
+    assert abs(again - base) <= 1e-6 * base
+
+
+def test_below_the_minimal_e_prime_is_infeasible_and_names_it(problem, start):
+    with pytest.raises(InfeasibleError, match=f"{start.e_prime:.4g}") as err:
+        constrained_solve(problem, start, ConstrainedOptions(e_prime_limit=0.5 * start.e_prime))
+    assert err.value.reason == "e_prime_limit"
+    res = constrained_solve(problem, start, ConstrainedOptions(e_prime_limit=1.05 * start.e_prime))
+    _check_feasible(problem, res.evaluation, 1.05 * start.e_prime)
+
+
+def test_warm_re_solve_after_the_ball_moves(problem, start):
+    o = ConstrainedOptions(e_prime_limit=1e-3)
+    first = constrained_solve(problem, start, o).evaluation
+    moved = problem.with_obstacles([Sphere((0.65, 0.01, 0.45), 0.06)])
+    warm = moved.evaluate(first.Y)
+    if warm.min_distance <= moved.required_distance:  # the moved ball reaches the arm
+        warm = minimal_deviation_start(moved, o, Y0=first.Y)
+    res = constrained_solve(moved, warm, o)
+    _check_feasible(moved, res.evaluation, 1e-3)
