@@ -288,15 +288,26 @@ class Problem:
         return self.penalty_weight * float(np.sum(gap * gap))
 
     def distance_gradients(
-        self, Q: np.ndarray, pairs: np.ndarray, *, exact: bool = False
+        self, Q: np.ndarray, pairs: np.ndarray, *, exact: bool = False, _fcl: bool = False
     ) -> list[tuple[float, np.ndarray]]:
         """``(d_ij, ∂d_ij/∂q_i (dof,))`` for sample–ball pairs ``(i, j)`` (module docstring;
         python-fcl nearest points and Pinocchio joint Jacobians).
 
         ``exact=False``: nearest points from FCL's signed-distance query (GJK, ~1e-5 m; the
-        paper method's repulsion and penalty use it, unchanged); ``True``: from its
-        closed-form sphere–primitive query wherever the pair is separated (exact; GJK/EPA's
-        only in contact)."""
+        paper method's repulsion and penalty use it, unchanged); ``True``: exact wherever
+        the pair is separated — the in-loop checker's closed form
+        (:meth:`CollisionChecker.distance_gradients`) if it has one, else FCL's closed-form
+        sphere–primitive query; GJK/EPA's only in contact."""
+        pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+        closed = self.checker is not None and self.checker.backend == "closed_form"
+        if exact and closed and not _fcl:
+            d, g, ok = self.checker.distance_gradients(Q, pairs)
+            out = list(zip(d.tolist(), g, strict=True))
+            rest = np.flatnonzero(~ok)  # penetration or no closed form: FCL below
+            for t, pair in zip(rest, self.distance_gradients(Q, pairs[rest], exact=True, _fcl=True),
+                               strict=True):  # fmt: skip
+                out[t] = pair
+            return out
         import fcl
         import pinocchio as pin
 

@@ -270,6 +270,44 @@ class CollisionChecker:
             raise InputError("margin", "a finite number >= 0", margin)
         return self.distances(q).collision_free(margin)
 
+    def distance_gradients(self, Q: Any, pairs: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Signed distances and their exact joint gradients for sample–obstacle pairs.
+
+        For a separated pair the distance is ``‖c − p‖ − r`` with ``p`` the closest point
+        of the closest geometry (closed form), and a rigid motion of that geometry changes
+        it by the velocity of ``p`` along ``(p − c)/‖p − c‖``; the velocity of ``p`` comes
+        from the chain's joint axes (revolute: ``z_k × (p − o_k)``, prismatic: ``z_k``).
+
+        Parameters
+        ----------
+        Q : array_like, shape (n, dof)
+            Joint trajectory [rad].
+        pairs : array_like, shape (P, 2), int
+            ``(sample, obstacle)`` pairs.
+
+        Returns
+        -------
+        distance : array, shape (P,)
+            [m] (minimum over the geometries).
+        gradient : array, shape (P, dof)
+            ``∂distance/∂q`` [m/rad] where ``exact``, else zero.
+        exact : array, shape (P,), bool
+            False where the closed form does not apply (backend ``"fcl"``, penetration, a
+            box or mesh closest): the caller must use another method there.
+        """
+        Q = self._robot.check_trajectory(np.asarray(Q, dtype=np.float64), "q")
+        pairs = np.ascontiguousarray(np.asarray(pairs, dtype=np.int64).reshape(-1, 2))
+        P = pairs.shape[0]
+        dist = np.full(P, np.nan)
+        grad = np.zeros((P, self._robot.dof))
+        exact = np.zeros(P, dtype=np.bool_)
+        if self._backend == "closed_form" and P:
+            _distance_gradient_kernel(
+                Q, *self._robot.chain.args, self._g_chain, self._g_R, self._g_p, self._g_kind,
+                self._g_par, self._centers, self._radii, pairs, dist, grad, exact,
+            )  # fmt: skip
+        return dist, grad, exact
+
     def fcl_link_objects(self, q: Any) -> list[fcl.CollisionObject]:
         """python-fcl objects of the arm's collision geometry placed at configuration ``q``
         (fresh objects; meshes as convex hulls) — for inspection and custom queries."""
@@ -650,6 +688,91 @@ def _closed_form_kernel(
                 out[i, g, j] = _sphere_signed_distance(
                     g_kind[g], g_par[g], Rw, pw, centers[j], radii[j]
                 )
+
+
+@njit(cache=True)
+def _closest_point(kind, par, R, p, c, out):
+    """Closest point ``out (3,)`` (world) of a sphere/capsule/cylinder at pose ``(R, p)`` to
+    an outside point ``c``; False if ``c`` is inside or the geometry is another kind."""
+    x = np.empty(3)
+    for a in range(3):
+        x[a] = R[0, a] * (c[0] - p[0]) + R[1, a] * (c[1] - p[1]) + R[2, a] * (c[2] - p[2])
+    loc = np.zeros(3)
+    if kind in (_SPHERE, _CAPSULE):
+        if kind == _CAPSULE:
+            loc[2] = min(par[1], max(-par[1], x[2]))
+        dx, dy, dz = x[0] - loc[0], x[1] - loc[1], x[2] - loc[2]
+        nd = math.sqrt(dx * dx + dy * dy + dz * dz)
+        if nd <= par[0]:
+            return False
+        loc[0] += par[0] * dx / nd
+        loc[1] += par[0] * dy / nd
+        loc[2] += par[0] * dz / nd
+    elif kind == _CYLINDER:
+        rho = math.sqrt(x[0] * x[0] + x[1] * x[1])
+        inside_r = rho <= par[0]
+        inside_z = abs(x[2]) <= par[1]
+        if inside_r and inside_z:
+            return False
+        if inside_r:
+            loc[0], loc[1] = x[0], x[1]
+        else:
+            loc[0], loc[1] = par[0] * x[0] / rho, par[0] * x[1] / rho
+        loc[2] = min(par[1], max(-par[1], x[2]))
+    else:
+        return False
+    for a in range(3):
+        out[a] = p[a] + R[a, 0] * loc[0] + R[a, 1] * loc[1] + R[a, 2] * loc[2]
+    return True
+
+
+@njit(cache=True)
+def _distance_gradient_kernel(
+    Q, Rj, pj, axis, kind, qi, Re, pe, g_chain, g_R, g_p, g_kind, g_par, centers, radii,
+    pairs, dist, grad, exact,
+):  # fmt: skip
+    """:meth:`CollisionChecker.distance_gradients` for the closed-form backend."""
+    k = Rj.shape[0]
+    G = g_chain.shape[0]
+    R_f = np.empty((k + 1, 3, 3))
+    p_f = np.empty((k + 1, 3))
+    Rw = np.empty((3, 3))
+    pw = np.empty(3)
+    best_R = np.empty((3, 3))
+    best_p = np.empty(3)
+    cp = np.empty(3)
+    for t in range(pairs.shape[0]):
+        i, j = pairs[t, 0], pairs[t, 1]
+        K.chain_frames(Q[i], Rj, pj, axis, kind, qi, Re, pe, R_f, p_f)
+        best = np.inf
+        bg = -1
+        for g in range(G):
+            _place_geometry(R_f, p_f, g_chain[g], g_R[g], g_p[g], Rw, pw)
+            d = _sphere_signed_distance(g_kind[g], g_par[g], Rw, pw, centers[j], radii[j])
+            if d < best:
+                best = d
+                bg = g
+                best_R[:, :] = Rw
+                best_p[:] = pw
+        dist[t] = best
+        if bg < 0 or best <= 0.0:
+            continue
+        if not _closest_point(g_kind[bg], g_par[bg], best_R, best_p, centers[j], cp):
+            continue
+        u0, u1, u2 = cp[0] - centers[j, 0], cp[1] - centers[j, 1], cp[2] - centers[j, 2]
+        nu = math.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
+        u0, u1, u2 = u0 / nu, u1 / nu, u2 / nu
+        for a in range(g_chain[bg] + 1):  # the joints before the geometry move it
+            z0 = R_f[a, 0, 0] * axis[a, 0] + R_f[a, 0, 1] * axis[a, 1] + R_f[a, 0, 2] * axis[a, 2]
+            z1 = R_f[a, 1, 0] * axis[a, 0] + R_f[a, 1, 1] * axis[a, 1] + R_f[a, 1, 2] * axis[a, 2]
+            z2 = R_f[a, 2, 0] * axis[a, 0] + R_f[a, 2, 1] * axis[a, 1] + R_f[a, 2, 2] * axis[a, 2]
+            if kind[a] == K.REVOLUTE:
+                r0, r1, r2 = cp[0] - p_f[a, 0], cp[1] - p_f[a, 1], cp[2] - p_f[a, 2]
+                v0, v1, v2 = z1 * r2 - z2 * r1, z2 * r0 - z0 * r2, z0 * r1 - z1 * r0
+            else:
+                v0, v1, v2 = z0, z1, z2
+            grad[t, qi[a]] += u0 * v0 + u1 * v1 + u2 * v2
+        exact[t] = True
 
 
 @njit(cache=True)
