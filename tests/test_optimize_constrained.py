@@ -164,3 +164,25 @@ def test_warm_re_solve_after_the_ball_moves(problem, start):
         warm = minimal_deviation_start(moved, o, Y0=first.Y)
     res = constrained_solve(moved, warm, o)
     _check_feasible(moved, res.evaluation, 1e-3)
+
+
+def test_closed_form_distance_gradients_are_exact(problem, start, rng):
+    checker = problem.checker
+    assert checker.backend == "closed_form"
+    Q = start.tracking.q + rng.normal(scale=0.05, size=start.tracking.q.shape)
+    D = checker.distances(Q).distance
+    pairs = np.argwhere(D < 0.3)
+    d, g, exact = checker.distance_gradients(Q, pairs)
+    np.testing.assert_allclose(d, D[pairs[:, 0], pairs[:, 1]], rtol=0, atol=1e-14)
+    assert exact[d > 0].all() and exact.sum() >= 10
+    h = 1e-6
+    for t in np.flatnonzero(exact):
+        i, j = pairs[t]
+        fd = np.zeros(Q.shape[1])
+        for a in range(Q.shape[1]):
+            Qp, Qm = Q[i].copy(), Q[i].copy()
+            Qp[a] += h
+            Qm[a] -= h
+            fd[a] = (checker.distances(Qp).distance[0, j] - checker.distances(Qm).distance[0, j])
+            fd[a] /= 2 * h
+        np.testing.assert_allclose(g[t], fd, rtol=0, atol=1e-8 * max(1.0, np.abs(fd).max()))
