@@ -186,3 +186,44 @@ def test_closed_form_distance_gradients_are_exact(problem, start, rng):
             fd[a] = (checker.distances(Qp).distance[0, j] - checker.distances(Qm).distance[0, j])
             fd[a] /= 2 * h
         np.testing.assert_allclose(g[t], fd, rtol=0, atol=1e-8 * max(1.0, np.abs(fd).max()))
+
+
+SMALL = """
+name = "small"
+safety_margin = 0.02
+[path]
+samples = 60
+[[obstacles]]
+center = [0.65, 0.0, 0.45]
+radius = 0.06
+[deformation]
+n_support = 8
+[optimizer]
+method = "constrained"
+e_prime_limit = 1e-12
+"""
+
+
+def test_cli_below_the_minimal_e_prime_exits_1_naming_it_and_runs_at_1_05_times(
+    tmp_path, capsys
+):
+    import json
+    import re
+
+    from wamopt.cli import main
+
+    f = tmp_path / "s.toml"
+    f.write_text(SMALL)
+    assert main(["run", str(f), "--out", str(tmp_path / "no"), "--quiet"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "smallest E' found" in err
+    e_min = float(re.search(r"found for a collision-free path, ([0-9.e+-]+)", err).group(1))
+    out = tmp_path / "yes"
+    assert main(["run", str(f), "--out", str(out), "--quiet", "--no-plot",
+                 "--set", f"optimizer.e_prime_limit={1.05 * e_min!r}"]) == 0  # fmt: skip
+    r = json.loads((out / "result.json").read_text())
+    assert r["method"] == "constrained" and r["collision_free"]
+    assert r["e_prime"] <= 1.05 * e_min
+    for key in ("jerk_integral", "peak_joint_acceleration", "ripple_index", "max_turning_deg",
+                "max_deviation"):  # fmt: skip
+        assert np.isfinite(r[key]) and key in r["quality_demonstration"]
