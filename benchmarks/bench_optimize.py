@@ -10,10 +10,18 @@ writing the results (JSON, CSV, PNG), and a cold ``wamopt run`` process (imports
 cache loading included). Then the exact analytic gradient against central finite
 differences of the same objective, measured side by side (interleaved repeats), with their
 relative difference.
+
+Then the constrained method (issue 11 targets): the E′ frontier on ``wam4_ball`` at five
+limits — c_τ, E′, the motion-quality figures and the solve time (median of repeats, warm
+in process), next to a general-purpose peer's frontier interpolated at the same E′ — for
+both reconstruction scalings, the five-limit sweep by continuation (each limit warm-started
+from the previous solution), a warm re-solve after the ball moves 1 cm against a cold
+solve of the moved problem, and the paper's descent at the same limits.
 """
 
 from __future__ import annotations
 
+import itertools
 import os
 import platform
 import statistics
@@ -30,11 +38,32 @@ sys.path.insert(0, str(ROOT))
 
 from wamopt.deformation import multires_vjp  # noqa: E402
 from wamopt.io import write_text  # noqa: E402
-from wamopt.optimize import collision_free_start, finite_difference_gradient  # noqa: E402
+from wamopt.optimize import (  # noqa: E402
+    ConstrainedOptions,
+    DescentOptions,
+    collision_free_start,
+    constrained_solve,
+    finite_difference_gradient,
+    gradient_descent,
+    minimal_deviation_start,
+    motion_quality,
+)
+from wamopt.robot import Sphere  # noqa: E402
 from wamopt.scenario import load_scenario, prepare, run_scenario, write_results  # noqa: E402
 
 SCENARIO = ROOT / "scenarios" / "wam4_ball.toml"
 TARGET_S = 2.0
+LIMITS = (1e-4, 5e-4, 1e-3, 1.5e-3, 2e-3)
+#: Drake KinematicTrajectoryOptimization, SNOPT, measured on this task (B-spline, 30 control
+#: points, cost c_tau + lambda E', distance >= margin at all 200 samples):
+#: (E' [m^2], c_tau, jerk_integral, ripple_index, max_deviation [m], solve time [s]).
+PEER = (
+    (1.4e-6, 24.02, 189, 2.35, 0.198, 12.1),
+    (8.3e-5, 22.34, 138, 2.03, 0.219, 11.9),
+    (4.03e-4, 20.76, 204, 2.64, 0.183, 11.6),
+    (7.21e-4, 20.13, 157, 2.49, 0.169, 7.6),
+    (1.11e-3, 19.91, 104, 1.99, 0.162, 4.9),
+)
 STAGES = ("setup_s", "checks_s", "initialisation_s", "optimisation_s", "final_check_s")
 
 
@@ -122,9 +151,136 @@ def main() -> str:
         f"  central finite differences:     {1e3 * mf:8.2f} ms   ({6 * n_free} evaluations)",
         f"  speed-up: {mf / me:.0f}x   |g - g_FD| / |g_FD| = {rel:.1e}   cosine = {cos:.8f}",
     ]
+    lines += ["", *constrained_frontier()]
     text = "\n".join(lines) + "\n"
     write_text(ROOT / "results" / "bench_optimize.txt", text)
     return text
+
+
+def _peer_c_tau(e_prime: float) -> float:
+    """The peer's c_tau interpolated at ``e_prime`` (its end values outside its range)."""
+    return float(np.interp(e_prime, [p[0] for p in PEER], [p[1] for p in PEER]))
+
+
+def _median_time(fn, repeats: int = 3):
+    times, out = [], None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times), out
+
+
+def constrained_frontier() -> list[str]:
+    lines = [
+        "[constrained method, wam4_ball] min c_tau s.t. E' <= limit and the margin; targets: "
+        "c_tau <= peer at the same E', non-increasing; <= 150 ms per solve; sweep <= 1 s; "
+        "warm re-solve after the ball moves 1 cm <= 30 ms",
+        "  peer: Drake KinematicTrajectoryOptimization, SNOPT, measured on this task "
+        "(E' -> c_tau): "
+        + ", ".join(f"{p[0]:.3g} -> {p[1]}" for p in PEER)
+        + f"; jerk {min(p[2] for p in PEER)}-{max(p[2] for p in PEER)}, ripple "
+        f"{min(p[3] for p in PEER)}-{max(p[3] for p in PEER)}, 4.9-12.1 s per solve",
+    ]
+    head = (
+        f"  {'limit':>7} {'c_tau':>8} {'peer':>7} {'E_prime':>9} {'jerk':>7} {'peak_acc':>8} "
+        f"{'ripple':>6} {'turn_deg':>8} {'max_dev':>7} {'iters':>5} {'time_s':>7}"
+    )
+    for scaling in ("none", "reconstruction"):
+        cfg = load_scenario(
+            SCENARIO, ['optimizer.method="constrained"', f'deformation.scaling="{scaling}"']
+        )
+        problem = prepare(cfg).problem
+        minimal_deviation_start(problem)  # warm-up (numba caches)
+        t_start, start = _median_time(lambda pb=problem: minimal_deviation_start(pb))
+        q = motion_quality(start.tracking.q, start.X, problem.P, problem.times)
+        lines += [
+            "",
+            f"  deformation.scaling = {scaling!r}: minimal-deviation start E' "
+            f"{start.e_prime:.3g}, c_tau {start.c_tau:.3f}, max deviation "
+            f"{q['max_deviation']:.4f} m, {t_start:.3f} s",
+            "  each limit from the start (cold):",
+            head,
+        ]
+        costs = []
+        for eps in LIMITS:
+            o = ConstrainedOptions(e_prime_limit=eps)
+            dt, res = _median_time(lambda o=o, pb=problem, s=start: constrained_solve(pb, s, o))
+            ev = res.evaluation
+            costs.append(ev.c_tau)
+            q = motion_quality(ev.tracking.q, ev.X, problem.P, problem.times)
+            lines.append(
+                f"  {eps:7.1e} {ev.c_tau:8.3f} {_peer_c_tau(ev.e_prime):7.2f} "
+                f"{ev.e_prime:9.3e} {q['jerk_integral']:7.0f} "
+                f"{q['peak_joint_acceleration']:8.3f} {q['ripple_index']:6.2f} "
+                f"{q['max_turning_deg']:8.2f} {q['max_deviation']:7.4f} {res.iterations:5d} "
+                f"{dt:7.3f}"
+            )
+        mono = all(a >= b - 1e-9 for a, b in itertools.pairwise(costs))
+        lines.append(f"  c_tau non-increasing in the limit: {mono}")
+
+        def sweep(pb=problem, start=start):
+            out, prev = [], start
+            for eps in LIMITS:
+                prev = constrained_solve(pb, prev, ConstrainedOptions(e_prime_limit=eps))
+                out.append(prev)
+                prev = prev.evaluation
+            return out
+
+        dt, runs = _median_time(sweep)
+        lines.append(
+            f"  sweep by continuation (each limit from the previous solution): {dt:.3f} s "
+            "for five limits, c_tau "
+            + ", ".join(f"{r.evaluation.c_tau:.3f}" for r in runs)
+            + f" (iterations {', '.join(str(r.iterations) for r in runs)})"
+        )
+
+        # warm re-solve after the ball moves 1 cm (along y), from the solution at 1e-3
+        o = ConstrainedOptions(e_prime_limit=1e-3)
+        first = constrained_solve(problem, start, o).evaluation
+        ball = problem.obstacles[0]
+        moved = problem.with_obstacles(
+            [Sphere((ball.center[0], ball.center[1] + 0.01, ball.center[2]), ball.radius)]
+        )
+
+        def warm(pb=moved, first=first, o=o):
+            # the old solution breaks the margin to the moved ball: SLSQP restores it
+            return constrained_solve(pb, pb.evaluate(first.Y), o)
+
+        def cold(pb=moved, o=o):
+            return constrained_solve(pb, minimal_deviation_start(pb, o), o)
+
+        tw, rw = _median_time(warm)
+        tc, rc = _median_time(cold)
+        lines.append(
+            f"  ball moved 1 cm, limit 1e-3: warm re-solve {1e3 * tw:.1f} ms "
+            f"({rw.iterations} iterations, c_tau {rw.evaluation.c_tau:.3f}) vs cold "
+            f"{1e3 * tc:.1f} ms (start + solve, c_tau {rc.evaluation.c_tau:.3f})"
+        )
+
+    # the paper's descent at the same limits (repulsion start, breaking criterion)
+    cfg = load_scenario(SCENARIO)
+    problem = prepare(cfg).problem
+    o = cfg.optimizer
+    start, _ = collision_free_start(problem, clearance=o.init_clearance, rounds=o.init_rounds)
+    lines += ["", f"  paper method (start E' {start.e_prime:.3g}, c_tau {start.c_tau:.3f}):", head]
+    for eps in LIMITS:
+        if start.e_prime > eps:
+            lines.append(f"  {eps:7.1e}  no result (exit 1): the start's E' exceeds the limit")
+            continue
+        opts = DescentOptions(e_prime_limit=eps, max_iterations=o.max_iterations)
+        t0 = time.perf_counter()
+        res = gradient_descent(problem, start, opts)
+        dt = time.perf_counter() - t0
+        ev = res.evaluation
+        q = motion_quality(ev.tracking.q, ev.X, problem.P, problem.times)
+        lines.append(
+            f"  {eps:7.1e} {ev.c_tau:8.3f} {_peer_c_tau(ev.e_prime):7.2f} {ev.e_prime:9.3e} "
+            f"{q['jerk_integral']:7.0f} {q['peak_joint_acceleration']:8.3f} "
+            f"{q['ripple_index']:6.2f} {q['max_turning_deg']:8.2f} {q['max_deviation']:7.4f} "
+            f"{res.iterations:5d} {dt:7.3f}"
+        )
+    return lines
 
 
 if __name__ == "__main__":

@@ -158,12 +158,16 @@ def test_below_the_minimal_e_prime_is_infeasible_and_names_it(problem, start):
 def test_warm_re_solve_after_the_ball_moves(problem, start):
     o = ConstrainedOptions(e_prime_limit=1e-3)
     first = constrained_solve(problem, start, o).evaluation
-    moved = problem.with_obstacles([Sphere((0.65, 0.01, 0.45), 0.06)])
-    warm = moved.evaluate(first.Y)
-    if warm.min_distance <= moved.required_distance:  # the moved ball reaches the arm
-        warm = minimal_deviation_start(moved, o, Y0=first.Y)
-    res = constrained_solve(moved, warm, o)
+    for shift in ([0.01, 0, 0], [-0.01, 0, 0], [0, 0.01, 0], [0, -0.01, 0], [0, 0, 0.01]):
+        moved = problem.with_obstacles([Sphere(tuple(np.add((0.65, 0.0, 0.45), shift)), 0.06)])
+        warm = moved.evaluate(first.Y)
+        if warm.min_distance < moved.required_distance:  # the moved ball reaches the arm
+            break
+    assert warm.min_distance < moved.required_distance
+    res = constrained_solve(moved, warm, o)  # SLSQP restores the margin
     _check_feasible(moved, res.evaluation, 1e-3)
+    cold = constrained_solve(moved, minimal_deviation_start(moved, o), o)
+    assert res.evaluation.c_tau <= cold.evaluation.c_tau * (1 + 1e-3)
 
 
 def test_closed_form_distance_gradients_are_exact(problem, start, rng):
@@ -183,7 +187,7 @@ def test_closed_form_distance_gradients_are_exact(problem, start, rng):
             Qp, Qm = Q[i].copy(), Q[i].copy()
             Qp[a] += h
             Qm[a] -= h
-            fd[a] = (checker.distances(Qp).distance[0, j] - checker.distances(Qm).distance[0, j])
+            fd[a] = checker.distances(Qp).distance[0, j] - checker.distances(Qm).distance[0, j]
             fd[a] /= 2 * h
         np.testing.assert_allclose(g[t], fd, rtol=0, atol=1e-8 * max(1.0, np.abs(fd).max()))
 
@@ -204,9 +208,7 @@ e_prime_limit = 1e-12
 """
 
 
-def test_cli_below_the_minimal_e_prime_exits_1_naming_it_and_runs_at_1_05_times(
-    tmp_path, capsys
-):
+def test_cli_below_the_minimal_e_prime_exits_1_naming_it_and_runs_at_1_05_times(tmp_path, capsys):
     import json
     import re
 

@@ -61,7 +61,9 @@ class ConstrainedOptions:
     ``slsqp_tolerance`` SLSQP's ``ftol`` on the objective scaled to 1 at the start;
     ``constraint_activation`` [m]: pairs within this of the margin get a distance constraint;
     ``active_set_rounds``: rounds of the active set; ``max_deviation`` [m] or ``None``: the
-    tube; ``start_weight`` μ of the start's displacement term (relative to E′).
+    tube; ``start_weight`` μ of the start's displacement term (relative to E′);
+    ``start_tolerance`` SLSQP's ``ftol`` for the start (its objective in units of 1e-4 m²:
+    the start needs a small E′, not its last digits).
     """
 
     e_prime_limit: float = 0.01
@@ -71,6 +73,7 @@ class ConstrainedOptions:
     active_set_rounds: int = 4
     max_deviation: float | None = None
     start_weight: float = 1e-3
+    start_tolerance: float = 1e-5
 
     def __post_init__(self) -> None:
         as_int(self.max_iterations, "max_iterations", lo=1)
@@ -327,6 +330,7 @@ def _run(
     progress: Callable[[dict], None] | None,
 ) -> tuple[_Solve, int, str]:
     s = _Solve(model, objective, y_s, H, options, limit)
+    ftol = options.slsqp_tolerance if objective == "c_tau" else options.start_tolerance
     s.remember(y_s)
     z = np.zeros(y_s.size)
     iterations = 0
@@ -353,7 +357,7 @@ def _run(
             cons = [{"type": "ineq", "fun": s.cons, "jac": s.cons_jac}]
         res = so.minimize(
             s.fun, z, jac=s.jac, method="SLSQP", constraints=cons, callback=callback,
-            options={"maxiter": options.max_iterations, "ftol": options.slsqp_tolerance},
+            options={"maxiter": options.max_iterations, "ftol": ftol},
         )  # fmt: skip
         iterations += int(res.nit)
         reason = "converged" if res.success else f"SLSQP: {res.message}"
@@ -419,19 +423,22 @@ def constrained_solve(
     progress: Callable[[dict], None] | None = None,
 ) -> ConstrainedResult:
     """A local optimum of min c_τ subject to the constraints of the module docstring, from
-    a feasible ``start`` (E′ ≤ ε, collision-free; e.g. :func:`minimal_deviation_start`
-    or a previous solution).
+    ``start`` with E′ ≤ ε: :func:`minimal_deviation_start`, or a previous solution (a warm
+    re-solve, e.g. after :meth:`Problem.with_obstacles`). A start that breaks the margin is
+    allowed — SLSQP restores it; if it finds no feasible point, the minimal-deviation start
+    is computed from ``start`` and the solve repeats from there.
 
     Raises
     ------
     InfeasibleError
-        ``"e_prime_limit"`` if the start's E′ exceeds ε.
+        ``"e_prime_limit"`` if the start's E′ exceeds ε; ``"no_collision_free_path"`` (from
+        :func:`minimal_deviation_start`) if no feasible point was found.
     """
     if start.e_prime > options.e_prime_limit:
         raise InfeasibleError(
             "e_prime_limit",
-            f"optimizer.e_prime_limit = {options.e_prime_limit:g} is below the smallest E' "
-            f"found for a collision-free path, {start.e_prime:.4g} m^2",
+            f"optimizer.e_prime_limit = {options.e_prime_limit:g} is below the start's "
+            f"E' = {start.e_prime:.4g} m^2",
         )
     model = _Model(problem, start.Y)
     y_s = model.y(start.Y)
@@ -444,5 +451,11 @@ def constrained_solve(
     s, its, reason = _run(
         model, "c_tau", y_s, H, options, options.e_prime_limit * (1 - 1e-7), history, progress
     )
-    ev = model.point(s.best[1]).ev if s.best is not None else start
+    if s.best is None:  # an infeasible warm start SLSQP could not repair
+        fresh = minimal_deviation_start(problem, options, Y0=start.Y)
+        res = constrained_solve(problem, fresh, options, progress)
+        res.iterations += its
+        res.evaluations += model.n_eval
+        return res
+    ev = model.point(s.best[1]).ev
     return ConstrainedResult(ev, its, reason, history, model.n_eval)

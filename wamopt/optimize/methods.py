@@ -87,5 +87,11 @@ def solve_constrained(
     t0 = time.perf_counter()
     start = minimal_deviation_start(problem, options)
     t1 = time.perf_counter()
+    if start.e_prime > o.e_prime_limit:
+        raise InfeasibleError(
+            "e_prime_limit",
+            f"optimizer.e_prime_limit = {o.e_prime_limit:g} is below the smallest E' found "
+            f"for a collision-free path, {start.e_prime:.4g} m^2",
+        )
     result = constrained_solve(problem, start, options, progress)
     return Solution(start, 0, result, t1 - t0, time.perf_counter() - t1)

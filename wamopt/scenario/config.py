@@ -309,6 +309,12 @@ class OptimizerConfig(_Section):
         "constrained: weight of the support-point displacement next to E' in the start",
         lo=0.0,
     )
+    start_tolerance: float = _opt(
+        1e-5,
+        "float",
+        "constrained: SLSQP's ftol for the start (objective in units of 1e-4 m^2)",
+        lo=0.0,
+    )
     init_rounds: int = _opt(
         12, "int", "rounds of the collision-free initialisation (clearance grows)", lo=1, hi=1000
     )
