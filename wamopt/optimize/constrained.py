@@ -32,6 +32,7 @@ Then a result exists for every ε at or above its E′.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -63,21 +64,29 @@ class ConstrainedOptions:
     ``active_set_rounds``: rounds of the active set; ``max_deviation`` [m] or ``None``: the
     tube; ``start_weight`` μ of the start's displacement term (relative to E′);
     ``start_tolerance`` SLSQP's ``ftol`` for the start (its objective in units of 1e-4 m²:
-    the start needs a small E′, not its last digits).
+    the start needs a small E′, not its last digits); ``start_candidates``: SLSQP runs
+    whose best result is kept — from ``start`` and, for ``k = 0, 1, …``, from ``start``
+    plus c_τ's Newton step shortened until E′ = ε/2ᵏ (:func:`_limit_step`; the problem has
+    several local optima); with more than one, each runs ``screen_iterations`` SLSQP
+    iterations and the best continues to convergence.
     """
 
     e_prime_limit: float = 0.01
     max_iterations: int = 200
-    slsqp_tolerance: float = 1e-10
+    slsqp_tolerance: float = 1e-8
     constraint_activation: float = 0.02
     active_set_rounds: int = 4
     max_deviation: float | None = None
     start_weight: float = 1e-3
     start_tolerance: float = 1e-5
+    start_candidates: int = 3
+    screen_iterations: int = 20
 
     def __post_init__(self) -> None:
         as_int(self.max_iterations, "max_iterations", lo=1)
         as_int(self.active_set_rounds, "active_set_rounds", lo=1)
+        as_int(self.start_candidates, "start_candidates", lo=1)
+        as_int(self.screen_iterations, "screen_iterations", lo=1)
 
 
 @dataclass
@@ -377,6 +386,44 @@ def _result(
     return pt.ev, iterations, reason
 
 
+def _limit_step(
+    problem: Problem,
+    model: _Model,
+    y_s: np.ndarray,
+    g: np.ndarray,
+    H: np.ndarray,
+    HE: np.ndarray,
+    target: float,
+) -> np.ndarray:
+    """The step ``d(λ) = −(H + λ HE)⁻¹ g`` (c_τ's Newton step, shortened by the curvature
+    of E′) with the smallest ``λ ≥ 0`` at which E′ ends at most at ``target`` [m²]
+    (bisection in log λ on the true E′, to 1 %). A start of a further SLSQP run: from the
+    minimal-deviation start, where ∇E′ ≈ 0, SLSQP's first step cannot see the limit."""
+    K = g.size
+    ridge = 1e-8 * np.trace(H) / K * np.eye(K)
+
+    def step(lam: float) -> np.ndarray:
+        return -np.linalg.solve(H + lam * HE + ridge, g)
+
+    def excess(lam: float) -> float:
+        return problem.e_prime(model.Y(y_s + step(lam))) - target
+
+    if excess(0.0) <= 0.0:
+        return step(0.0)
+    lo, hi = 0.0, 1.0
+    while excess(hi) > 0.0 and hi < 1e12:
+        lo, hi = hi, 10.0 * hi
+    while lo == 0.0 or hi / lo > 1.01:
+        mid = math.sqrt(lo * hi) if lo > 0.0 else 0.1 * hi
+        if excess(mid) > 0.0:
+            lo = mid
+        else:
+            hi = mid
+        if hi < 1e-12:
+            break
+    return step(hi)
+
+
 def minimal_deviation_start(
     problem: Problem,
     options: ConstrainedOptions | None = None,
@@ -446,11 +493,37 @@ def constrained_solve(
     if not model.linearise(pt):
         return ConstrainedResult(start, 0, "tracking sensitivity unavailable", [], 1)
     H = model.gauss_newton(pt)
-    history: list[dict] = []
-    # SLSQP aims a hair inside ε, so that its tolerated violation stays within the limit
-    s, its, reason = _run(
-        model, "c_tau", y_s, H, options, options.e_prime_limit * (1 - 1e-7), history, progress
+    starts = [y_s]
+    if options.start_candidates > 1:
+        HE = problem.e_prime_hessian()[np.ix_(model.cols, model.cols)]
+        g = model.c_tau_gradient(pt)
+        for k in range(options.start_candidates - 1):
+            target = max(options.e_prime_limit * 0.5**k, start.e_prime)
+            starts.append(y_s + _limit_step(problem, model, y_s, g, H, HE, target))
+    # several starts: screen each with a short budget, then finish the best
+    screen = (
+        dataclasses.replace(options, max_iterations=options.screen_iterations, active_set_rounds=1)
+        if len(starts) > 1
+        else options
     )
+    # SLSQP aims a hair inside ε, so that its tolerated violation stays within the limit
+    limit = options.e_prime_limit * (1 - 1e-7)
+    s, its, reason, history = None, 0, "", []
+    for y0 in starts:
+        rows: list[dict] = []
+        cand, n_it, why = _run(
+            model, "c_tau", y0, H, screen, limit, rows, progress if len(starts) == 1 else None
+        )
+        its += n_it
+        if cand.best is not None and (s is None or s.best is None or cand.best[0] < s.best[0]):
+            s, reason, history = cand, why, rows
+        elif s is None:
+            s = cand
+    if len(starts) > 1 and s.best is not None:
+        cand, n_it, reason = _run(model, "c_tau", s.best[1], H, options, limit, history, progress)
+        its += n_it
+        if cand.best is not None and cand.best[0] <= s.best[0]:
+            s = cand
     if s.best is None:  # an infeasible warm start SLSQP could not repair
         fresh = minimal_deviation_start(problem, options, Y0=start.Y)
         res = constrained_solve(problem, fresh, options, progress)

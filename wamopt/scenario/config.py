@@ -287,7 +287,7 @@ class OptimizerConfig(_Section):
         lo=0.0,
     )
     slsqp_tolerance: float = _opt(
-        1e-10, "float", "constrained: SLSQP's ftol (objective scaled to 1 at the start)", lo=0.0
+        1e-8, "float", "constrained: SLSQP's ftol (objective scaled to 1 at the start)", lo=0.0
     )
     constraint_activation: float = _opt(
         0.02,
@@ -314,6 +314,21 @@ class OptimizerConfig(_Section):
         "float",
         "constrained: SLSQP's ftol for the start (objective in units of 1e-4 m^2)",
         lo=0.0,
+    )
+    start_candidates: int = _opt(
+        3,
+        "int",
+        "constrained: SLSQP runs, best kept: from the start and from the start plus c_tau's "
+        "Newton step shortened to E' = e_prime_limit / 2^k, k = 0, 1, ...",
+        lo=1,
+        hi=20,
+    )
+    screen_iterations: int = _opt(
+        20,
+        "int",
+        "constrained: SLSQP iterations per start candidate before the best one is finished",
+        lo=1,
+        hi=100000,
     )
     init_rounds: int = _opt(
         12, "int", "rounds of the collision-free initialisation (clearance grows)", lo=1, hi=1000
