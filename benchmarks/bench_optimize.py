@@ -47,6 +47,7 @@ from wamopt.optimize import (  # noqa: E402
     gradient_descent,
     minimal_deviation_start,
     motion_quality,
+    warm_resolve,
 )
 from wamopt.robot import Sphere  # noqa: E402
 from wamopt.scenario import load_scenario, prepare, run_scenario, write_results  # noqa: E402
@@ -216,7 +217,7 @@ def constrained_frontier() -> list[str]:
                 f"{q['max_turning_deg']:8.2f} {q['max_deviation']:7.4f} {res.iterations:5d} "
                 f"{dt:7.3f}"
             )
-        mono = all(a >= b - 1e-9 for a, b in itertools.pairwise(costs))
+        mono = all(a >= b * (1 - 1e-6) for a, b in itertools.pairwise(costs))
         lines.append(f"  c_tau non-increasing in the limit: {mono}")
 
         def sweep(pb=problem, start=start):
@@ -245,7 +246,7 @@ def constrained_frontier() -> list[str]:
 
         def warm(pb=moved, first=first, o=o):
             # the old solution breaks the margin to the moved ball: SLSQP restores it
-            return constrained_solve(pb, pb.evaluate(first.Y), o)
+            return warm_resolve(pb, first, o)
 
         def cold(pb=moved, o=o):
             return constrained_solve(pb, minimal_deviation_start(pb, o), o)

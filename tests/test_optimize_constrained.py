@@ -17,6 +17,7 @@ from wamopt.optimize import (
     Problem,
     constrained_solve,
     minimal_deviation_start,
+    warm_resolve,
 )
 from wamopt.optimize import constrained as C
 from wamopt.robot import CollisionChecker, RobotModel, Sphere
@@ -164,7 +165,7 @@ def test_warm_re_solve_after_the_ball_moves(problem, start):
         if warm.min_distance < moved.required_distance:  # the moved ball reaches the arm
             break
     assert warm.min_distance < moved.required_distance
-    res = constrained_solve(moved, warm, o)  # SLSQP restores the margin
+    res = warm_resolve(moved, first, o)  # SLSQP restores the margin
     _check_feasible(moved, res.evaluation, 1e-3)
     cold = constrained_solve(moved, minimal_deviation_start(moved, o), o)
     assert res.evaluation.c_tau <= cold.evaluation.c_tau * (1 + 1e-3)
@@ -229,3 +230,20 @@ def test_cli_below_the_minimal_e_prime_exits_1_naming_it_and_runs_at_1_05_times(
     for key in ("jerk_integral", "peak_joint_acceleration", "ripple_index", "max_turning_deg",
                 "max_deviation"):  # fmt: skip
         assert np.isfinite(r[key]) and key in r["quality_demonstration"]
+
+
+def test_a_ball_on_the_path_gives_a_detour_of_about_its_size(problem):
+    """The tool must pass a ball centred on its path: forearm radius 0.05 + margin 0.02 +
+    ball radius 0.05 = 0.12 m at least; the start may not wander off by metres (the
+    repulsion start's failure mode)."""
+    P = problem.P
+    n = P.shape[0]
+    pb = Problem(problem.robot, problem.times, P, [0, n - 1], P[[0, n - 1]],
+                 [Sphere(tuple(P[n // 2]), 0.05)], n_support=8)  # fmt: skip
+    start = minimal_deviation_start(pb)
+    assert start.min_distance > pb.required_distance
+    dev = np.linalg.norm(start.X - P, axis=1).max()
+    assert 0.12 <= dev <= 0.3
+    res = constrained_solve(pb, start, ConstrainedOptions(e_prime_limit=1e-3))
+    _check_feasible(pb, res.evaluation, 1e-3)
+    assert np.linalg.norm(res.evaluation.X - P, axis=1).max() <= 0.3

@@ -15,6 +15,7 @@ from wamopt.optimize.constrained import (
     ConstrainedResult,
     constrained_solve,
     minimal_deviation_start,
+    warm_resolve,
 )
 from wamopt.optimize.descent import DescentOptions, DescentResult, gradient_descent
 from wamopt.optimize.init import collision_free_start, repulsion_field
@@ -52,4 +53,5 @@ __all__ = [
     "peak_joint_acceleration",
     "repulsion_field",
     "ripple_index",
+    "warm_resolve",
 ]

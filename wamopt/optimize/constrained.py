@@ -17,9 +17,10 @@ Conditioning: SLSQP starts from the identity as its Hessian. The variables are c
 c_τ at the start (``D`` the velocity operator of Eq. 19), so that the identity *is* that
 Hessian in the new variables.
 
-Active set: distance constraints only for the (sample, ball) pairs within ``activation``
-of the margin at the start of a round; a round ends at SLSQP's optimum, and if any other
-pair violates the margin there, it joins the set and the next round starts from there.
+Active set: distance constraints only for the (sample, ball) pairs within
+``constraint_activation`` of the margin at the start of a round; a round ends at SLSQP's
+optimum, and if any other pair comes near the margin there, it joins the set and the next
+round starts from there.
 Every evaluated point that satisfies every constraint is remembered; the result is the
 best of them, so it is feasible and never costs more than the start.
 
@@ -28,6 +29,14 @@ Start (:func:`minimal_deviation_start`): the same machinery minimises
 demonstration's support points: a collision-free path of near-minimal E′ (E′ alone cannot
 see a rotation about the chord, the small displacement term picks the nearest one).
 Then a result exists for every ε at or above its E′.
+
+Local optima: the problem has several (measured on ``wam4_ball``: c_τ 20.0 and 13.9 at
+ε = 1e-3, the detour above or in front of the ball). From the minimal-deviation start,
+where ∇E′ ≈ 0, SLSQP's first step cannot see the limit. So ``start_candidates`` SLSQP runs
+start from the start and from the start plus c_τ's Newton step shortened until
+E′ = ε/2ᵏ (``k = 0, 1, …``); each is screened for ``screen_iterations`` iterations and
+the best one is run to convergence. The result depends on the start only through which
+basin it lies in, not on the descent's path (SLSQP converges to its KKT point).
 """
 
 from __future__ import annotations
@@ -51,6 +60,7 @@ __all__ = [
     "ConstrainedResult",
     "constrained_solve",
     "minimal_deviation_start",
+    "warm_resolve",
 ]
 
 
@@ -377,15 +387,6 @@ def _run(
     return s, iterations, reason
 
 
-def _result(
-    s: _Solve, iterations: int, reason: str, history: list[dict], model: _Model
-) -> tuple[Evaluation | None, int, str]:
-    if s.best is None:
-        return None, iterations, reason
-    pt = model.point(s.best[1])
-    return pt.ev, iterations, reason
-
-
 def _limit_step(
     problem: Problem,
     model: _Model,
@@ -532,3 +533,17 @@ def constrained_solve(
         return res
     ev = model.point(s.best[1]).ev
     return ConstrainedResult(ev, its, reason, history, model.n_eval)
+
+
+def warm_resolve(
+    problem: Problem,
+    previous: Evaluation,
+    options: ConstrainedOptions,
+    progress: Callable[[dict], None] | None = None,
+) -> ConstrainedResult:
+    """Re-optimise from a previous solution after the problem changed — typically
+    ``problem = old.with_obstacles(moved_balls)`` — with one start (the previous solution
+    lies in the basin to follow; :func:`constrained_solve` restores the margin if the
+    obstacles moved into the arm)."""
+    opts = dataclasses.replace(options, start_candidates=1)
+    return constrained_solve(problem, problem.evaluate(previous.Y), opts, progress)
