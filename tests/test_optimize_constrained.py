@@ -247,3 +247,21 @@ def test_a_ball_on_the_path_gives_a_detour_of_about_its_size(problem):
     res = constrained_solve(pb, start, ConstrainedOptions(e_prime_limit=1e-3))
     _check_feasible(pb, res.evaluation, 1e-3)
     assert np.linalg.norm(res.evaluation.X - P, axis=1).max() <= 0.3
+
+
+def test_method_registry_and_scenario_key_agree():
+    import dataclasses
+
+    from wamopt.errors import InputError, UnknownNameError
+    from wamopt.optimize import METHODS
+    from wamopt.scenario.config import OptimizerConfig
+
+    kind = {f.name: f for f in dataclasses.fields(OptimizerConfig)}["method"].metadata["kind"]
+    assert set(kind.removeprefix("choice:").split("|")) == set(METHODS.names())
+    with pytest.raises(UnknownNameError, match="'constrained', 'paper'"):
+        METHODS.get("sqp")
+    with pytest.raises(InputError, match="method"):
+        OptimizerConfig(method="sqp")
+    # every constrained option is an [optimizer] key (the runner passes them by name)
+    names = {f.name for f in dataclasses.fields(OptimizerConfig)}
+    assert {f.name for f in dataclasses.fields(ConstrainedOptions)} <= names
