@@ -80,7 +80,7 @@ def test_objective_and_constraint_gradients_are_exact(problem, start, objective)
     assert model.linearise(pt)
     H = model.gauss_newton(pt)
     s = C._Solve(model, objective, y, H, o, o.e_prime_limit)
-    assert s.activate(pt) and s.pairs.shape[0] >= 3 and s.tube.size >= 1
+    assert s.activate(pt) and s.pairs.shape[0] >= 3 and s.tube.size == problem.P.shape[0] - 2
     z = 1e-3 * np.linspace(-1.0, 1.0, y.size)  # off the start, away from any kink
     g, Jc = s.jac(z), s.cons_jac(z)
     # z is scaled so that the Hessian is about I: h = 1e-4 keeps the truncation error tiny

@@ -214,7 +214,11 @@ class _Solve:
         self.T = np.linalg.inv(np.linalg.cholesky(H)).T  # y = y_s + T z: Hessian I in z
         self.best: tuple[float, np.ndarray] | None = None
         self.pairs = np.zeros((0, 2), dtype=np.int64)
-        self.tube = np.zeros(0, dtype=np.int64)
+        # the tube holds at every moving sample from the first iteration on (a cheap row
+        # each); the waypoints' deviation is the user's, not the optimiser's
+        pb = model.pb
+        moving = np.setdiff1d(np.arange(pb.P.shape[0]), pb.waypoint_indices)
+        self.tube = moving if options.max_deviation is not None else np.zeros(0, np.int64)
 
     # --- values --------------------------------------------------------------------------
 
@@ -237,8 +241,10 @@ class _Solve:
             return False
         if self.objective == "c_tau" and pt.ev.e_prime > self.o.e_prime_limit:
             return False
-        dmax = self.o.max_deviation
-        return dmax is None or float(np.linalg.norm(pt.ev.X - self.m.pb.P, axis=1).max()) <= dmax
+        if self.tube.size == 0:
+            return True
+        dev = np.linalg.norm(pt.ev.X[self.tube] - self.m.pb.P[self.tube], axis=1)
+        return float(dev.max()) <= self.o.max_deviation
 
     def remember(self, y: np.ndarray) -> None:
         pt = self.point(y)
@@ -287,7 +293,8 @@ class _Solve:
         if self.tube.size:
             dmax = self.o.max_deviation
             r = pt.ev.X[self.tube] - self.m.pb.P[self.tube]
-            out.append((dmax * dmax - np.einsum("ij,ij->i", r, r)) / dmax**2)
+            inner = dmax * (1 - 1e-7)  # a hair inside, as the E′ limit
+            out.append((inner * inner - np.einsum("ij,ij->i", r, r)) / dmax**2)
         return np.concatenate(out) if out else np.zeros(0)
 
     def cons_jac(self, z: np.ndarray) -> np.ndarray:
@@ -319,7 +326,7 @@ class _Solve:
         return int(self.objective == "c_tau") + self.pairs.shape[0] + self.tube.size
 
     def activate(self, pt: _Point) -> bool:
-        """Add the pairs / tube samples that are near-active at ``pt``; True if any new."""
+        """Add the distance pairs that are near-active at ``pt``; True if any new."""
         new = False
         if pt.ev.ok and pt.D.size:
             near = _pairs(pt, self.req + self.o.constraint_activation)
@@ -327,13 +334,6 @@ class _Solve:
             add = [p for p in near.tolist() if tuple(p) not in known]
             if add:
                 self.pairs = np.vstack([self.pairs, np.array(add, dtype=np.int64)])
-                new = True
-        dmax = self.o.max_deviation
-        if dmax is not None and pt.ev.ok:
-            dev = np.linalg.norm(pt.ev.X - self.m.pb.P, axis=1)
-            near = np.setdiff1d(np.flatnonzero(dev > 0.5 * dmax), self.tube)
-            if near.size:
-                self.tube = np.union1d(self.tube, near)
                 new = True
         return new
 
