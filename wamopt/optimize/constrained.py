@@ -130,6 +130,15 @@ class _Model:
         self.D = velocity_operator(problem.times)
         self.n_eval = 0
         self._cache: dict[bytes, _Point] = {}
+        # ‖fk(q)‖ ≤ Σ‖p_j‖ + ‖p_e‖ (+ prismatic travel): beyond it the IK must fail, so a
+        # trial there (SLSQP's first line-search steps reach kilometres) skips the IK
+        ch = problem.robot.chain
+        travel = np.maximum(np.abs(problem.robot.lower), np.abs(problem.robot.upper))
+        prismatic = np.asarray(ch.kind) != 0
+        self.reach = float(
+            np.linalg.norm(ch.pj, axis=1).sum() + np.linalg.norm(ch.pe)
+            + travel[np.asarray(ch.qi)[prismatic]].sum()
+        )  # fmt: skip
 
     def Y(self, y: np.ndarray) -> np.ndarray:
         Y = self.base.copy()
@@ -148,6 +157,9 @@ class _Model:
             pb = self.pb
             Y = self.Y(y)
             X = pb.path(Y)
+            if float(np.einsum("ij,ij->i", X, X).max()) > self.reach**2:
+                e = pb.e_prime_and_gradient(Y)[0]
+                return _Point(_out_of_reach(Y, X, e), np.zeros((0, 0)))
             tr = pb.track(X)
             ok = tr.success and (tr.converged is None or bool(tr.converged.all()))
             self.n_eval += 1
@@ -185,6 +197,13 @@ class _Model:
     def gauss_newton(self, pt: _Point) -> np.ndarray:
         G = (self.D @ pt.dQ.reshape(pt.dQ.shape[0], -1)).reshape(-1, self.cols.size)
         return 2.0 * G.T @ G
+
+
+def _out_of_reach(Y: np.ndarray, X: np.ndarray, e_prime: float) -> Evaluation:
+    """A failed evaluation without IK (``tracking`` is ``None``)."""
+    inf = math.inf
+    return Evaluation(Y=Y, X=X, tracking=None, ok=False, c_tau=inf, penalty=0.0, value=inf,
+                      min_distance=-inf, e_prime=e_prime)  # fmt: skip
 
 
 def _pairs(pt: _Point, below: float) -> np.ndarray:
