@@ -517,8 +517,12 @@ def constrained_solve(
     if options.start_candidates > 1:
         HE = problem.e_prime_hessian()[np.ix_(model.cols, model.cols)]
         g = model.c_tau_gradient(pt)
+        # E′ of the full Newton step: shorter targets than it, never the same step twice
+        full = _limit_step(problem, model, y_s, g, H, HE, math.inf)
+        newton = problem.e_prime(model.Y(y_s + full))
+        top = min(options.e_prime_limit, newton)
         for k in range(options.start_candidates - 1):
-            target = max(options.e_prime_limit * 0.5**k, start.e_prime)
+            target = max(top * 0.5**k, start.e_prime)
             starts.append(y_s + _limit_step(problem, model, y_s, g, H, HE, target))
     # several starts: screen each with a short budget, then finish the best
     screen = (
