@@ -34,9 +34,10 @@ Local optima: the problem has several (measured on ``wam4_ball``: c_τ 20.0 and 
 ε = 1e-3, the detour above or in front of the ball). From the minimal-deviation start,
 where ∇E′ ≈ 0, SLSQP's first step cannot see the limit. So ``start_candidates`` SLSQP runs
 start from the start and from the start plus c_τ's Newton step shortened until
-E′ = ε/2ᵏ (``k = 0, 1, …``); each is screened for ``screen_iterations`` iterations and
-the best one is run to convergence. The result depends on the start only through which
-basin it lies in, not on the descent's path (SLSQP converges to its KKT point).
+E′ = min(ε, E′ of the full step)/2ᵏ (``k = 0, 1, …``); each is screened for
+``screen_iterations`` iterations and the best one is run to convergence. The result
+depends on the start only through which basin it lies in, not on the descent's path
+(SLSQP converges to its KKT point).
 """
 
 from __future__ import annotations
@@ -76,7 +77,8 @@ class ConstrainedOptions:
     ``start_tolerance`` SLSQP's ``ftol`` for the start (its objective in units of 1e-4 m²:
     the start needs a small E′, not its last digits); ``start_candidates``: SLSQP runs
     whose best result is kept — from ``start`` and, for ``k = 0, 1, …``, from ``start``
-    plus c_τ's Newton step shortened until E′ = ε/2ᵏ (:func:`_limit_step`; the problem has
+    plus c_τ's Newton step shortened until E′ = min(ε, E′ of the full step)/2ᵏ
+    (:func:`_limit_step`; the problem has
     several local optima); with more than one, each runs ``screen_iterations`` SLSQP
     iterations and the best continues to convergence.
     """

@@ -319,7 +319,8 @@ class OptimizerConfig(_Section):
         3,
         "int",
         "constrained: SLSQP runs, best kept: from the start and from the start plus c_tau's "
-        "Newton step shortened to E' = e_prime_limit / 2^k, k = 0, 1, ...",
+        "Newton step shortened to E' = min(e_prime_limit, E' of the full step) / 2^k, "
+        "k = 0, 1, ...",
         lo=1,
         hi=20,
     )
