@@ -73,8 +73,9 @@ class Evaluation:
         Support positions [m].
     X : array, shape (n, 3)
         The deformed path [m].
-    tracking : TrackingResult
-        IK of ``X``.
+    tracking : TrackingResult or None
+        IK of ``X`` (``None`` only for the constrained method's internal trials beyond the
+        arm's reach, which skip the IK and are never returned).
     ok : bool
         Every sample tracked to tolerance and to stationarity (the sensitivity exists).
     c_tau : float
@@ -94,7 +95,7 @@ class Evaluation:
 
     Y: np.ndarray
     X: np.ndarray
-    tracking: TrackingResult
+    tracking: TrackingResult | None
     ok: bool
     c_tau: float
     penalty: float
