@@ -265,3 +265,18 @@ def test_method_registry_and_scenario_key_agree():
     # every constrained option is an [optimizer] key (the runner passes them by name)
     names = {f.name for f in dataclasses.fields(OptimizerConfig)}
     assert {f.name for f in dataclasses.fields(ConstrainedOptions)} <= names
+
+
+@pytest.mark.parametrize("name", ["wam4_ball", "wam4_two_balls", "wam4_via", "panda_ball"])
+def test_shipped_scenarios_solve_with_the_constrained_method(name):
+    from pathlib import Path
+
+    from wamopt.scenario import load_scenario, run_scenario
+
+    f = Path(__file__).resolve().parents[1] / "scenarios" / f"{name}.toml"
+    r = run_scenario(load_scenario(f, ['optimizer.method="constrained"'])).result
+    assert r["method"] == "constrained"
+    assert r["collision_free"] and r["min_distance"] > r["safety_margin"]
+    assert r["within_joint_limits"] and r["waypoint_error_max"] < 1e-9
+    assert r["e_prime"] <= r["e_prime_limit"]
+    assert r["cost_final"] < r["cost_initial"]
