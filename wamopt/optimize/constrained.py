@@ -234,6 +234,7 @@ class _Solve:
         H += 1e-8 * np.trace(H) / K * np.eye(K)
         self.T = np.linalg.inv(np.linalg.cholesky(H)).T  # y = y_s + T z: Hessian I in z
         self.best: tuple[float, np.ndarray] | None = None
+        self.last = y_s  # where SLSQP ended
         self.pairs = np.zeros((0, 2), dtype=np.int64)
         # the tube holds at every moving sample from the first iteration on (a cheap row
         # each); the waypoints' deviation is the user's, not the optimiser's
@@ -405,6 +406,7 @@ def _run(
         s.remember(s.yz(z))
         if not s.activate(s.point(s.yz(z))):
             break
+    s.last = s.yz(z)
     return s, iterations, reason
 
 
@@ -475,10 +477,15 @@ def minimal_deviation_start(
     H += 2.0 * o.start_weight / problem.Pc.shape[0] * np.eye(H.shape[0])
     s, _, _ = _run(model, "start", y_s, H, o, math.inf, [], None)
     if s.best is None:
+        tube = (
+            f" within optimizer.max_deviation = {o.max_deviation:g} m"
+            if o.max_deviation is not None
+            else ""
+        )
         raise InfeasibleError(
             "no_collision_free_path",
-            "no collision-free path found: minimising E' subject to the arm-obstacle "
-            f"distances ended {s.point(s.y_s).ev.min_distance:.4f} m from an obstacle "
+            f"no collision-free path found{tube}: minimising E' subject to the arm-obstacle "
+            f"distances ended {s.point(s.last).ev.min_distance:.4f} m from an obstacle "
             f"(safety margin {problem.margin} m)",
         )
     ev = model.point(s.best[1]).ev
