@@ -56,6 +56,10 @@ from wamopt.errors import InfeasibleError, RobotError, SolverError
 from wamopt.optimize.problem import Evaluation, Problem
 from wamopt.robot import path_sensitivity, velocity_operator
 
+#: [m²] E′ below this is rounding (the demonstration itself measures ~1e-32): a limit of 0
+#: accepts it.
+_E_ROUNDOFF = 1e-20
+
 __all__ = [
     "ConstrainedOptions",
     "ConstrainedResult",
@@ -225,6 +229,7 @@ class _Solve:
         limit: float,
     ) -> None:
         self.m, self.objective, self.o, self.limit = model, objective, options, limit
+        self.e_scale = max(limit, 1e-12)  # [m²]: the limit row in units of ε (ε = 0 allowed)
         self.req = model.pb.required_distance
         self.y_s = y_s
         # scale: the objective is 1 at the start (c_τ), or in units of 1e-4 m² (E′)
@@ -261,7 +266,7 @@ class _Solve:
     def feasible(self, pt: _Point) -> bool:
         if not pt.ev.ok or (pt.D.size and pt.D.min() <= self.req):
             return False
-        if self.objective == "c_tau" and pt.ev.e_prime > self.o.e_prime_limit:
+        if self.objective == "c_tau" and pt.ev.e_prime > self.o.e_prime_limit + _E_ROUNDOFF:
             return False
         if self.tube.size == 0:
             return True
@@ -307,7 +312,7 @@ class _Solve:
         pt = self.point(y)
         out = []
         if self.objective == "c_tau":
-            out.append([(self.limit - pt.ev.e_prime) / self.limit])
+            out.append([(self.limit - pt.ev.e_prime) / self.e_scale])
         if self.pairs.size:
             i, j = self.pairs.T
             d = pt.D[i, j] if pt.ev.ok else np.full(i.size, -1.0)
@@ -326,7 +331,7 @@ class _Solve:
         rows = []
         if self.objective == "c_tau":
             _, gE = pb.e_prime_and_gradient(pt.ev.Y)
-            rows.append(-gE[self.m.rows].ravel()[None, :] / self.limit)
+            rows.append(-gE[self.m.rows].ravel()[None, :] / self.e_scale)
         need = self.pairs.size or self.tube.size
         if need and not self.m.linearise(pt):
             K = self.y_s.size
@@ -474,6 +479,9 @@ def minimal_deviation_start(
             "untrackable_path", f"the IK cannot follow the demonstrated path ({where})"
         )
     H = problem.e_prime_hessian()[np.ix_(model.cols, model.cols)]
+    probe = _Solve(model, "start", y_s, H + np.eye(H.shape[0]), o, math.inf)
+    if Y0 is None and probe.feasible(pt):  # the demonstration itself: E′ = 0 exactly
+        return pt.ev
     H += 2.0 * o.start_weight / problem.Pc.shape[0] * np.eye(H.shape[0])
     s, _, _ = _run(model, "start", y_s, H, o, math.inf, [], None)
     if s.best is None:
@@ -510,7 +518,7 @@ def constrained_solve(
         ``"e_prime_limit"`` if the start's E′ exceeds ε; ``"no_collision_free_path"`` (from
         :func:`minimal_deviation_start`) if no feasible point was found.
     """
-    if start.e_prime > options.e_prime_limit:
+    if start.e_prime > options.e_prime_limit + _E_ROUNDOFF:
         raise InfeasibleError(
             "e_prime_limit",
             f"optimizer.e_prime_limit = {options.e_prime_limit:g} is below the start's "
@@ -535,7 +543,11 @@ def constrained_solve(
             starts.append(y_s + _limit_step(problem, model, y_s, g, H, HE, target))
     # several starts: screen each with a short budget, then finish the best
     screen = (
-        dataclasses.replace(options, max_iterations=options.screen_iterations, active_set_rounds=1)
+        dataclasses.replace(
+            options,
+            max_iterations=min(options.screen_iterations, options.max_iterations),
+            active_set_rounds=1,
+        )
         if len(starts) > 1
         else options
     )

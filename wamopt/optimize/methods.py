@@ -20,6 +20,7 @@ from typing import Any
 
 from wamopt.errors import InfeasibleError
 from wamopt.optimize.constrained import (
+    _E_ROUNDOFF,
     ConstrainedOptions,
     constrained_solve,
     minimal_deviation_start,
@@ -87,7 +88,7 @@ def solve_constrained(
     t0 = time.perf_counter()
     start = minimal_deviation_start(problem, options)
     t1 = time.perf_counter()
-    if start.e_prime > o.e_prime_limit:
+    if start.e_prime > o.e_prime_limit + _E_ROUNDOFF:
         raise InfeasibleError(
             "e_prime_limit",
             f"optimizer.e_prime_limit = {o.e_prime_limit:g} is below the smallest E' found "
