@@ -280,3 +280,14 @@ def test_shipped_scenarios_solve_with_the_constrained_method(name):
     assert r["within_joint_limits"] and r["waypoint_error_max"] < 1e-9
     assert r["e_prime"] <= r["e_prime_limit"]
     assert r["cost_final"] < r["cost_initial"]
+
+
+def test_a_collision_free_demonstration_is_its_own_start_and_a_zero_limit_works(problem):
+    n = problem.P.shape[0]
+    far = Problem(problem.robot, problem.times, problem.P, [0, n - 1], problem.P[[0, n - 1]],
+                  [Sphere((0.65, 0.0, 1.45), 0.06)], n_support=8)  # fmt: skip
+    start = minimal_deviation_start(far)
+    np.testing.assert_array_equal(start.Y, far.Y0)
+    res = constrained_solve(far, start, ConstrainedOptions(e_prime_limit=0.0))
+    _check_feasible(far, res.evaluation, 1e-20)  # only E′-invisible (rigid) motions
+    assert res.evaluation.c_tau <= start.c_tau
