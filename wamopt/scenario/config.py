@@ -228,7 +228,13 @@ class OptimizerConfig(_Section):
     e_prime_limit: float = _opt(
         0.01, "float", "deviation limit E' (Eq. 8 on the support points) [m^2]", lo=0.0
     )
-    max_iterations: int = _opt(200, "int", "iteration cap", lo=0, hi=100000)
+    max_iterations: int = _opt(
+        200,
+        "int",
+        "iteration cap (paper: descent iterations; constrained: SLSQP iterations per run)",
+        lo=0,
+        hi=100000,
+    )
     direction: str = _opt(
         "gradient",
         "choice:gradient|lbfgs",
@@ -299,7 +305,8 @@ class OptimizerConfig(_Section):
     active_set_rounds: int = _opt(
         4,
         "int",
-        "constrained: re-solves after samples outside the active set broke the margin",
+        "constrained: SLSQP re-runs after samples outside the distance constraints came near "
+        "the margin",
         lo=1,
         hi=100,
     )
