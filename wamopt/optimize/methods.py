@@ -18,7 +18,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from wamopt.errors import InfeasibleError
+from wamopt.errors import InfeasibleError, InputError
 from wamopt.optimize.constrained import (
     _E_ROUNDOFF,
     ConstrainedOptions,
@@ -53,7 +53,10 @@ METHODS: Registry[Callable[..., Solution]] = Registry("optimizer.method")
 
 def _options(cls: type, o: Any) -> Any:
     # the [optimizer] table names every solver option after its options field
-    return cls(**{f.name: getattr(o, f.name) for f in dataclasses.fields(cls)})
+    try:
+        return cls(**{f.name: getattr(o, f.name) for f in dataclasses.fields(cls)})
+    except InputError as exc:  # name the scenario key
+        raise InputError("optimizer." + exc.argument, exc.expected, exc.value) from None
 
 
 @METHODS.register("paper")
