@@ -203,12 +203,13 @@ def constrained_frontier() -> list[str]:
             "  each limit from the start (cold):",
             head,
         ]
-        costs = []
+        costs, times = [], []
         for eps in LIMITS:
             o = ConstrainedOptions(e_prime_limit=eps)
             dt, res = _median_time(lambda o=o, pb=problem, s=start: constrained_solve(pb, s, o))
             ev = res.evaluation
             costs.append(ev.c_tau)
+            times.append(dt)
             q = motion_quality(ev.tracking.q, ev.X, problem.P, problem.times)
             lines.append(
                 f"  {eps:7.1e} {ev.c_tau:8.3f} {_peer_c_tau(ev.e_prime):7.2f} "
@@ -218,7 +219,10 @@ def constrained_frontier() -> list[str]:
                 f"{dt:7.3f}"
             )
         mono = all(a >= b * (1 - 1e-6) for a, b in itertools.pairwise(costs))
-        lines.append(f"  c_tau non-increasing in the limit: {mono}")
+        lines.append(
+            f"  c_tau non-increasing in the limit: {mono}; the five cold solves take "
+            f"{sum(times):.3f} s together (start once: +{t_start:.3f} s)"
+        )
 
         def sweep(pb=problem, start=start):
             out, prev = [], start
