@@ -1,10 +1,10 @@
 """Run a scenario end to end (the paper's §4.2 experiment) and write its results.
 
 Stages (timed in ``result["timing"]``): ``setup`` (robot, demonstrated path, lower level),
-``checks`` (waypoints reachable and outside the obstacles), ``initialisation`` (collision-free
-start, :func:`wamopt.optimize.collision_free_start`), ``optimisation`` (gradient descent,
-:func:`wamopt.optimize.gradient_descent`), ``final_check`` (python-fcl distances of the final
-motion, joint limits, waypoints) and ``writing``.
+``checks`` (waypoints reachable and outside the obstacles), ``initialisation`` (the
+collision-free start) and ``optimisation`` (the upper level), both by the method
+``optimizer.method`` (:data:`wamopt.optimize.METHODS`), ``final_check`` (python-fcl
+distances of the final motion, joint limits, waypoints) and ``writing``.
 
 Frames: the scenario is given in the world frame; the robot stands at ``robot.base_*``.
 Everything is solved in the robot's base frame and reported in the world frame.
@@ -12,7 +12,6 @@ Everything is solved in the robot's base frame and reported in the world frame.
 
 from __future__ import annotations
 
-import dataclasses
 import os
 import time
 from collections.abc import Callable
@@ -184,7 +183,7 @@ def prepare(cfg: ScenarioConfig) -> Setup:
 def run_scenario(
     cfg: ScenarioConfig, progress: Callable[[dict], None] | None = None
 ) -> ScenarioRun:
-    """Solve the scenario: collision-free start, then gradient descent under the E′ limit.
+    """Solve the scenario: collision-free start, then the upper level under the E′ limit.
     ``result["timing"]["compile_s"]`` is the part of the time spent compiling numba kernels
     (a first run on a machine only).
 
@@ -203,7 +202,7 @@ def run_scenario(
 
 
 def _solve(cfg: ScenarioConfig, progress: Callable[[dict], None] | None) -> ScenarioRun:
-    from wamopt.optimize import DescentOptions, collision_free_start, gradient_descent
+    from wamopt.optimize import METHODS, motion_quality
     from wamopt.robot import CollisionChecker, joint_velocity_cost, track_path
 
     timing: dict[str, float] = {}
@@ -238,26 +237,11 @@ def _solve(cfg: ScenarioConfig, progress: Callable[[dict], None] | None) -> Scen
     initial = track_path(robot, problem.P, times, q0=problem.q0, options=ik)  # the demonstration
     timing["checks_s"] = time.perf_counter() - t0
 
-    # --- collision-free start, then the descent ---------------------------------------------
-    t0 = time.perf_counter()
-    start, rounds = collision_free_start(problem, clearance=o.init_clearance, rounds=o.init_rounds)
-    timing["initialisation_s"] = time.perf_counter() - t0
-    if start.e_prime > o.e_prime_limit:
-        raise InfeasibleError(
-            "e_prime_limit",
-            f"the collision-free start already deviates E' = {start.e_prime:.4g} m^2 from the "
-            f"demonstrated path, above optimizer.e_prime_limit = {o.e_prime_limit:g}; raise "
-            "the limit",
-        )
-    t0 = time.perf_counter()
-    descent = gradient_descent(
-        problem,
-        start,
-        # the [optimizer] table names every descent option after its DescentOptions field
-        DescentOptions(**{f.name: getattr(o, f.name) for f in dataclasses.fields(DescentOptions)}),
-        progress,
-    )
-    timing["optimisation_s"] = time.perf_counter() - t0
+    # --- collision-free start, then the upper level ----------------------------------------
+    sol = METHODS.get(o.method)(problem, o, progress)
+    start, rounds, descent = sol.start, sol.rounds, sol.result
+    timing["initialisation_s"] = sol.initialisation_s
+    timing["optimisation_s"] = sol.optimisation_s
 
     # --- the final verdict: python-fcl, joint limits, waypoints -------------------------------
     t0 = time.perf_counter()
@@ -286,6 +270,8 @@ def _solve(cfg: ScenarioConfig, progress: Callable[[dict], None] | None) -> Scen
     timing["total_s"] = time.perf_counter() - t_all
 
     X_init_world = to_world(start.X)
+    # motion quality in the base frame: every figure is invariant under the base placement
+    quality = motion_quality(Q, final.X, problem.P, times)
     result = {
         # Versioned so that readers (wamopt.viz) can reject files of another layout.
         "format": RESULT_FORMAT,
@@ -317,8 +303,12 @@ def _solve(cfg: ScenarioConfig, progress: Callable[[dict], None] | None) -> Scen
         "e_prime": final.e_prime,
         "e_prime_initial": start.e_prime,
         "e_prime_limit": o.e_prime_limit,
+        "method": o.method,
         "min_distance": min_distance,
         "min_distance_initial": start.min_distance,
+        **quality,
+        "quality_demonstration": motion_quality(initial.q, problem.P, problem.P, times),
+        "quality_collision_free_start": motion_quality(start.tracking.q, start.X, problem.P, times),
         "collision_free": collision_free,
         "within_joint_limits": within_limits,
         "waypoint_error_max": wp_err,
@@ -434,6 +424,21 @@ def _fmt(distance: float | None) -> str:
     return "no obstacles" if distance is None else f"{distance:.4f}"
 
 
+def _quality_rows(result: dict) -> list[tuple[str, str]]:
+    """The motion-quality figures: optimised (demonstration) per row."""
+    demo = result["quality_demonstration"]
+    rows = []
+    for key, label, fmt in (
+        ("jerk_integral", "jerk integral [rad^2/s^5]", ".4g"),
+        ("peak_joint_acceleration", "peak |joint acc.| [rad/s^2]", ".3g"),
+        ("ripple_index", "ripple index", ".3g"),
+        ("max_turning_deg", "max turning [deg]", ".3g"),
+        ("max_deviation", "max deviation [m]", ".4f"),
+    ):
+        rows.append((label, f"{result[key]:{fmt}} (demonstrated {demo[key]:{fmt}})"))
+    return rows
+
+
 def format_summary(result: dict) -> str:
     """A short table of the run's key numbers."""
     tm = result["timing"]
@@ -448,6 +453,7 @@ def format_summary(result: dict) -> str:
         ),
         ("collision-free (python-fcl)", str(result["collision_free"])),
         ("tracking error max [m]", f"{result['tracking_error_max']:.2e}"),
+        *_quality_rows(result),
         ("iterations", f"{result['iterations']} ({result['stop_reason']})"),
         ("time [s]", f"{tm['total_s']:.2f}" + _compile_note(tm.get("compile_s", 0.0))),
     ]

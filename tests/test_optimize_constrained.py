@@ -1,0 +1,293 @@
+"""The constrained upper level (optimizer.method = "constrained").
+
+Gradients of every new term against central differences (E′ with its rotations refitted,
+c_τ, arm–ball distances and the tube through IK and deformation), the constraints at the
+result by python-fcl, c_τ non-increasing in ε, independence of a 1e-9 m perturbation of the
+start, and the E′ limit below the minimal-deviation start.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from wamopt.errors import InfeasibleError
+from wamopt.optimize import (
+    ConstrainedOptions,
+    Problem,
+    constrained_solve,
+    minimal_deviation_start,
+    warm_resolve,
+)
+from wamopt.optimize import constrained as C
+from wamopt.robot import CollisionChecker, RobotModel, Sphere
+from wamopt.scenario.config import PathConfig
+from wamopt.scenario.path import sinusoid
+
+
+@pytest.fixture(scope="module")
+def problem():
+    t, P = sinusoid(PathConfig(samples=60))
+    n = t.size
+    return Problem(
+        RobotModel.wam4(), t, P, [0, n - 1], P[[0, n - 1]], [Sphere((0.65, 0.0, 0.45), 0.06)],
+        n_support=8,
+    )  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def start(problem):
+    return minimal_deviation_start(problem)
+
+
+def _rel(a, b):
+    return float(np.linalg.norm(a - b) / np.linalg.norm(b))
+
+
+def test_e_prime_gradient_is_exact(problem, rng):
+    Y = problem.Y0 + rng.normal(scale=0.03, size=problem.Y0.shape)
+    value, g = problem.e_prime_and_gradient(Y)
+    assert value == pytest.approx(problem.e_prime(Y), rel=1e-12)
+    fd = np.zeros_like(Y)
+    h = 1e-6
+    for i in range(Y.shape[0]):
+        for c in range(3):
+            Yp, Ym = Y.copy(), Y.copy()
+            Yp[i, c] += h
+            Ym[i, c] -= h
+            fd[i, c] = (problem.e_prime(Yp) - problem.e_prime(Ym)) / (2 * h)
+    assert _rel(g, fd) < 1e-7
+
+
+def test_batched_sensitivity_jvp_matches_single_columns(problem, start, rng):
+    from wamopt.robot import path_sensitivity
+
+    sens = path_sensitivity(problem.robot, start.tracking)
+    dX = rng.normal(size=(problem.P.shape[0], 3, 4))
+    many = sens.jvp(dX)
+    for k in range(4):
+        np.testing.assert_allclose(many[:, :, k], sens.jvp(dX[:, :, k]), rtol=0, atol=1e-13)
+
+
+@pytest.mark.parametrize("objective", ["c_tau", "start"])
+def test_objective_and_constraint_gradients_are_exact(problem, start, objective):
+    """What SLSQP sees, in its changed variables z: objective, E′ limit, every near-active
+    distance and the tube, against central differences of the same functions."""
+    o = ConstrainedOptions(e_prime_limit=0.01, max_deviation=0.05, constraint_activation=0.05)
+    model = C._Model(problem, start.Y)
+    y = model.y(start.Y)
+    pt = model.point(y)
+    assert model.linearise(pt)
+    H = model.gauss_newton(pt)
+    s = C._Solve(model, objective, y, H, o, o.e_prime_limit)
+    assert s.activate(pt) and s.pairs.shape[0] >= 3 and s.tube.size == problem.P.shape[0] - 2
+    z = 1e-3 * np.linspace(-1.0, 1.0, y.size)  # off the start, away from any kink
+    g, Jc = s.jac(z), s.cons_jac(z)
+    # z is scaled so that the Hessian is about I: h = 1e-4 keeps the truncation error tiny
+    # and the rounding error of E′ ≈ 1e-9 m² (its sum of squares, 1e-17 m²) far below
+    h = 1e-4
+    fd_g = np.zeros_like(z)
+    fd_c = np.zeros_like(Jc)
+    for k in range(z.size):
+        zp, zm = z.copy(), z.copy()
+        zp[k] += h
+        zm[k] -= h
+        fd_g[k] = (s.fun(zp) - s.fun(zm)) / (2 * h)
+        fd_c[:, k] = (s.cons(zp) - s.cons(zm)) / (2 * h)
+    assert _rel(g, fd_g) < 1e-5
+    for r in range(Jc.shape[0]):
+        assert _rel(Jc[r], fd_c[r]) < 1e-5, r
+
+
+def test_start_is_collision_free_with_small_deviation(problem, start):
+    assert start.e_prime < 1e-4
+    assert start.min_distance > problem.required_distance
+    assert np.linalg.norm(start.X - problem.P, axis=1).max() < 0.1  # about the ball's size
+
+
+def _check_feasible(problem, ev, limit, max_deviation=None):
+    assert ev.e_prime <= limit
+    fcl_report = CollisionChecker(problem.robot, problem.obstacles, backend="fcl")
+    assert fcl_report.distances(ev.tracking.q).distance.min() > problem.margin
+    lo, hi = problem.robot.lower, problem.robot.upper
+    assert np.all((lo <= ev.tracking.q) & (ev.tracking.q <= hi))
+    np.testing.assert_allclose(ev.X[problem.waypoint_indices], problem.waypoint_positions,
+                               atol=1e-9)  # fmt: skip
+    if max_deviation is not None:
+        assert np.linalg.norm(ev.X - problem.P, axis=1).max() <= max_deviation + 1e-9
+
+
+def test_result_is_feasible_and_c_tau_non_increasing_in_the_limit(problem, start):
+    costs = []
+    for eps in (2e-4, 1e-3, 5e-3):
+        res = constrained_solve(problem, start, ConstrainedOptions(e_prime_limit=eps))
+        _check_feasible(problem, res.evaluation, eps)
+        assert res.evaluation.c_tau < start.c_tau
+        costs.append(res.evaluation.c_tau)
+    assert costs[0] >= costs[1] >= costs[2]
+
+
+def test_tube_is_kept(problem, start):
+    free = constrained_solve(problem, start, ConstrainedOptions(e_prime_limit=5e-3))
+    dev = np.linalg.norm(free.evaluation.X - problem.P, axis=1).max()
+    tube = 0.7 * dev
+    res = constrained_solve(
+        problem, start, ConstrainedOptions(e_prime_limit=5e-3, max_deviation=tube)
+    )
+    _check_feasible(problem, res.evaluation, 5e-3, tube)
+    assert res.evaluation.c_tau >= free.evaluation.c_tau - 1e-9
+
+
+def test_a_1e_9_perturbation_of_the_start_does_not_move_the_result(problem, start, rng):
+    o = ConstrainedOptions(e_prime_limit=1e-3)
+    base = constrained_solve(problem, start, o).evaluation.c_tau
+    Y = start.Y.copy()
+    Y[problem.free] += 1e-9 * rng.standard_normal(Y[problem.free].shape)
+    moved = problem.evaluate(Y)
+    again = constrained_solve(problem, moved, o).evaluation.c_tau
+    assert abs(again - base) <= 1e-6 * base
+
+
+def test_below_the_minimal_e_prime_is_infeasible_and_names_it(problem, start):
+    with pytest.raises(InfeasibleError, match=f"{start.e_prime:.4g}") as err:
+        constrained_solve(problem, start, ConstrainedOptions(e_prime_limit=0.5 * start.e_prime))
+    assert err.value.reason == "e_prime_limit"
+    res = constrained_solve(problem, start, ConstrainedOptions(e_prime_limit=1.05 * start.e_prime))
+    _check_feasible(problem, res.evaluation, 1.05 * start.e_prime)
+
+
+def test_warm_re_solve_after_the_ball_moves(problem, start):
+    o = ConstrainedOptions(e_prime_limit=1e-3)
+    first = constrained_solve(problem, start, o).evaluation
+    for shift in ([0.01, 0, 0], [-0.01, 0, 0], [0, 0.01, 0], [0, -0.01, 0], [0, 0, 0.01]):
+        moved = problem.with_obstacles([Sphere(tuple(np.add((0.65, 0.0, 0.45), shift)), 0.06)])
+        warm = moved.evaluate(first.Y)
+        if warm.min_distance < moved.required_distance:  # the moved ball reaches the arm
+            break
+    assert warm.min_distance < moved.required_distance
+    res = warm_resolve(moved, first, o)  # SLSQP restores the margin
+    _check_feasible(moved, res.evaluation, 1e-3)
+    cold = constrained_solve(moved, minimal_deviation_start(moved, o), o)
+    assert res.evaluation.c_tau <= cold.evaluation.c_tau * (1 + 1e-3)
+
+
+def test_closed_form_distance_gradients_are_exact(problem, start, rng):
+    checker = problem.checker
+    assert checker.backend == "closed_form"
+    Q = start.tracking.q + rng.normal(scale=0.05, size=start.tracking.q.shape)
+    D = checker.distances(Q).distance
+    pairs = np.argwhere(D < 0.3)
+    d, g, exact = checker.distance_gradients(Q, pairs)
+    np.testing.assert_allclose(d, D[pairs[:, 0], pairs[:, 1]], rtol=0, atol=1e-14)
+    assert exact[d > 0].all() and exact.sum() >= 10
+    h = 1e-6
+    for t in np.flatnonzero(exact):
+        i, j = pairs[t]
+        fd = np.zeros(Q.shape[1])
+        for a in range(Q.shape[1]):
+            Qp, Qm = Q[i].copy(), Q[i].copy()
+            Qp[a] += h
+            Qm[a] -= h
+            fd[a] = checker.distances(Qp).distance[0, j] - checker.distances(Qm).distance[0, j]
+            fd[a] /= 2 * h
+        np.testing.assert_allclose(g[t], fd, rtol=0, atol=1e-8 * max(1.0, np.abs(fd).max()))
+
+
+SMALL = """
+name = "small"
+safety_margin = 0.02
+[path]
+samples = 60
+[[obstacles]]
+center = [0.65, 0.0, 0.45]
+radius = 0.06
+[deformation]
+n_support = 8
+[optimizer]
+method = "constrained"
+e_prime_limit = 1e-12
+"""
+
+
+def test_cli_below_the_minimal_e_prime_exits_1_naming_it_and_runs_at_1_05_times(tmp_path, capsys):
+    import json
+    import re
+
+    from wamopt.cli import main
+
+    f = tmp_path / "s.toml"
+    f.write_text(SMALL)
+    assert main(["run", str(f), "--out", str(tmp_path / "no"), "--quiet"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "smallest E' found" in err
+    e_min = float(re.search(r"found for a collision-free path, ([0-9.e+-]+)", err).group(1))
+    out = tmp_path / "yes"
+    assert main(["run", str(f), "--out", str(out), "--quiet", "--no-plot",
+                 "--set", f"optimizer.e_prime_limit={1.05 * e_min!r}"]) == 0  # fmt: skip
+    r = json.loads((out / "result.json").read_text())
+    assert r["method"] == "constrained" and r["collision_free"]
+    assert r["e_prime"] <= 1.05 * e_min
+    for key in ("jerk_integral", "peak_joint_acceleration", "ripple_index", "max_turning_deg",
+                "max_deviation"):  # fmt: skip
+        assert np.isfinite(r[key]) and key in r["quality_demonstration"]
+
+
+def test_a_ball_on_the_path_gives_a_detour_of_about_its_size(problem):
+    """The tool must pass a ball centred on its path: forearm radius 0.05 + margin 0.02 +
+    ball radius 0.05 = 0.12 m at least; the start may not wander off by metres (the
+    repulsion start's failure mode)."""
+    P = problem.P
+    n = P.shape[0]
+    pb = Problem(problem.robot, problem.times, P, [0, n - 1], P[[0, n - 1]],
+                 [Sphere(tuple(P[n // 2]), 0.05)], n_support=8)  # fmt: skip
+    start = minimal_deviation_start(pb)
+    assert start.min_distance > pb.required_distance
+    dev = np.linalg.norm(start.X - P, axis=1).max()
+    assert 0.12 <= dev <= 0.3
+    res = constrained_solve(pb, start, ConstrainedOptions(e_prime_limit=1e-3))
+    _check_feasible(pb, res.evaluation, 1e-3)
+    assert np.linalg.norm(res.evaluation.X - P, axis=1).max() <= 0.3
+
+
+def test_method_registry_and_scenario_key_agree():
+    import dataclasses
+
+    from wamopt.errors import InputError, UnknownNameError
+    from wamopt.optimize import METHODS
+    from wamopt.scenario.config import OptimizerConfig
+
+    kind = {f.name: f for f in dataclasses.fields(OptimizerConfig)}["method"].metadata["kind"]
+    assert set(kind.removeprefix("choice:").split("|")) == set(METHODS.names())
+    with pytest.raises(UnknownNameError, match="'constrained', 'paper'"):
+        METHODS.get("sqp")
+    with pytest.raises(InputError, match="method"):
+        OptimizerConfig(method="sqp")
+    # every constrained option is an [optimizer] key (the runner passes them by name)
+    names = {f.name for f in dataclasses.fields(OptimizerConfig)}
+    assert {f.name for f in dataclasses.fields(ConstrainedOptions)} <= names
+
+
+@pytest.mark.parametrize("name", ["wam4_ball", "wam4_two_balls", "wam4_via", "panda_ball"])
+def test_shipped_scenarios_solve_with_the_constrained_method(name):
+    from pathlib import Path
+
+    from wamopt.scenario import load_scenario, run_scenario
+
+    f = Path(__file__).resolve().parents[1] / "scenarios" / f"{name}.toml"
+    r = run_scenario(load_scenario(f, ['optimizer.method="constrained"'])).result
+    assert r["method"] == "constrained"
+    assert r["collision_free"] and r["min_distance"] > r["safety_margin"]
+    assert r["within_joint_limits"] and r["waypoint_error_max"] < 1e-9
+    assert r["e_prime"] <= r["e_prime_limit"]
+    assert r["cost_final"] < r["cost_initial"]
+
+
+def test_a_collision_free_demonstration_is_its_own_start_and_a_zero_limit_works(problem):
+    n = problem.P.shape[0]
+    far = Problem(problem.robot, problem.times, problem.P, [0, n - 1], problem.P[[0, n - 1]],
+                  [Sphere((0.65, 0.0, 1.45), 0.06)], n_support=8)  # fmt: skip
+    start = minimal_deviation_start(far)
+    np.testing.assert_array_equal(start.Y, far.Y0)
+    res = constrained_solve(far, start, ConstrainedOptions(e_prime_limit=0.0))
+    _check_feasible(far, res.evaluation, 1e-20)  # only E′-invisible (rigid) motions
+    assert res.evaluation.c_tau <= start.c_tau

@@ -1,0 +1,593 @@
+"""The upper level as a constrained problem (``optimizer.method = "constrained"``).
+
+Variables: the free support points ``Y_F`` (waypoints and via points are not variables).
+The lower level is the paper's (§3.3–3.5 deformation, then IK tracking, §4.2). Solved:
+
+    min c_τ(Y)  (Eq. 19)   s.t.   E′(Y) ≤ ε                      (Eq. 8 on the support points)
+                                  d_ij(q_i(Y)) ≥ margin + 10 µm     (every sample i, ball j)
+                                  ‖x_i(Y) − p_i‖ ≤ max_deviation    (optional tube)
+
+Joint limits are kept by the IK itself (it stops a joint at its limit). Method: scipy's
+SLSQP with exact gradients — ``∂c_τ/∂Y`` and ``∂d_ij/∂Y`` through ``dQ/dY = S · ∂X/∂Y``
+(the IK sensitivity ``S`` applied to the dense deformation Jacobian, one batched
+recursion), ``∂E′/∂Y`` with the best-fit ring rotations held fixed (envelope theorem).
+
+Conditioning: SLSQP starts from the identity as its Hessian. The variables are changed to
+``z = Lᵀ (Y_F − Y_s)`` with ``L Lᵀ`` the Gauss–Newton Hessian ``2 (D dQ/dY)ᵀ (D dQ/dY)`` of
+c_τ at the start (``D`` the velocity operator of Eq. 19), so that the identity *is* that
+Hessian in the new variables.
+
+Active set: distance constraints only for the (sample, ball) pairs within
+``constraint_activation`` of the margin at the start of a round; a round ends at SLSQP's
+optimum, and if any other pair comes near the margin there, it joins the set and the next
+round starts from there.
+Every evaluated point that satisfies every constraint is remembered; the result is the
+best of them, so it is feasible and never costs more than the start.
+
+Start (:func:`minimal_deviation_start`): the same machinery minimises
+``E′ + μ Σ_k ‖y_k − p'_k‖² / m`` subject to the distance constraints from the
+demonstration's support points: a collision-free path of near-minimal E′ (E′ alone cannot
+see a rotation about the chord, the small displacement term picks the nearest one).
+Then a result exists for every ε at or above its E′.
+
+Local optima: the problem has several (measured on ``wam4_ball``: c_τ 20.0 and 13.9 at
+ε = 1e-3, the detour above or in front of the ball). From the minimal-deviation start,
+where ∇E′ ≈ 0, SLSQP's first step cannot see the limit. So ``start_candidates`` SLSQP runs
+start from the start and from the start plus c_τ's Newton step shortened until
+E′ = min(ε, E′ of the full step)/2ᵏ (``k = 0, 1, …``); each is screened for
+``screen_iterations`` iterations and the best one is run to convergence. The result
+depends on the start only through which basin it lies in, not on the descent's path
+(SLSQP converges to its KKT point).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.optimize as so
+
+from wamopt._validate import as_int
+from wamopt.deformation import multires_jacobian
+from wamopt.errors import InfeasibleError, RobotError, SolverError
+from wamopt.optimize.problem import Evaluation, Problem
+from wamopt.robot import path_sensitivity, velocity_operator
+
+#: [m²] E′ below this is rounding (the demonstration itself measures ~1e-32): a limit of 0
+#: accepts it.
+_E_ROUNDOFF = 1e-20
+
+__all__ = [
+    "ConstrainedOptions",
+    "ConstrainedResult",
+    "constrained_solve",
+    "minimal_deviation_start",
+    "warm_resolve",
+]
+
+
+@dataclass(frozen=True)
+class ConstrainedOptions:
+    """Options of :func:`constrained_solve` and :func:`minimal_deviation_start`.
+
+    ``e_prime_limit`` ε [m²]; ``max_iterations`` SLSQP iterations per round;
+    ``slsqp_tolerance`` SLSQP's ``ftol`` on the objective scaled to 1 at the start;
+    ``constraint_activation`` [m]: pairs within this of the margin get a distance constraint;
+    ``active_set_rounds``: rounds of the active set; ``max_deviation`` [m] or ``None``: the
+    tube; ``start_weight`` μ of the start's displacement term (relative to E′);
+    ``start_tolerance`` SLSQP's ``ftol`` for the start (its objective in units of 1e-4 m²:
+    the start needs a small E′, not its last digits); ``start_candidates``: SLSQP runs
+    whose best result is kept — from ``start`` and, for ``k = 0, 1, …``, from ``start``
+    plus c_τ's Newton step shortened until E′ = min(ε, E′ of the full step)/2ᵏ
+    (:func:`_limit_step`; the problem has
+    several local optima); with more than one, each runs ``screen_iterations`` SLSQP
+    iterations and the best continues to convergence.
+    """
+
+    e_prime_limit: float = 0.01
+    max_iterations: int = 200
+    slsqp_tolerance: float = 1e-8
+    constraint_activation: float = 0.02
+    active_set_rounds: int = 4
+    max_deviation: float | None = None
+    start_weight: float = 1e-3
+    start_tolerance: float = 1e-5
+    start_candidates: int = 3
+    screen_iterations: int = 20
+
+    def __post_init__(self) -> None:
+        as_int(self.max_iterations, "max_iterations", lo=1)
+        as_int(self.active_set_rounds, "active_set_rounds", lo=1)
+        as_int(self.start_candidates, "start_candidates", lo=1)
+        as_int(self.screen_iterations, "screen_iterations", lo=1)
+
+
+@dataclass
+class ConstrainedResult:
+    """Final evaluation, SLSQP iterations, lower-level evaluations, why it stopped, and one
+    history row per iteration (``iteration, cost, c_tau, e_prime, min_distance, step``)."""
+
+    evaluation: Evaluation
+    iterations: int
+    stop_reason: str
+    history: list[dict] = field(default_factory=list)
+    evaluations: int = 0
+
+
+@dataclass(eq=False)
+class _Point:
+    ev: Evaluation
+    D: np.ndarray  # (n, k) arm–ball distances [m]
+    dX: np.ndarray | None = None  # (n, 3, K) ∂X/∂Y_F
+    dQ: np.ndarray | None = None  # (n, dof, K) ∂Q/∂Y_F
+
+
+class _Model:
+    """Lower-level evaluations at free-variable vectors ``y (3·m_free,)``, cached."""
+
+    def __init__(self, problem: Problem, Y_base: np.ndarray) -> None:
+        self.pb = problem
+        self.rows = np.flatnonzero(problem.free)
+        self.cols = (3 * self.rows[:, None] + np.arange(3)).ravel()
+        self.base = np.array(Y_base, dtype=np.float64)
+        self.D = velocity_operator(problem.times)
+        self.n_eval = 0
+        self._cache: dict[bytes, _Point] = {}
+        # ‖fk(q)‖ ≤ Σ‖p_j‖ + ‖p_e‖ (+ prismatic travel): beyond it the IK must fail, so a
+        # trial there (SLSQP's first line-search steps reach kilometres) skips the IK
+        ch = problem.robot.chain
+        travel = np.maximum(np.abs(problem.robot.lower), np.abs(problem.robot.upper))
+        prismatic = np.asarray(ch.kind) != 0
+        self.reach = float(
+            np.linalg.norm(ch.pj, axis=1).sum() + np.linalg.norm(ch.pe)
+            + travel[np.asarray(ch.qi)[prismatic]].sum()
+        )  # fmt: skip
+
+    def Y(self, y: np.ndarray) -> np.ndarray:
+        Y = self.base.copy()
+        Y[self.rows] = y.reshape(-1, 3)
+        return Y
+
+    def y(self, Y: np.ndarray) -> np.ndarray:
+        return np.array(Y[self.rows], dtype=np.float64).ravel()
+
+    def point(self, y: np.ndarray) -> _Point:
+        key = y.tobytes()
+        pt = self._cache.get(key)
+        if pt is None:
+            if len(self._cache) > 64:
+                self._cache.clear()
+            pb = self.pb
+            Y = self.Y(y)
+            X = pb.path(Y)
+            if float(np.einsum("ij,ij->i", X, X).max()) > self.reach**2:
+                e = pb.e_prime_and_gradient(Y)[0]
+                return _Point(_out_of_reach(Y, X, e), np.zeros((0, 0)))
+            tr = pb.track(X)
+            ok = tr.success and (tr.converged is None or bool(tr.converged.all()))
+            self.n_eval += 1
+            c_tau = float(np.sum((self.D @ tr.q) ** 2)) if ok else math.inf
+            D = pb.arm_distances(tr.q)
+            ev = Evaluation(
+                Y=Y, X=X, tracking=tr, ok=ok, c_tau=c_tau, penalty=0.0, value=c_tau,
+                min_distance=float(D.min()) if D.size else math.inf,
+                # the residual form: no cancellation near E′ = 0, where the start lives
+                e_prime=pb.e_prime_and_gradient(Y)[0],
+            )  # fmt: skip
+            pt = self._cache[key] = _Point(ev, D)
+        return pt
+
+    def linearise(self, pt: _Point) -> bool:
+        """Fill ``pt.dX``, ``pt.dQ``; False if the IK sensitivity does not exist."""
+        if pt.dQ is not None:
+            return True
+        if not pt.ev.ok:
+            return False
+        try:
+            sens = path_sensitivity(self.pb.robot, pt.ev.tracking)
+        except (RobotError, SolverError):
+            return False
+        J = multires_jacobian(self.pb.plan, pt.ev.Y)[:, self.cols].toarray()
+        pt.dX = J.reshape(-1, 3, self.cols.size)
+        pt.dQ = sens.jvp(pt.dX)
+        return True
+
+    def c_tau_gradient(self, pt: _Point) -> np.ndarray:
+        V = self.D @ pt.ev.tracking.q  # (n, dof)
+        DdQ = self.D @ pt.dQ.reshape(V.shape[0], -1)
+        return 2.0 * (V.reshape(-1) @ DdQ.reshape(-1, self.cols.size))
+
+    def gauss_newton(self, pt: _Point) -> np.ndarray:
+        G = (self.D @ pt.dQ.reshape(pt.dQ.shape[0], -1)).reshape(-1, self.cols.size)
+        return 2.0 * G.T @ G
+
+
+def _out_of_reach(Y: np.ndarray, X: np.ndarray, e_prime: float) -> Evaluation:
+    """A failed evaluation without IK (``tracking`` is ``None``)."""
+    inf = math.inf
+    return Evaluation(Y=Y, X=X, tracking=None, ok=False, c_tau=inf, penalty=0.0, value=inf,
+                      min_distance=-inf, e_prime=e_prime)  # fmt: skip
+
+
+def _pairs(pt: _Point, below: float) -> np.ndarray:
+    return np.argwhere(below > pt.D)
+
+
+class _Solve:
+    """One constrained problem in the changed variables ``z`` (module docstring)."""
+
+    def __init__(
+        self,
+        model: _Model,
+        objective: str,
+        y_s: np.ndarray,
+        H: np.ndarray,
+        options: ConstrainedOptions,
+        limit: float,
+    ) -> None:
+        self.m, self.objective, self.o, self.limit = model, objective, options, limit
+        self.e_scale = max(limit, 1e-12)  # [m²]: the limit row in units of ε (ε = 0 allowed)
+        self.req = model.pb.required_distance
+        self.y_s = y_s
+        # scale: the objective is 1 at the start (c_τ), or in units of 1e-4 m² (E′)
+        self.f0 = max(abs(self.f(y_s)), 1e-12) if objective == "c_tau" else 1e-4
+        K = y_s.size
+        H = 0.5 * (H + H.T) / self.f0
+        H += 1e-8 * np.trace(H) / K * np.eye(K)
+        self.T = np.linalg.inv(np.linalg.cholesky(H)).T  # y = y_s + T z: Hessian I in z
+        self.best: tuple[float, np.ndarray] | None = None
+        self.last = y_s  # where SLSQP ended
+        self.pairs = np.zeros((0, 2), dtype=np.int64)
+        # the tube holds at every moving sample from the first iteration on (a cheap row
+        # each); the waypoints' deviation is the user's, not the optimiser's
+        pb = model.pb
+        moving = np.setdiff1d(np.arange(pb.P.shape[0]), pb.waypoint_indices)
+        self.tube = moving if options.max_deviation is not None else np.zeros(0, np.int64)
+
+    # --- values --------------------------------------------------------------------------
+
+    def point(self, y: np.ndarray) -> _Point:
+        return self.m.point(y)
+
+    def _f_start(self, pt: _Point) -> float:
+        pb = self.m.pb
+        dY = pt.ev.Y - pb.Y0
+        return pt.ev.e_prime + self.o.start_weight * float(np.sum(dY * dY)) / dY.shape[0]
+
+    def f(self, y: np.ndarray) -> float:
+        pt = self.point(y)
+        if self.objective == "c_tau":
+            return pt.ev.c_tau
+        return self._f_start(pt)
+
+    def feasible(self, pt: _Point) -> bool:
+        if not pt.ev.ok or (pt.D.size and pt.D.min() <= self.req):
+            return False
+        if self.objective == "c_tau" and pt.ev.e_prime > self.o.e_prime_limit + _E_ROUNDOFF:
+            return False
+        if self.tube.size == 0:
+            return True
+        dev = np.linalg.norm(pt.ev.X[self.tube] - self.m.pb.P[self.tube], axis=1)
+        return float(dev.max()) <= self.o.max_deviation
+
+    def remember(self, y: np.ndarray) -> None:
+        pt = self.point(y)
+        if self.feasible(pt):
+            v = self.f(y)
+            if self.best is None or v < self.best[0]:
+                self.best = (v, y.copy())
+
+    # --- SLSQP callbacks in z ------------------------------------------------------------
+
+    def yz(self, z: np.ndarray) -> np.ndarray:
+        return self.y_s + self.T @ z
+
+    def fun(self, z: np.ndarray) -> float:
+        y = self.yz(z)
+        pt = self.point(y)
+        if not pt.ev.ok:
+            return 1e3  # the line search backs off
+        self.remember(y)
+        return self.f(y) / self.f0
+
+    def jac(self, z: np.ndarray) -> np.ndarray:
+        y = self.yz(z)
+        pt = self.point(y)
+        if self.objective == "c_tau":
+            if not self.m.linearise(pt):
+                return np.zeros_like(z)
+            g = self.m.c_tau_gradient(pt)
+        else:
+            _, gE = self.m.pb.e_prime_and_gradient(pt.ev.Y)
+            dY = pt.ev.Y - self.m.pb.Y0
+            gY = gE + 2.0 * self.o.start_weight * dY / dY.shape[0]
+            g = gY[self.m.rows].ravel()
+        return self.T.T @ g / self.f0
+
+    def cons(self, z: np.ndarray) -> np.ndarray:
+        y = self.yz(z)
+        pt = self.point(y)
+        out = []
+        if self.objective == "c_tau":
+            out.append([(self.limit - pt.ev.e_prime) / self.e_scale])
+        if self.pairs.size:
+            i, j = self.pairs.T
+            d = pt.D[i, j] if pt.ev.ok else np.full(i.size, -1.0)
+            out.append((d - self.req - 1e-8) / 0.01)  # a hair inside: see feasible()
+        if self.tube.size:
+            dmax = self.o.max_deviation
+            r = pt.ev.X[self.tube] - self.m.pb.P[self.tube]
+            inner = dmax * (1 - 1e-7)  # a hair inside, as the E′ limit
+            out.append((inner * inner - np.einsum("ij,ij->i", r, r)) / dmax**2)
+        return np.concatenate(out) if out else np.zeros(0)
+
+    def cons_jac(self, z: np.ndarray) -> np.ndarray:
+        y = self.yz(z)
+        pt = self.point(y)
+        pb = self.m.pb
+        rows = []
+        if self.objective == "c_tau":
+            _, gE = pb.e_prime_and_gradient(pt.ev.Y)
+            rows.append(-gE[self.m.rows].ravel()[None, :] / self.e_scale)
+        need = self.pairs.size or self.tube.size
+        if need and not self.m.linearise(pt):
+            K = self.y_s.size
+            rows.append(np.zeros((self.pairs.shape[0] + self.tube.size, K)))
+            return np.vstack(rows) @ self.T
+        if self.pairs.size:
+            grads = pb.distance_gradients(pt.ev.tracking.q, self.pairs, exact=True)
+            G = np.array([gq @ pt.dQ[i] for (i, _), (_, gq) in zip(self.pairs, grads, strict=True)])
+            rows.append(G / 0.01)
+        if self.tube.size:
+            r = pt.ev.X[self.tube] - pb.P[self.tube]
+            G = -2.0 * np.einsum("ic,ick->ik", r, pt.dX[self.tube])
+            rows.append(G / self.o.max_deviation**2)
+        if not rows:
+            return np.zeros((0, self.y_s.size))
+        return np.vstack(rows) @ self.T
+
+    def n_cons(self) -> int:
+        return int(self.objective == "c_tau") + self.pairs.shape[0] + self.tube.size
+
+    def activate(self, pt: _Point) -> bool:
+        """Add the distance pairs that are near-active at ``pt``; True if any new."""
+        new = False
+        if pt.ev.ok and pt.D.size:
+            near = _pairs(pt, self.req + self.o.constraint_activation)
+            known = {tuple(p) for p in self.pairs.tolist()}
+            add = [p for p in near.tolist() if tuple(p) not in known]
+            if add:
+                self.pairs = np.vstack([self.pairs, np.array(add, dtype=np.int64)])
+                new = True
+        return new
+
+
+def _run(
+    model: _Model,
+    objective: str,
+    y_s: np.ndarray,
+    H: np.ndarray,
+    options: ConstrainedOptions,
+    limit: float,
+    history: list[dict],
+    progress: Callable[[dict], None] | None,
+) -> tuple[_Solve, int, str]:
+    s = _Solve(model, objective, y_s, H, options, limit)
+    ftol = options.slsqp_tolerance if objective == "c_tau" else options.start_tolerance
+    s.remember(y_s)
+    z = np.zeros(y_s.size)
+    iterations = 0
+    reason = "converged"
+    s.activate(s.point(y_s))
+    for _ in range(options.active_set_rounds):
+
+        def callback(zk: np.ndarray) -> None:
+            pt = s.point(s.yz(zk))
+            row = {
+                "iteration": len(history),
+                "cost": s.f(s.yz(zk)),
+                "c_tau": pt.ev.c_tau,
+                "e_prime": pt.ev.e_prime,
+                "min_distance": pt.ev.min_distance,
+                "step": float(np.abs(s.yz(zk) - y_s).max()),
+            }
+            history.append(row)
+            if progress:
+                progress(row)
+
+        cons = []
+        if s.n_cons():
+            cons = [{"type": "ineq", "fun": s.cons, "jac": s.cons_jac}]
+        res = so.minimize(
+            s.fun, z, jac=s.jac, method="SLSQP", constraints=cons, callback=callback,
+            options={"maxiter": options.max_iterations, "ftol": ftol},
+        )  # fmt: skip
+        iterations += int(res.nit)
+        reason = "converged" if res.success else f"SLSQP: {res.message}"
+        z = res.x
+        s.remember(s.yz(z))
+        if not s.activate(s.point(s.yz(z))):
+            break
+    s.last = s.yz(z)
+    return s, iterations, reason
+
+
+def _limit_step(
+    problem: Problem,
+    model: _Model,
+    y_s: np.ndarray,
+    g: np.ndarray,
+    H: np.ndarray,
+    HE: np.ndarray,
+    target: float,
+) -> np.ndarray:
+    """The step ``d(λ) = −(H + λ HE)⁻¹ g`` (c_τ's Newton step, shortened by the curvature
+    of E′) with the smallest ``λ ≥ 0`` at which E′ ends at most at ``target`` [m²]
+    (bisection in log λ on the true E′, to 1 %). A start of a further SLSQP run: from the
+    minimal-deviation start, where ∇E′ ≈ 0, SLSQP's first step cannot see the limit."""
+    K = g.size
+    ridge = 1e-8 * np.trace(H) / K * np.eye(K)
+
+    def step(lam: float) -> np.ndarray:
+        return -np.linalg.solve(H + lam * HE + ridge, g)
+
+    def excess(lam: float) -> float:
+        return problem.e_prime(model.Y(y_s + step(lam))) - target
+
+    if excess(0.0) <= 0.0:
+        return step(0.0)
+    lo, hi = 0.0, 1.0
+    while excess(hi) > 0.0 and hi < 1e12:
+        lo, hi = hi, 10.0 * hi
+    while lo == 0.0 or hi / lo > 1.01:
+        mid = math.sqrt(lo * hi) if lo > 0.0 else 0.1 * hi
+        if excess(mid) > 0.0:
+            lo = mid
+        else:
+            hi = mid
+        if hi < 1e-12:
+            break
+    return step(hi)
+
+
+def minimal_deviation_start(
+    problem: Problem,
+    options: ConstrainedOptions | None = None,
+    Y0: np.ndarray | None = None,
+) -> Evaluation:
+    """A collision-free start of near-minimal E′ (module docstring), from ``Y0 (m, 3)``
+    (default: the demonstration's support points ``problem.Y0``).
+
+    Raises
+    ------
+    InfeasibleError
+        ``"untrackable_path"`` if the IK cannot follow the demonstrated path,
+        ``"no_collision_free_path"`` if no collision-free path was found.
+    """
+    o = options or ConstrainedOptions()
+    model = _Model(problem, problem.Y0)
+    Ys = problem.Y0 if Y0 is None else np.asarray(Y0, dtype=np.float64)
+    y_s = model.y(Ys)
+    pt = model.point(y_s)
+    if not pt.ev.ok and Y0 is None:
+        f = pt.ev.tracking.failures
+        where = f"{f[0]}" if f else "a sample did not converge"
+        raise InfeasibleError(
+            "untrackable_path", f"the IK cannot follow the demonstrated path ({where})"
+        )
+    H = problem.e_prime_hessian()[np.ix_(model.cols, model.cols)]
+    probe = _Solve(model, "start", y_s, H + np.eye(H.shape[0]), o, math.inf)
+    if Y0 is None and probe.feasible(pt):  # the demonstration itself: E′ = 0 exactly
+        return pt.ev
+    H += 2.0 * o.start_weight / problem.Pc.shape[0] * np.eye(H.shape[0])
+    s, _, _ = _run(model, "start", y_s, H, o, math.inf, [], None)
+    if s.best is None:
+        tube = (
+            f" within optimizer.max_deviation = {o.max_deviation:g} m"
+            if o.max_deviation is not None
+            else ""
+        )
+        raise InfeasibleError(
+            "no_collision_free_path",
+            f"no collision-free path found{tube}: minimising E' subject to the arm-obstacle "
+            f"distances ended {s.point(s.last).ev.min_distance:.4f} m from an obstacle "
+            f"(safety margin {problem.margin} m)",
+        )
+    ev = model.point(s.best[1]).ev
+    return ev
+
+
+def constrained_solve(
+    problem: Problem,
+    start: Evaluation,
+    options: ConstrainedOptions,
+    progress: Callable[[dict], None] | None = None,
+) -> ConstrainedResult:
+    """A local optimum of min c_τ subject to the constraints of the module docstring, from
+    ``start`` with E′ ≤ ε: :func:`minimal_deviation_start`, or a previous solution (a warm
+    re-solve, e.g. after :meth:`Problem.with_obstacles`). A start that breaks the margin is
+    allowed — SLSQP restores it; if it finds no feasible point, the minimal-deviation start
+    is computed from ``start`` and the solve repeats from there.
+
+    Raises
+    ------
+    InfeasibleError
+        ``"e_prime_limit"`` if the start's E′ exceeds ε; ``"no_collision_free_path"`` (from
+        :func:`minimal_deviation_start`) if no feasible point was found.
+    """
+    if start.e_prime > options.e_prime_limit + _E_ROUNDOFF:
+        raise InfeasibleError(
+            "e_prime_limit",
+            f"optimizer.e_prime_limit = {options.e_prime_limit:g} is below the start's "
+            f"E' = {start.e_prime:.4g} m^2",
+        )
+    model = _Model(problem, start.Y)
+    y_s = model.y(start.Y)
+    pt = model.point(y_s)
+    if not model.linearise(pt):
+        return ConstrainedResult(start, 0, "tracking sensitivity unavailable", [], 1)
+    H = model.gauss_newton(pt)
+    starts = [y_s]
+    if options.start_candidates > 1:
+        HE = problem.e_prime_hessian()[np.ix_(model.cols, model.cols)]
+        g = model.c_tau_gradient(pt)
+        # E′ of the full Newton step: shorter targets than it, never the same step twice
+        full = _limit_step(problem, model, y_s, g, H, HE, math.inf)
+        newton = problem.e_prime(model.Y(y_s + full))
+        top = min(options.e_prime_limit, newton)
+        for k in range(options.start_candidates - 1):
+            target = max(top * 0.5**k, start.e_prime)
+            starts.append(y_s + _limit_step(problem, model, y_s, g, H, HE, target))
+    # several starts: screen each with a short budget, then finish the best
+    screen = (
+        dataclasses.replace(
+            options,
+            max_iterations=min(options.screen_iterations, options.max_iterations),
+            active_set_rounds=1,
+        )
+        if len(starts) > 1
+        else options
+    )
+    # SLSQP aims a hair inside ε, so that its tolerated violation stays within the limit
+    limit = options.e_prime_limit * (1 - 1e-7)
+    s, its, reason, history = None, 0, "", []
+    for y0 in starts:
+        rows: list[dict] = []
+        cand, n_it, why = _run(
+            model, "c_tau", y0, H, screen, limit, rows, progress if len(starts) == 1 else None
+        )
+        its += n_it
+        if cand.best is not None and (s is None or s.best is None or cand.best[0] < s.best[0]):
+            s, reason, history = cand, why, rows
+        elif s is None:
+            s = cand
+    if len(starts) > 1 and s.best is not None:
+        cand, n_it, reason = _run(model, "c_tau", s.best[1], H, options, limit, history, progress)
+        its += n_it
+        if cand.best is not None and cand.best[0] <= s.best[0]:
+            s = cand
+    if s.best is None:  # an infeasible warm start SLSQP could not repair
+        fresh = minimal_deviation_start(problem, options, Y0=start.Y)
+        res = constrained_solve(problem, fresh, options, progress)
+        res.iterations += its
+        res.evaluations += model.n_eval
+        return res
+    ev = model.point(s.best[1]).ev
+    return ConstrainedResult(ev, its, reason, history, model.n_eval)
+
+
+def warm_resolve(
+    problem: Problem,
+    previous: Evaluation,
+    options: ConstrainedOptions,
+    progress: Callable[[dict], None] | None = None,
+) -> ConstrainedResult:
+    """Re-optimise from a previous solution after the problem changed — typically
+    ``problem = old.with_obstacles(moved_balls)`` — with one start (the previous solution
+    lies in the basin to follow; :func:`constrained_solve` restores the margin if the
+    obstacles moved into the arm)."""
+    opts = dataclasses.replace(options, start_candidates=1)
+    return constrained_solve(problem, problem.evaluate(previous.Y), opts, progress)
