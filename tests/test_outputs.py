@@ -330,8 +330,9 @@ def test_interrupting_a_run_prints_one_line(tmp_path, sig, code, word, when):
     """Ctrl-C or SIGTERM at any moment: one line, exit 130/143, no result folder."""
     out = tmp_path / "out"
     scen = str(ROOT / "scenarios/wam4_ball.toml")
+    paper = ["--set", 'optimizer.method="paper"']  # a descent long enough to be interrupted
     proc = subprocess.Popen(
-        [sys.executable, "-m", "wamopt.cli", "run", scen, "--out", str(out)],
+        [sys.executable, "-m", "wamopt.cli", "run", scen, "--out", str(out), *paper],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,

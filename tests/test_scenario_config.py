@@ -78,7 +78,7 @@ def test_deformation_join_reaches_the_plan():
     from wamopt.deformation.multires import JOINS
     from wamopt.scenario.runner import prepare
 
-    assert parse_scenario({}, name="x").deformation.join == "c1"
+    assert parse_scenario({}, name="x").deformation.join == "c2"  # scenarios: smooth motion
     for join in ("c1", "c2"):
         cfg = parse_scenario({"deformation": {"join": join}}, name="x")
         assert prepare(cfg).problem.plan.join == JOINS.get(join)

@@ -14,7 +14,10 @@ SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 
 @pytest.mark.parametrize("name", ["wam4_two_balls", "wam4_via", "panda_ball"])
 def test_shipped_scenario_solves(name):
-    cfg = load_scenario(SCENARIOS / f"{name}.toml", ["optimizer.max_iterations=5"])
+    cfg = load_scenario(
+        SCENARIOS / f"{name}.toml",
+        ['optimizer.method="paper"', 'deformation.join="c1"', "optimizer.max_iterations=5"],
+    )
     r = run_scenario(cfg).result
     assert r["initialisation_rounds"] >= 1  # each demonstration collides
     assert r["collision_free"] and r["min_distance"] > r["safety_margin"]

@@ -59,6 +59,7 @@ def test_a_failed_point_is_recorded_and_the_sweep_goes_on(tmp_path):
     sweep = _write(
         tmp_path / "s.toml",
         f'kind = "scenario"\nbase = "{BASE}"\n[fixed]\n"optimizer.max_iterations" = 2\n'
+        '"optimizer.method" = "paper"\n'
         '[grid]\n"optimizer.e_prime_limit" = [1e-6, 0.01]\n',
     )
     out = tmp_path / "out"

@@ -63,8 +63,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
     elif args.host != "127.0.0.1":
         raise InputError("--host", "--view with it (the address the viewer listens on)")
 
+    header_printed = False
+
     def progress(row: dict) -> None:
-        if row["iteration"] == 0:
+        nonlocal header_printed
+        if not header_printed:  # before the first row, whatever its number
+            header_printed = True
             print(f"{'iter':>5} {'cost':>12} {'c_tau':>12} {'E_prime':>11} {'min dist [m]':>13}")
         print(
             f"{row['iteration']:>5} {row['cost']:>12.5g} {row['c_tau']:>12.5g} "

@@ -324,6 +324,7 @@ def open_result_dir(
     Raises :class:`OutputError` if the folder (re-checked under the lock) may not be written.
     """
     out = check_output_dir(path, kind, argument=argument)
+    created = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
     fd = os.open(out, os.O_RDONLY | os.O_DIRECTORY)
     try:
@@ -339,6 +340,9 @@ def open_result_dir(
             writer._commit()
         except BaseException:
             writer._discard()
+            if created:  # a folder this write made stays only with a result in it
+                with contextlib.suppress(OSError):
+                    out.rmdir()
             raise
     finally:
         os.close(fd)  # releases the lock

@@ -214,7 +214,13 @@ class DeformationConfig(_Section):
     adaption: str = _opt("arap", "choice:tangent|arun|arap", "adaption variant (§3.4)")
     iterations: int = _opt(0, "int", "adaption iterations; 0 = the method's default", lo=0)
     scaling: str = _opt("none", "choice:none|reconstruction|both", "scaling variant (Fig. 3)")
-    join: str = _opt("c1", "choice:c1|c2", "segment join at support points (§3.5): c1 or c2")
+    join: str = _opt(
+        "c2",
+        "choice:c1|c2",
+        'segment join at the support points: "c1" the paper\'s C1 reconstruction (§3.5, '
+        'Eqs. 14-18), "c2" one LTE solve with continuous curvature (smooth joint motion; '
+        "the default here, measured: jerk integral 5-93 against 500-4465 with c1 on wam4_ball)",
+    )
 
 
 @dataclass(frozen=True)
@@ -234,7 +240,7 @@ class OptimizerConfig(_Section):
     """``[optimizer]``: the upper level (optimisation of the free support points)."""
 
     method: str = _opt(
-        "paper",
+        "constrained",
         "choice:paper|constrained",
         '"paper": repulsion start and the breaking-criterion descent (§4.2); "constrained": '
         "min c_tau s.t. E' <= e_prime_limit and the safety margin at every sample (SLSQP), "
