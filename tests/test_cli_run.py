@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -188,3 +189,21 @@ def test_no_obstacles_gives_strict_json(tmp_path):
 
 def _reject(name):
     raise ValueError(f"non-standard JSON constant {name}")
+
+
+def test_summary_names_the_demonstrations_distance_not_a_guess(tmp_path, capsys):
+    """The summary prints the demonstrated motion's python-fcl distance, not "(colliding)":
+    negative where the demonstration hits the ball, "no obstacles" where there is none."""
+    f = _write(tmp_path, SMALL)
+    assert main(["run", str(f), "--out", str(tmp_path / "a"), "--no-plot", "--quiet"]) == 0
+    out = capsys.readouterr().out
+    r = json.loads((tmp_path / "a" / "result.json").read_text())
+    assert r["min_distance_demonstrated"] < 0  # SMALL's demonstration hits the ball
+    shown = re.search(r"min distance demonstrated \[m\] +(\S+)", out)
+    assert shown and float(shown[1]) == round(r["min_distance_demonstrated"], 4)
+    assert "colliding" not in out
+    free = _write(tmp_path, SMALL.split("[[obstacles]]")[0], name="free.toml")
+    assert main(["run", str(free), "--out", str(tmp_path / "b"), "--no-plot", "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert re.search(r"min distance demonstrated \[m\] +no obstacles", out)
+    assert "colliding" not in out

@@ -248,10 +248,11 @@ def _solve(cfg: ScenarioConfig, progress: Callable[[dict], None] | None) -> Scen
     final = descent.evaluation
     Q = final.tracking.q
     if spheres:
-        report = CollisionChecker(robot, spheres, backend="fcl").distances(Q)
-        min_distance = float(report.min_distance.min())
+        fcl_checker = CollisionChecker(robot, spheres, backend="fcl")
+        min_distance = float(fcl_checker.distances(Q).min_distance.min())
+        min_distance_demonstrated = float(fcl_checker.distances(initial.q).min_distance.min())
     else:
-        min_distance = float("inf")
+        min_distance = min_distance_demonstrated = float("inf")
     collision_free = min_distance > cfg.safety_margin
     within_limits = bool(np.all((robot.lower <= Q) & (robot.upper >= Q)))
     wp_err = float(np.abs(final.X[idx] - problem.waypoint_positions).max()) if idx else 0.0
@@ -306,6 +307,7 @@ def _solve(cfg: ScenarioConfig, progress: Callable[[dict], None] | None) -> Scen
         "method": o.method,
         "min_distance": min_distance,
         "min_distance_initial": start.min_distance,
+        "min_distance_demonstrated": min_distance_demonstrated,
         **quality,
         "quality_demonstration": motion_quality(initial.q, problem.P, problem.P, times),
         "quality_collision_free_start": motion_quality(start.tracking.q, start.X, problem.P, times),
@@ -322,7 +324,7 @@ def _solve(cfg: ScenarioConfig, progress: Callable[[dict], None] | None) -> Scen
     }
     # strict JSON: without obstacles the distances are infinite -> null
     for row in (result, *result["history"]):
-        for key in ("min_distance", "min_distance_initial"):
+        for key in ("min_distance", "min_distance_initial", "min_distance_demonstrated"):
             if key in row and not np.isfinite(row[key]):
                 row[key] = None
     return ScenarioRun(result, initial.q, start.tracking.q, Q, X_init_world, descent.history)
@@ -443,14 +445,15 @@ def format_summary(result: dict) -> str:
     """A short table of the run's key numbers."""
     tm = result["timing"]
     rows = [
-        ("c_tau demonstrated (colliding)", f"{result['cost_demonstrated']:.4g}"),
-        ("c_tau initial (collision-free)", f"{result['cost_initial']:.4g}"),
+        ("c_tau demonstrated", f"{result['cost_demonstrated']:.4g}"),
+        ("c_tau collision-free start", f"{result['cost_initial']:.4g}"),
         ("c_tau final", f"{result['cost_final']:.4g}"),
         ("E' final / limit", f"{result['e_prime']:.4g} / {result['e_prime_limit']:.4g}"),
         (
-            "min distance / margin [m]",
+            "min distance final / margin [m]",
             f"{_fmt(result['min_distance'])} / {result['safety_margin']}",
         ),
+        ("min distance demonstrated [m]", _fmt(result.get("min_distance_demonstrated"))),
         ("collision-free (python-fcl)", str(result["collision_free"])),
         ("tracking error max [m]", f"{result['tracking_error_max']:.2e}"),
         *_quality_rows(result),
