@@ -54,7 +54,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.scenario is None:
         raise InputError("SCENARIO", "a scenario TOML file (or --options)", detail="missing")
     cfg = load_scenario(args.scenario, args.set or [])
-    out = args.out or f"results/{cfg.name}"
+    out = args.out or f"runs/{cfg.name}"
     check_output_dir(out, RUN)  # before the solve, not after it
     if args.view:
         from wamopt.viz.cli import check_host
@@ -100,7 +100,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     outs = []
     for spec in specs:
         if args.out is None:
-            out = Path("results/sweeps") / spec.name
+            out = Path("runs/sweeps") / spec.name
         else:
             out = Path(args.out) / spec.name if len(specs) > 1 else Path(args.out)
         check_out(spec, out, args.resume or args.retry_failed)  # every folder before any run
@@ -159,7 +159,7 @@ def build_parser() -> argparse.ArgumentParser:
     demo = sub.add_parser(
         "demo", help="deform a helix with LTE, ARAP and the multiresolution method (paper Fig. 5)"
     )
-    demo.add_argument("--out", default="results/demo", help="output folder (default: %(default)s)")
+    demo.add_argument("--out", default="runs/demo", help="output folder (default: %(default)s)")
     demo.add_argument("--n", type=_positive_int, default=500, help="samples (default: %(default)s)")
     demo.add_argument("--no-plot", action="store_true", help="skip the PNG plot")
     demo.set_defaults(func=_cmd_demo)
@@ -173,7 +173,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--options", action="store_true", help="print every scenario option and its default"
     )
-    run.add_argument("--out", default=None, help="output folder (default: results/<name>)")
+    run.add_argument("--out", default=None, help="output folder (default: runs/<name>)")
     run.add_argument(
         "--set",
         action="append",
@@ -203,7 +203,7 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument(
         "--out",
         default=None,
-        help="output folder (default: results/sweeps/<name>; with several files OUT/<name>)",
+        help="output folder (default: runs/sweeps/<name>; with several files OUT/<name>)",
     )
     sweep.add_argument(
         "--resume", action="store_true", help="keep existing records, run only missing points"

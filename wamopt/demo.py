@@ -86,7 +86,7 @@ def _plot(
     plt.close(fig)
 
 
-def run_demo(out: str | Path = "results/demo", n: int = 500, plot: bool = True) -> dict:
+def run_demo(out: str | Path = "runs/demo", n: int = 500, plot: bool = True) -> dict:
     """Run the demo, write its files into ``out`` and return the summary. ``out`` is checked
     before any work (:func:`wamopt.outputs.check_output_dir`: new, empty or a demo result)."""
     out = check_output_dir(out, DEMO)
