@@ -47,9 +47,9 @@ def test_larger_e_prime_limits_do_not_raise_the_final_cost(runs):
 
 
 def test_fig6_sweep_setting_gives_a_trade_off_curve():
-    """The shipped Fig. 6 sweep of the paper's method (ball grazing the last link): the start collides, and every
-    limit between the start's E′ and the free optimum's binds, with a lower c_τ for a
-    larger limit."""
+    """The shipped Fig. 6 sweep of the paper's method (ball grazing the last link): the
+    start collides, and every limit between the start's E′ and the free optimum's binds,
+    with a lower c_τ for a larger limit."""
     from wamopt.sweep.spec import load_sweep, scenario_config
 
     spec = load_sweep(SCENARIO.parent / "sweeps" / "fig6_paper.toml")

@@ -26,7 +26,7 @@ from wamopt.errors import InfeasibleError, InputError
 from wamopt.io import write_csv_to, write_json_to
 from wamopt.jit import CompileMonitor
 from wamopt.outputs import RUN, open_result_dir, remove_legacy_temp_folders
-from wamopt.plotting import plot_sphere
+from wamopt.plotting import equal_aspect_3d, plot_sphere, sphere_box
 from wamopt.scenario.config import ScenarioConfig
 from wamopt.scenario.path import demonstrated_path
 from wamopt.so3 import rpy_matrix
@@ -338,57 +338,73 @@ def _display_path(p: Path) -> str:
         return str(p)
 
 
-def _plot(run: ScenarioRun, fh: IO[bytes]) -> None:
-    """Fig. 6 style: paths with the obstacles (left), summed |joint velocity| (right)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+def optimization_figure(run: ScenarioRun) -> Any:
+    """The run's figure (a :class:`matplotlib.figure.Figure`), in the style of the paper's
+    Fig. 6 plus what a roboticist checks before sending the motion to an arm: the paths with
+    the obstacles (true proportions), the summed absolute joint velocity of Eq. (19), and the
+    optimised motion's joint velocities and accelerations against the demonstration's."""
+    from matplotlib.figure import Figure
 
     from wamopt.robot import summed_abs_joint_velocity
 
     r = run.result
     t = np.asarray(r["times"])
-    fig = plt.figure(figsize=(11, 4.5))
-    ax = fig.add_subplot(1, 2, 1, projection="3d")
-    for key, label, style in (
-        ("path_initial", "demonstrated", "k--"),
-        ("path_collision_free_start", "collision-free start", "C1-"),
-        ("path_optimized", f"optimised (E' = {r['e_prime']:.2g})", "C0-"),
+    fig = Figure(figsize=(11, 8), layout="constrained")
+    ax = fig.add_subplot(2, 2, 1, projection="3d")
+    paths = ("path_initial", "path_collision_free_start", "path_optimized")
+    for key, label, style in zip(
+        paths,
+        ("demonstrated", "collision-free start", f"optimised (E' = {r['e_prime']:.2g})"),
+        ("k--", "C1-", "C0-"),
+        strict=True,
     ):
-        X = np.asarray(r[key])
-        ax.plot(X[:, 0], X[:, 1], X[:, 2], style, label=label, lw=1.5)
+        ax.plot(*np.asarray(r[key]).T, style, label=label, lw=1.5)
     for ob in r["obstacles"]:
         plot_sphere(ax, ob["center"], ob["radius"], alpha=0.35, resolution=24)
-    pts = [
-        np.asarray(r[k]) for k in ("path_initial", "path_collision_free_start", "path_optimized")
-    ]
-    pts += [np.asarray(ob["center"]) + ob["radius"] * np.array([[1, 1, 1], [-1, -1, -1]])
-            for ob in r["obstacles"]]  # fmt: skip
-    allp = np.vstack(pts)
-    ax.set_box_aspect(tuple(np.maximum(np.ptp(allp, axis=0), 1e-3)))  # true proportions
-    W = np.asarray(r["path_optimized"])[np.asarray(r["waypoint_indices"], dtype=int)]
+    X = np.asarray(r["path_optimized"])
+    W = X[np.asarray(r["waypoint_indices"], dtype=int)]
     if W.size:
-        ax.scatter(W[:, 0], W[:, 1], W[:, 2], c="k", s=20, label="waypoints")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.set_zlabel("z [m]")
+        ax.scatter(*W.T, c="k", s=20, label="waypoints")
+    S = X[np.asarray(r["support_indices"], dtype=int)]
+    ax.scatter(*S.T, c="C0", s=6, label="support points")
+    boxes = [sphere_box(ob["center"], ob["radius"]) for ob in r["obstacles"]]
+    equal_aspect_3d(ax, np.vstack([*(np.asarray(r[k]) for k in paths), *boxes]))
     ax.set_title(f"{r['scenario']}: end-effector paths")
     ax.legend(loc="upper left", fontsize=7)
-    ax2 = fig.add_subplot(1, 2, 2)
+
+    ax2 = fig.add_subplot(2, 2, 2)
     for q, label, style in (
         (run.q_initial, f"demonstrated (c = {r['cost_demonstrated']:.3g})", "k--"),
         (run.q_start, f"collision-free start (c = {r['cost_initial']:.3g})", "C1-"),
         (run.q_optimized, f"optimised (c = {r['cost_final']:.3g})", "C0-"),
     ):
         ax2.plot(t, summed_abs_joint_velocity(q, t), style, label=label)
-    ax2.set_xlabel("t [s]")
-    ax2.set_ylabel("summed |joint velocity| [rad/s]")
-    ax2.set_title("summed absolute joint velocity")
+    ax2.set(xlabel="t [s]", ylabel="Σ_j |joint velocity| [rad/s]")
+    ax2.set_title("summed absolute joint velocity (c: Eq. 19)")
     ax2.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(fh, format="png", dpi=110)
-    plt.close(fig)
+
+    # per joint: optimised solid, demonstrated dashed, one colour per joint
+    dq_demo = np.gradient(run.q_initial, t, axis=0)
+    dq = np.gradient(run.q_optimized, t, axis=0)
+    ax3, ax4 = fig.add_subplot(2, 2, 3), fig.add_subplot(2, 2, 4)
+    for j, name in enumerate(r["joint_names"]):
+        c = f"C{j % 10}"
+        ax3.plot(t, dq[:, j], color=c, label=name)
+        ax3.plot(t, dq_demo[:, j], color=c, ls="--", lw=0.8)
+        ax4.plot(t, np.gradient(dq[:, j], t), color=c, label=name)
+        ax4.plot(t, np.gradient(dq_demo[:, j], t), color=c, ls="--", lw=0.8)
+    ax3.set(xlabel="t [s]", ylabel="joint velocity [rad/s]")
+    ax3.set_title("joint velocities (dashed: demonstrated)")
+    ax3.legend(fontsize=7, ncol=2)
+    ax4.set(xlabel="t [s]", ylabel="joint acceleration [rad/s²]")
+    peak = r["peak_joint_acceleration"]
+    ax4.set_title(f"joint accelerations, peak {peak:.2f} rad/s² (dashed: demonstrated)")
+    return fig
+
+
+def _plot(run: ScenarioRun, fh: IO[bytes]) -> None:
+    """Write :func:`optimization_figure` as PNG to ``fh``."""
+    optimization_figure(run).savefig(fh, format="png", dpi=100)
 
 
 def write_results(run: ScenarioRun, out_dir: str | os.PathLike, *, plot: bool = True) -> Path:

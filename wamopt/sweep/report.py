@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from wamopt.io import write_atomic, write_text
-from wamopt.plotting import plot_sphere
+from wamopt.plotting import equal_aspect_3d, plot_sphere, sphere_box
 
 __all__ = ["FIGURES", "aggregate", "write_index", "write_report"]
 
@@ -261,6 +261,7 @@ def _fig_spatial(rows: list[dict], path: Path) -> None:
         for r in with_paths:
             a3.plot(*np.asarray(r["result"]["path"]).T, lw=1.0, label=r["params"]["method"])
         a3.scatter(*pos.T, color="k", marker="x", s=30, label="constraints")
+        equal_aspect_3d(a3, np.vstack([P, *(np.asarray(r["result"]["path"]) for r in with_paths)]))
         a3.legend(fontsize=7, loc="upper left")
     fig.suptitle("Fig. 5: spatial comparison (helix, four constraints)")
     fig.tight_layout()
@@ -281,16 +282,23 @@ def _fig_tradeoff(rows: list[dict], path: Path) -> None:
         t = np.asarray(r0["times"])
         a2.plot(t, r0["qdot_abs_sum_demonstrated"], "k--", lw=1.0, label="demonstrated")
         P0 = np.asarray(r0["path_initial"])
-        for ob in r0["obstacles"]:
-            c, rad = np.asarray(ob["center"]), ob["radius"]
-            if np.linalg.norm(P0 - c, axis=1).min() > rad + 0.5:
-                continue  # out of reach: drawing it would only shrink the paths
-            plot_sphere(a1, c, rad, alpha=0.3, resolution=20)
+        spheres = [  # out of reach: drawing it would only shrink the paths
+            ob
+            for ob in r0["obstacles"]
+            if np.linalg.norm(P0 - np.asarray(ob["center"]), axis=1).min() <= ob["radius"] + 0.5
+        ]
+        for ob in spheres:
+            plot_sphere(a1, ob["center"], ob["radius"], alpha=0.3, resolution=20)
     for r in stored:
         res = r["result"]
         label = f"E' ≤ {res['e_prime_limit']:g}"
         a1.plot(*np.asarray(res["path_optimized"]).T, lw=1.2, label=label)
         a2.plot(res["times"], res["qdot_abs_sum_optimized"], lw=1.0, label=label)
+    drawn = [np.asarray(r["result"]["path_optimized"]) for r in stored]
+    if stored:
+        drawn.append(P0)
+        drawn += [sphere_box(ob["center"], ob["radius"]) for ob in spheres]
+        equal_aspect_3d(a1, np.vstack(drawn))
     a1.set_title("optimised end-effector paths")
     a1.legend(fontsize=7, loc="upper left")
     a2.set_xlabel("t [s]")

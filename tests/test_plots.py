@@ -1,0 +1,53 @@
+"""Every 3-D panel wamopt draws has true proportions (a ball is round, not an ellipse),
+readable ticks and axis labels with units; the run figure shows what a roboticist checks."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from _scenarios import SMALL
+
+from wamopt.plotting import equal_aspect_3d, sphere_box
+
+
+def _check_3d(ax) -> None:
+    spans = np.array([np.ptp(ax.get_xlim()), np.ptp(ax.get_ylim()), np.ptp(ax.get_zlim())])
+    box = np.asarray(ax.get_box_aspect())
+    assert np.allclose(box / box.max(), spans / spans.max(), rtol=1e-9)  # equal scale
+    for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
+        lo, hi = sorted(axis.get_view_interval())
+        shown = [v for v in axis.get_major_locator()() if lo - 1e-12 <= v <= hi + 1e-12]
+        assert 2 <= len(shown) <= 5  # no run of colliding labels on a narrow span
+        assert axis.get_label_text().endswith("[m]")
+
+
+def test_equal_aspect_draws_a_ball_round():
+    from matplotlib.figure import Figure
+
+    ax = Figure().add_subplot(projection="3d")
+    path = np.c_[np.linspace(0.5, 0.52, 50), np.linspace(-0.35, 0.35, 50), np.full(50, 0.45)]
+    equal_aspect_3d(ax, np.vstack([path, sphere_box((0.6, 0.0, 0.45), 0.053)]))
+    _check_3d(ax)
+    # the ball's extent along x and z takes the same fraction of the box along each
+    spans = np.array([np.ptp(ax.get_xlim()), np.ptp(ax.get_ylim()), np.ptp(ax.get_zlim())])
+    box = np.asarray(ax.get_box_aspect())
+    per_metre = box / spans
+    assert per_metre[0] == pytest.approx(per_metre[2]) == pytest.approx(per_metre[1])
+
+
+def test_run_figure_panels(tmp_path: Path):
+    from wamopt.scenario import load_scenario, run_scenario
+    from wamopt.scenario.runner import optimization_figure
+
+    f = tmp_path / "s.toml"
+    f.write_text(SMALL)
+    fig = optimization_figure(run_scenario(load_scenario(f)))
+    ax3d, summed, vel, acc = fig.axes
+    _check_3d(ax3d)
+    assert summed.get_ylabel().endswith("[rad/s]") and vel.get_ylabel().endswith("[rad/s]")
+    assert acc.get_ylabel().endswith("[rad/s²]")
+    assert len(vel.lines) == len(acc.lines) == 2 * 4  # optimised and demonstrated per joint
+    fig.savefig(tmp_path / "a.png")
+    assert (tmp_path / "a.png").stat().st_size > 10_000
