@@ -161,3 +161,19 @@ def test_shipped_scenarios_are_valid():
     for f in files:
         cfg = load_scenario(f)
         assert cfg.name == f.stem
+
+
+def test_options_listing_names_the_allowed_values_of_every_choice():
+    import dataclasses
+
+    from wamopt.scenario.config import _SECTIONS, describe
+
+    blocks = {b.splitlines()[0]: b.splitlines()[1:] for b in describe().split("\n\n")}
+    for section, cls in _SECTIONS.items():
+        for f in dataclasses.fields(cls):
+            kind = f.metadata.get("kind", "")
+            if not kind.startswith("choice:"):
+                continue
+            line = next(t for t in blocks[f"[{section}]"] if t.startswith(f"{f.name} = "))
+            listed = ", ".join(f'"{c}"' for c in kind[7:].split("|"))
+            assert line.endswith("one of " + listed), (section, line)

@@ -218,8 +218,7 @@ class DeformationConfig(_Section):
         "c2",
         "choice:c1|c2",
         'segment join at the support points: "c1" the paper\'s C1 reconstruction (§3.5, '
-        'Eqs. 14-18), "c2" one LTE solve with continuous curvature (smooth joint motion; '
-        "the default here, measured: jerk integral 5-93 against 500-4465 with c1 on wam4_ball)",
+        'Eqs. 14-18), "c2" one LTE solve with continuous curvature (smooth joint motion)',
     )
 
 
@@ -259,7 +258,8 @@ class OptimizerConfig(_Section):
     direction: str = _opt(
         "gradient",
         "choice:gradient|lbfgs",
-        "search direction: the gradient preconditioned by L-BFGS, or steepest descent",
+        'paper method\'s search direction: "gradient" steepest descent with Barzilai-Borwein '
+        'steps, "lbfgs" the gradient preconditioned by L-BFGS',
     )
     memory: int = _opt(8, "int", "L-BFGS curvature pairs kept", lo=1, hi=1000)
     step: float = _opt(
@@ -540,7 +540,7 @@ def describe() -> str:
     """Every scenario option with its default and meaning, as a commented TOML file (the
     schema's documentation; ``wamopt run --options`` prints it)."""
     lines = [
-        '# name = "<file stem>"   scenario name (default result folder results/<name>)',
+        '# name = "<file stem>"   scenario name (default result folder runs/<name>)',
         '# description = ""',
         "safety_margin = 0.02  # arm-obstacle clearance required at every sample [m]",
     ]
@@ -554,5 +554,9 @@ def describe() -> str:
                 value = f"# {f.name} = ..."
             else:
                 value = f"{f.name} = {toml_literal(f.default)}"
-            lines.append(f"{value:<34} # {f.metadata['doc']}")
+            doc = f.metadata["doc"]
+            kind = f.metadata["kind"]
+            if kind.startswith("choice:"):  # every choice key lists what it accepts
+                doc += "; one of " + ", ".join(f'"{c}"' for c in kind[7:].split("|"))
+            lines.append(f"{value:<34} # {doc}")
     return "\n".join(lines)

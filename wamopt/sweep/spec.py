@@ -293,7 +293,13 @@ def parse_sweep(data: dict, *, name: str, base_dir: Path | None = None) -> Sweep
         base = Path(data["base"])
         base = base if base.is_absolute() else (base_dir / base)
         if not base.is_file():
-            raise _err("base", "an existing scenario file", str(base), detail="not found")
+            raise _err(
+                "base",
+                "an existing scenario file (a relative base is resolved from the sweep "
+                "file's folder)",
+                str(base),
+                detail="not found",
+            )
         base_data = read_toml(base, what="base", error=SweepFileError)
     elif "base" in data:
         raise _err("base", "no base for kind = 'deformation' (the helix problem)", data["base"])
