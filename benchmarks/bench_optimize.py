@@ -3,7 +3,7 @@
 Run: ``python3 benchmarks/bench_optimize.py`` (from the repository root). Prints medians and
 writes the same text to ``results/bench_optimize.txt`` (atomically).
 
-Target (issue 4): the default scenario ``scenarios/wam4_ball.toml`` end to end in <= 2 s on
+Target: the default scenario ``scenarios/wam4_ball.toml`` end to end in <= 2 s on
 the 2-core machine. Reported: the in-process solve (``run_scenario``: setup, checks,
 collision-free start, descent, final python-fcl check) with the share of each stage,
 writing the results (JSON, CSV, PNG), and a cold ``wamopt run`` process (imports and numba
@@ -11,7 +11,8 @@ cache loading included). Then the exact analytic gradient against central finite
 differences of the same objective, measured side by side (interleaved repeats), with their
 relative difference.
 
-Then the constrained method (issue 11 targets): the E′ frontier on ``wam4_ball`` at five
+Then the constrained method (targets: each solve <= 150 ms, c_tau at or below the peer):
+the E′ frontier on ``wam4_ball`` at five
 limits — c_τ, E′, the motion-quality figures and the solve time (median of repeats, warm
 in process), next to a general-purpose peer's frontier interpolated at the same E′ — for
 both reconstruction scalings, the five-limit sweep by continuation (each limit warm-started

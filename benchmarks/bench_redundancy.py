@@ -1,4 +1,4 @@
-"""How much c_τ the arm's redundancy could still give (issue 11, item 4): a bound.
+"""How much c_τ the arm's redundancy could still give : a bound.
 
 Run: ``python3 benchmarks/bench_redundancy.py`` (from the repository root). Prints the
 numbers and writes them to ``results/bench_redundancy.txt``.

@@ -3,7 +3,7 @@
 Run: ``python3 benchmarks/bench_robot.py`` (from the repository root). Prints medians and
 writes the same text to ``results/bench_robot.txt`` (atomically: temp file + os.replace).
 
-Targets (issue 3): tracking n = 500 samples on the WAM4 in <= 20 ms; distance checks of a
+Targets: tracking n = 500 samples on the WAM4 in <= 20 ms; distance checks of a
 500-sample joint trajectory against one sphere in <= 10 ms.
 """
 

@@ -104,8 +104,8 @@ def test_hard_constraints_met_exactly(rng):
 def test_accurate_at_one_million_samples(omega):
     """A consistent system (Δ = L Y*) has the exact solution Y*: the solver must find it.
 
-    Normal equations would lose about κ² ε ≈ n⁴ ω² ε here (REFERENCE.md §2); the banded QR
-    is backward stable.
+    Normal equations would lose about κ² ε ≈ n⁴ ω² ε here (the condition number of
+    LᵀL + ω²P̄ᵀP̄ grows like n⁴ω²); the banded QR is backward stable.
     """
     n = 1_000_000
     s = np.linspace(0.0, 1.0, n)

@@ -1,7 +1,7 @@
-"""The notebooks in ``notebooks/`` run top to bottom and are stored without outputs (issue 6).
+"""The notebooks in ``notebooks/`` run top to bottom and are stored without outputs.
 
 Each notebook asserts its own key facts in code, so executing it is a real test. They run
-headless (the notebooks select matplotlib's Agg backend) and offline, with the repository
+headless (the harness selects matplotlib's Agg backend) and offline, with the repository
 root as the working directory, in the ``python3`` kernel.
 """
 

@@ -16,7 +16,8 @@ from wamopt.errors import (
 )
 from wamopt.robot.model import WAM4_URDF, RobotModel
 
-# Barrett WAM 4-DOF, standard DH (REFERENCE.md §3): (a, alpha, d) per row; tool d = 0.35.
+# Barrett WAM 4-DOF, standard DH (Barrett WAM Arm User's Manual, 4-DOF frames):
+# (a, alpha, d) per row; tool d = 0.35.
 DH = [
     (0.0, -np.pi / 2, 0.0),
     (0.0, np.pi / 2, 0.0),

@@ -2,7 +2,8 @@
 
 The LTE system of Eq. (5) stacks the tridiagonal Laplacian rows of Eq. (3) on the
 weighted positional-constraint rows ``ω P̄``. Its normal equations are pentadiagonal but
-their condition number grows like ``n⁴ ω²`` (REFERENCE.md §2), so they are never formed.
+their condition number grows like ``n⁴ ω²`` (a normal-equation solve loses about 1e-3 of
+the path's extent at n = 10⁴ and everything at ω = 1e9), so they are never formed.
 Instead the rectangular system is reduced row by row with Givens rotations into an upper
 triangular factor ``R`` of bandwidth 3 — a backward-stable QR that costs O(n) time and
 memory, never builds a dense matrix and handles ``ω = 1e9`` as well as ``ω = 1``. Hard

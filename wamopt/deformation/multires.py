@@ -17,14 +17,14 @@ Adaption variants (``adaption=``):
 * ``"tangent"`` — the paper's Table 1: alternate the LTE solve of the support points with
   rotating each ``δ'_k`` by the minimal rotation between ``t'_k`` and ``t̂_k``;
 * ``"arun"`` — the journal's variant: the same iteration, but each rotation is Arun's fit of
-  the support point's 1-ring (fixes the twist a tangent cannot see, REFERENCE.md §2b);
+  the support point's 1-ring (fixes the twist a tangent cannot see, journal §3.2);
 * ``"arap"`` — ARAP on the support points (local Arun fits / global solve). Laplacian
   coordinates do not control edge lengths, so the two LTE iterations settle with
   compressed coarse edges; ARAP keeps them, at a cost that is independent of ``n``.
 
 Where a 1-ring cannot fix a rotation (3-D end points, collinear neighbours) the rotation is
 the nearest well-determined neighbour's, corrected by the minimal rotation that takes the
-rotated tangent onto ``t̂_k`` (REFERENCE.md §2b).
+rotated tangent onto ``t̂_k``.
 
 Joins (``join=``, how the reconstruction meets at the support points):
 
@@ -354,7 +354,7 @@ def _segment_closed_form(X, Ds, a, b):
     the two linear conditions that the fixed ends impose on ``h`` (total turn of the first
     difference and total displacement). Its solution is ``h = −2Δ + λ₁ 1 + λ₂ (c − c̄)``,
     ``c_i = b − i``, with ``λ`` in closed form; cumulative sums give ``x``. O(ℓ), no
-    factorisation, and accurate for any segment length (REFERENCE.md §2b).
+    factorisation, and accurate for any segment length (checked against the banded QR).
     """
     d = X.shape[1]
     ell = b - a

@@ -1,6 +1,6 @@
 """Similarity measures between an original path ``P`` and a deformed path ``P_s`` (§3.2).
 
-From the journal follow-up (REFERENCE.md §1):
+From the journal follow-up (Auton. Robots 2016, §4.1):
 
 * ``E1 = ‖L P_s − Δ‖²_F`` with ``Δ = L P`` — local shape only;
 * ``E2 = Σ_i Σ_{j∈N_i} w_ij ‖(p_j − p_i) − R_is (p_js − p_is)‖²`` — the paper's Eq. (8),

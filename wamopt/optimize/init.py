@@ -1,6 +1,6 @@
 """Collision-free initialisation: deform the demonstrated path away from the balls.
 
-The journal follow-up's repulsive constraints (REFERENCE.md §1, its §3.3) push every path
+The journal follow-up's repulsive constraints (Auton. Robots 2016, §3.3) push every path
 sample ``x_i`` within the influence radius ``ρ_j = r_j + margin + clearance`` of a ball
 ``j`` outwards, ``v_i = Σ_j max(0, ρ_j − ‖d_ij‖) d_ij/‖d_ij‖`` with ``d_ij = x_i − c_j``.
 Here the support points are the only handles, so the displacement field is projected onto

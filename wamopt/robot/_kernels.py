@@ -3,7 +3,7 @@
 Pinocchio is the reference for kinematics; these kernels re-implement forward kinematics,
 the frame Jacobian and the position Hessian for the one serial chain from the world to the
 end-effector frame, so that the per-sample inner loops of path tracking and distance checks
-run without Python call overhead (REFERENCE.md §2b: at these sizes call overhead, not
+run without Python call overhead (at these sizes call overhead, not
 arithmetic, is the cost). Tests check every kernel against Pinocchio.
 
 Chain description (built by :mod:`wamopt.robot.model` from a Pinocchio model):

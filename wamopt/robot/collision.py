@@ -66,7 +66,7 @@ _BROAD_PHASE_MIN_PAIRS: int | None = None
 #: and returns that query's distance; it copies the distance, nearest points and geometries
 #: into the Python ``result`` only if they beat ``result.min_distance``. A result whose
 #: ``min_distance`` is ``-inf`` is therefore never written to — reusing it cannot leak a
-#: previous query (the REFERENCE.md pitfall concerns *reading* a reused result) — and saves
+#: previous query (python-fcl's pitfall concerns *reading* a reused result) — and saves
 #: the ~3 us of numpy conversions per query. Use only the return value with it.
 _NO_RESULT = fcl.DistanceResult(-math.inf)
 

@@ -1,4 +1,4 @@
-"""Parameter sweeps: ``wamopt sweep SWEEP.toml`` (issue 6).
+"""Parameter sweeps: ``wamopt sweep SWEEP.toml``.
 
 :mod:`.spec` (sweep file schema, validation, deterministic grid) → :mod:`.tasks` (what one
 point runs; picklable top-level functions) → :mod:`.engine` (one atomic record per point,
