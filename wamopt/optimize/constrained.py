@@ -6,6 +6,8 @@ The lower level is the paper's (§3.3–3.5 deformation, then IK tracking, §4.2
     min c_τ(Y)  (Eq. 19)   s.t.   E′(Y) ≤ ε                      (Eq. 8 on the support points)
                                   d_ij(q_i(Y)) ≥ margin + 10 µm     (every sample i, ball j)
                                   ‖x_i(Y) − p_i‖ ≤ max_deviation    (optional tube)
+                                  |q̈_ij(Y)| ≤ a_max                 (optional, every sample i,
+                                                                     joint j)
 
 Joint limits are kept by the IK itself (it stops a joint at its limit). Method: scipy's
 SLSQP with exact gradients — ``∂c_τ/∂Y`` and ``∂d_ij/∂Y`` through ``dQ/dY = S · ∂X/∂Y``
@@ -17,8 +19,16 @@ Conditioning: SLSQP starts from the identity as its Hessian. The variables are c
 c_τ at the start (``D`` the velocity operator of Eq. 19), so that the identity *is* that
 Hessian in the new variables.
 
+Joint accelerations: ``q̈ = A Q`` with ``A`` the operator of ``numpy.gradient`` applied twice
+(the figure :func:`~wamopt.optimize.quality.peak_joint_acceleration` reports), so
+``∂q̈_ij/∂Y = A_i · dQ_j/dY``. ``a_max`` is ``max_joint_acceleration`` or
+``acceleration_factor`` × the demonstration's peak. Why: min c_τ alone prefers a corner
+wherever the path is pinned away from the demonstration (a via point), since a corner is
+short; the corner is a joint-acceleration spike that the arm cannot follow.
+
 Active set: distance constraints only for the (sample, ball) pairs within
-``constraint_activation`` of the margin at the start of a round; a round ends at SLSQP's
+``constraint_activation`` of the margin at the start of a round, acceleration constraints
+only for the entries with ``|q̈_ij| ≥ 0.8 a_max``; a round ends at SLSQP's
 optimum, and if any other pair comes near the margin there, it joins the set and the next
 round starts from there.
 Every evaluated point that satisfies every constraint is remembered; the result is the
@@ -56,6 +66,9 @@ from wamopt.errors import InfeasibleError, RobotError, SolverError
 from wamopt.optimize.problem import Evaluation, Problem
 from wamopt.robot import path_sensitivity, velocity_operator
 
+#: Acceleration entries with ``|q̈_ij|`` above this fraction of the limit get a constraint.
+_ACC_ACTIVATION = 0.8
+
 #: [m²] E′ below this is rounding (the demonstration itself measures ~1e-32): a limit of 0
 #: accepts it.
 _E_ROUNDOFF = 1e-20
@@ -84,7 +97,10 @@ class ConstrainedOptions:
     plus c_τ's Newton step shortened until E′ = min(ε, E′ of the full step)/2ᵏ
     (:func:`_limit_step`; the problem has
     several local optima); with more than one, each runs ``screen_iterations`` SLSQP
-    iterations and the best continues to convergence.
+    iterations and the best continues to convergence; ``max_joint_acceleration`` [rad/s²]
+    or ``None``: ``a_max``; ``acceleration_factor`` or ``None``: if no
+    ``max_joint_acceleration``, ``a_max`` is this times the demonstration's peak ``|q̈|``
+    (``None`` or 0 and no ``max_joint_acceleration``: no acceleration limit).
     """
 
     e_prime_limit: float = 0.01
@@ -97,6 +113,8 @@ class ConstrainedOptions:
     start_tolerance: float = 1e-5
     start_candidates: int = 3
     screen_iterations: int = 20
+    max_joint_acceleration: float | None = None
+    acceleration_factor: float | None = 2.5
 
     def __post_init__(self) -> None:
         as_int(self.max_iterations, "max_iterations", lo=1)
@@ -123,6 +141,7 @@ class _Point:
     D: np.ndarray  # (n, k) arm–ball distances [m]
     dX: np.ndarray | None = None  # (n, 3, K) ∂X/∂Y_F
     dQ: np.ndarray | None = None  # (n, dof, K) ∂Q/∂Y_F
+    A: np.ndarray | None = None  # (n, dof) joint accelerations q̈ [rad/s²]
 
 
 class _Model:
@@ -134,6 +153,9 @@ class _Model:
         self.cols = (3 * self.rows[:, None] + np.arange(3)).ravel()
         self.base = np.array(Y_base, dtype=np.float64)
         self.D = velocity_operator(problem.times)
+        # q̈ = A Q: numpy.gradient twice, as peak_joint_acceleration measures it
+        G = np.gradient(np.eye(problem.times.size), problem.times, axis=0)
+        self.A = G @ G
         self.n_eval = 0
         self._cache: dict[bytes, _Point] = {}
         # ‖fk(q)‖ ≤ Σ‖p_j‖ + ‖p_e‖ (+ prismatic travel): beyond it the IK must fail, so a
@@ -177,7 +199,8 @@ class _Model:
                 # the residual form: no cancellation near E′ = 0, where the start lives
                 e_prime=pb.e_prime_and_gradient(Y)[0],
             )  # fmt: skip
-            pt = self._cache[key] = _Point(ev, D)
+            A = self.A @ tr.q if ok else None
+            pt = self._cache[key] = _Point(ev, D, A=A)
         return pt
 
     def linearise(self, pt: _Point) -> bool:
@@ -199,6 +222,17 @@ class _Model:
         V = self.D @ pt.ev.tracking.q  # (n, dof)
         DdQ = self.D @ pt.dQ.reshape(V.shape[0], -1)
         return 2.0 * (V.reshape(-1) @ DdQ.reshape(-1, self.cols.size))
+
+    def acceleration_limit(self, options: ConstrainedOptions) -> float | None:
+        """``a_max`` [rad/s²] of ``options`` (class docstring), or ``None``."""
+        if options.max_joint_acceleration is not None:
+            return float(options.max_joint_acceleration)
+        if not options.acceleration_factor:  # None or 0: off
+            return None
+        demo = self.pb.track(self.pb.P)
+        peak = float(np.abs(self.A @ demo.q).max()) if demo.success else 0.0
+        # a demonstration at rest or untrackable gives no scale: no limit
+        return options.acceleration_factor * peak if peak > 0.0 else None
 
     def gauss_newton(self, pt: _Point) -> np.ndarray:
         G = (self.D @ pt.dQ.reshape(pt.dQ.shape[0], -1)).reshape(-1, self.cols.size)
@@ -227,6 +261,7 @@ class _Solve:
         H: np.ndarray,
         options: ConstrainedOptions,
         limit: float,
+        a_max: float | None = None,
     ) -> None:
         self.m, self.objective, self.o, self.limit = model, objective, options, limit
         self.e_scale = max(limit, 1e-12)  # [m²]: the limit row in units of ε (ε = 0 allowed)
@@ -241,6 +276,9 @@ class _Solve:
         self.best: tuple[float, np.ndarray] | None = None
         self.last = y_s  # where SLSQP ended
         self.pairs = np.zeros((0, 2), dtype=np.int64)
+        # acceleration rows (sample, joint, sign): sign · q̈_ij ≤ a_max (c_τ objective only)
+        self.a_max = a_max if objective == "c_tau" else None
+        self.acc = np.zeros((0, 3), dtype=np.int64)
         # the tube holds at every moving sample from the first iteration on (a cheap row
         # each); the waypoints' deviation is the user's, not the optimiser's
         pb = model.pb
@@ -267,6 +305,8 @@ class _Solve:
         if not pt.ev.ok or (pt.D.size and pt.D.min() <= self.req):
             return False
         if self.objective == "c_tau" and pt.ev.e_prime > self.o.e_prime_limit + _E_ROUNDOFF:
+            return False
+        if self.a_max is not None and float(np.abs(pt.A).max()) > self.a_max:
             return False
         if self.tube.size == 0:
             return True
@@ -317,6 +357,10 @@ class _Solve:
             i, j = self.pairs.T
             d = pt.D[i, j] if pt.ev.ok else np.full(i.size, -1.0)
             out.append((d - self.req - 1e-8) / 0.01)  # a hair inside: see feasible()
+        if self.acc.size:
+            i, j, sg = self.acc.T
+            a = sg * pt.A[i, j] if pt.ev.ok else np.full(i.size, 2.0 * self.a_max)
+            out.append((self.a_max * (1 - 1e-7) - a) / self.a_max)
         if self.tube.size:
             dmax = self.o.max_deviation
             r = pt.ev.X[self.tube] - self.m.pb.P[self.tube]
@@ -332,15 +376,19 @@ class _Solve:
         if self.objective == "c_tau":
             _, gE = pb.e_prime_and_gradient(pt.ev.Y)
             rows.append(-gE[self.m.rows].ravel()[None, :] / self.e_scale)
-        need = self.pairs.size or self.tube.size
+        need = self.pairs.shape[0] + self.acc.shape[0] + self.tube.size
         if need and not self.m.linearise(pt):
-            K = self.y_s.size
-            rows.append(np.zeros((self.pairs.shape[0] + self.tube.size, K)))
+            rows.append(np.zeros((need, self.y_s.size)))
             return np.vstack(rows) @ self.T
         if self.pairs.size:
             grads = pb.distance_gradients(pt.ev.tracking.q, self.pairs, exact=True)
             G = np.array([gq @ pt.dQ[i] for (i, _), (_, gq) in zip(self.pairs, grads, strict=True)])
             rows.append(G / 0.01)
+        if self.acc.size:
+            i, j, sg = self.acc.T
+            # ∂q̈_ij/∂y = A_i · ∂Q_j/∂y
+            G = np.einsum("en,enk->ek", self.m.A[i], pt.dQ[:, j, :].transpose(1, 0, 2))
+            rows.append(-sg[:, None] * G / self.a_max)
         if self.tube.size:
             r = pt.ev.X[self.tube] - pb.P[self.tube]
             G = -2.0 * np.einsum("ic,ick->ik", r, pt.dX[self.tube])
@@ -350,10 +398,12 @@ class _Solve:
         return np.vstack(rows) @ self.T
 
     def n_cons(self) -> int:
-        return int(self.objective == "c_tau") + self.pairs.shape[0] + self.tube.size
+        n = self.pairs.shape[0] + self.acc.shape[0] + self.tube.size
+        return int(self.objective == "c_tau") + n
 
     def activate(self, pt: _Point) -> bool:
-        """Add the distance pairs that are near-active at ``pt``; True if any new."""
+        """Add the distance pairs and acceleration entries that are near-active at ``pt``;
+        True if any new."""
         new = False
         if pt.ev.ok and pt.D.size:
             near = _pairs(pt, self.req + self.o.constraint_activation)
@@ -361,6 +411,14 @@ class _Solve:
             add = [p for p in near.tolist() if tuple(p) not in known]
             if add:
                 self.pairs = np.vstack([self.pairs, np.array(add, dtype=np.int64)])
+                new = True
+        if self.a_max is not None and pt.ev.ok:
+            near = np.argwhere(np.abs(pt.A) >= _ACC_ACTIVATION * self.a_max)
+            rows = np.column_stack([near, np.sign(pt.A[near[:, 0], near[:, 1]])]).astype(np.int64)
+            known = {tuple(r) for r in self.acc.tolist()}
+            add = [r for r in rows.tolist() if tuple(r) not in known]
+            if add:
+                self.acc = np.vstack([self.acc, np.array(add, dtype=np.int64)])
                 new = True
         return new
 
@@ -374,8 +432,9 @@ def _run(
     limit: float,
     history: list[dict],
     progress: Callable[[dict], None] | None,
+    a_max: float | None = None,
 ) -> tuple[_Solve, int, str]:
-    s = _Solve(model, objective, y_s, H, options, limit)
+    s = _Solve(model, objective, y_s, H, options, limit, a_max)
     ftol = options.slsqp_tolerance if objective == "c_tau" else options.start_tolerance
     s.remember(y_s)
     z = np.zeros(y_s.size)
@@ -505,6 +564,8 @@ def constrained_solve(
     start: Evaluation,
     options: ConstrainedOptions,
     progress: Callable[[dict], None] | None = None,
+    *,
+    _restart: bool = True,
 ) -> ConstrainedResult:
     """A local optimum of min c_τ subject to the constraints of the module docstring, from
     ``start`` with E′ ≤ ε: :func:`minimal_deviation_start`, or a previous solution (a warm
@@ -516,7 +577,8 @@ def constrained_solve(
     ------
     InfeasibleError
         ``"e_prime_limit"`` if the start's E′ exceeds ε; ``"no_collision_free_path"`` (from
-        :func:`minimal_deviation_start`) if no feasible point was found.
+        :func:`minimal_deviation_start`) if no feasible point was found;
+        ``"joint_acceleration"`` if none was found within the acceleration limit.
     """
     if start.e_prime > options.e_prime_limit + _E_ROUNDOFF:
         raise InfeasibleError(
@@ -553,30 +615,56 @@ def constrained_solve(
     )
     # SLSQP aims a hair inside ε, so that its tolerated violation stays within the limit
     limit = options.e_prime_limit * (1 - 1e-7)
+    a_max = model.acceleration_limit(options)
     s, its, reason, history = None, 0, "", []
     for y0 in starts:
         rows: list[dict] = []
         cand, n_it, why = _run(
-            model, "c_tau", y0, H, screen, limit, rows, progress if len(starts) == 1 else None
-        )
+            model, "c_tau", y0, H, screen, limit, rows, progress if len(starts) == 1 else None,
+            a_max,
+        )  # fmt: skip
         its += n_it
         if cand.best is not None and (s is None or s.best is None or cand.best[0] < s.best[0]):
             s, reason, history = cand, why, rows
         elif s is None:
             s = cand
     if len(starts) > 1 and s.best is not None:
-        cand, n_it, reason = _run(model, "c_tau", s.best[1], H, options, limit, history, progress)
+        cand, n_it, reason = _run(
+            model, "c_tau", s.best[1], H, options, limit, history, progress, a_max
+        )
         its += n_it
         if cand.best is not None and cand.best[0] <= s.best[0]:
             s = cand
+    if s.best is None and not _restart:
+        _raise_acceleration(options, a_max)
     if s.best is None:  # an infeasible warm start SLSQP could not repair
         fresh = minimal_deviation_start(problem, options, Y0=start.Y)
-        res = constrained_solve(problem, fresh, options, progress)
+        res = constrained_solve(problem, fresh, options, progress, _restart=False)
         res.iterations += its
         res.evaluations += model.n_eval
         return res
     ev = model.point(s.best[1]).ev
     return ConstrainedResult(ev, its, reason, history, model.n_eval)
+
+
+def _raise_acceleration(options: ConstrainedOptions, a_max: float | None) -> None:
+    """After the restart from a fresh minimal-deviation start found no feasible point either:
+    with an acceleration limit, that limit is the likely culprit; name its key."""
+    if a_max is None:
+        raise InfeasibleError(
+            "no_collision_free_path",
+            "no feasible point found from the minimal-deviation start",
+        )
+    key = (
+        "optimizer.max_joint_acceleration"
+        if options.max_joint_acceleration is not None
+        else "optimizer.acceleration_factor"
+    )
+    raise InfeasibleError(
+        "joint_acceleration",
+        f"no collision-free motion found with |joint acceleration| <= {a_max:.4g} rad/s^2 "
+        f"({key}); raise it",
+    )
 
 
 def warm_resolve(

@@ -359,6 +359,21 @@ class OptimizerConfig(_Section):
         lo=1,
         hi=100000,
     )
+    max_joint_acceleration: float | None = _opt(
+        None,
+        "float",
+        "constrained: limit on |joint acceleration| at every sample and joint [rad/s^2]; "
+        "unset = acceleration_factor times the demonstration's peak",
+        lo=1e-9,
+    )
+    acceleration_factor: float | None = _opt(
+        2.5,
+        "float",
+        "constrained: without max_joint_acceleration, the limit on |joint acceleration| as "
+        "this times the demonstrated motion's peak (2.5: a via point's corner is capped; on "
+        "wam4_ball it binds only at E' limits <= 5e-4, +0.3 % c_tau); 0 = no limit",
+        lo=0.0,
+    )
     init_rounds: int = _opt(
         12, "int", "rounds of the collision-free initialisation (clearance grows)", lo=1, hi=1000
     )
