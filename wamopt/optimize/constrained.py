@@ -635,6 +635,9 @@ def constrained_solve(
         its += n_it
         if cand.best is not None and cand.best[0] <= s.best[0]:
             s = cand
+    elif len(starts) > 1:  # no screen reached a feasible point (a start above a_max): go on
+        s, n_it, reason = _run(model, "c_tau", s.last, H, options, limit, history, progress, a_max)
+        its += n_it
     if s.best is None and not _restart:
         _raise_acceleration(options, a_max)
     if s.best is None:  # an infeasible warm start SLSQP could not repair

@@ -1,0 +1,123 @@
+"""The joint-acceleration limit of the constrained upper level (|q̈_ij| ≤ a_max).
+
+The operator against ``numpy.gradient`` twice (what ``peak_joint_acceleration`` reports), the
+constraint rows' gradients against central differences, the limit at the result, its cost in
+c_τ, the error naming the key, and a via point's corner capped on ``wam4_via``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from wamopt.errors import InfeasibleError
+from wamopt.optimize import ConstrainedOptions, Problem, constrained_solve, minimal_deviation_start
+from wamopt.optimize import constrained as C
+from wamopt.optimize.quality import max_turning_deg, peak_joint_acceleration
+from wamopt.robot import RobotModel, Sphere
+from wamopt.scenario.config import PathConfig
+from wamopt.scenario.path import sinusoid
+
+SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
+
+
+@pytest.fixture(scope="module")
+def problem():
+    t, P = sinusoid(PathConfig(samples=60))
+    n = t.size
+    return Problem(
+        RobotModel.wam4(), t, P, [0, n - 1], P[[0, n - 1]], [Sphere((0.65, 0.0, 0.45), 0.06)],
+        n_support=8,
+    )  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def start(problem):
+    return minimal_deviation_start(problem)
+
+
+def _rel(a, b):
+    return float(np.linalg.norm(a - b) / np.linalg.norm(b))
+
+
+def test_operator_is_numpy_gradient_twice(problem, rng):
+    model = C._Model(problem, problem.Y0)
+    Q = rng.normal(size=(problem.times.size, 4))
+    ref = np.gradient(np.gradient(Q, problem.times, axis=0), problem.times, axis=0)
+    np.testing.assert_allclose(model.A @ Q, ref, rtol=0, atol=1e-9 * np.abs(ref).max())
+    assert peak_joint_acceleration(Q, problem.times) == pytest.approx(np.abs(ref).max())
+
+
+def test_acceleration_rows_gradients_are_exact(problem, start):
+    """Every acceleration row SLSQP sees, in its variables z, against central differences."""
+    model = C._Model(problem, start.Y)
+    y = model.y(start.Y)
+    pt = model.point(y)
+    assert model.linearise(pt)
+    peak = float(np.abs(pt.A).max())
+    o = ConstrainedOptions(e_prime_limit=0.01, max_joint_acceleration=0.9 * peak)
+    a_max = model.acceleration_limit(o)
+    assert a_max == pytest.approx(0.9 * peak)
+    s = C._Solve(model, "c_tau", y, model.gauss_newton(pt), o, o.e_prime_limit, a_max)
+    s.activate(pt)
+    assert s.acc.shape[0] >= 2 and set(np.unique(s.acc[:, 2])) <= {-1, 1}
+    first = 1 + s.pairs.shape[0]  # after the E′ row and the distance rows
+    rows = slice(first, first + s.acc.shape[0])
+    z = 1e-3 * np.linspace(-1.0, 1.0, y.size)
+    Jc = s.cons_jac(z)[rows]
+    h = 1e-4
+    fd = np.zeros_like(Jc)
+    for k in range(z.size):
+        zp, zm = z.copy(), z.copy()
+        zp[k] += h
+        zm[k] -= h
+        fd[:, k] = (s.cons(zp)[rows] - s.cons(zm)[rows]) / (2 * h)
+    for r in range(Jc.shape[0]):
+        assert _rel(Jc[r], fd[r]) < 1e-5, r
+
+
+def test_the_limit_holds_at_the_result_and_costs_c_tau(problem, start):
+    free = constrained_solve(
+        problem, start, ConstrainedOptions(e_prime_limit=2e-3, acceleration_factor=None)
+    ).evaluation
+    peak = peak_joint_acceleration(free.tracking.q, problem.times)
+    a_max = 0.8 * peak
+    o = ConstrainedOptions(e_prime_limit=2e-3, max_joint_acceleration=a_max)
+    capped = constrained_solve(problem, start, o).evaluation
+    assert peak_joint_acceleration(capped.tracking.q, problem.times) <= a_max
+    assert capped.e_prime <= 2e-3 and capped.min_distance > problem.required_distance
+    assert capped.c_tau >= free.c_tau * (1 - 1e-9)  # a constraint more cannot help
+
+
+def test_a_factor_of_zero_is_no_limit(problem):
+    model = C._Model(problem, problem.Y0)
+    assert model.acceleration_limit(ConstrainedOptions(acceleration_factor=0.0)) is None
+    demo = problem.track(problem.P).q
+    a = model.acceleration_limit(ConstrainedOptions(acceleration_factor=2.0))
+    assert a == pytest.approx(2.0 * peak_joint_acceleration(demo, problem.times))
+
+
+def test_an_unreachable_limit_names_its_key(problem, start):
+    o = ConstrainedOptions(e_prime_limit=2e-3, max_joint_acceleration=1e-3, max_iterations=20)
+    with pytest.raises(InfeasibleError, match=r"optimizer\.max_joint_acceleration") as exc:
+        constrained_solve(problem, start, o)
+    assert exc.value.reason == "joint_acceleration"
+
+
+def test_via_point_corner_is_capped_on_wam4_via():
+    """The shipped via-point scenario with the default limit: no needle at the via point,
+    peak |q̈| within 2.5x the demonstration's (without the limit: 8.4x, 11 degrees)."""
+    from wamopt.scenario import load_scenario, run_scenario
+
+    r = run_scenario(load_scenario(SCENARIOS / "wam4_via.toml")).result
+    demo = r["quality_demonstration"]
+    assert r["collision_free"] and r["e_prime"] <= r["e_prime_limit"]
+    assert r["waypoint_error_max"] < 1e-9
+    assert r["peak_joint_acceleration"] <= 2.5 * demo["peak_joint_acceleration"]
+    assert r["max_turning_deg"] <= 20
+    assert max_turning_deg(np.asarray(r["path_optimized"])) == pytest.approx(
+        r["max_turning_deg"], abs=1e-9
+    )
+    assert r["ripple_index"] <= 2 * demo["ripple_index"] + 0.5
