@@ -114,7 +114,7 @@ class ConstrainedOptions:
     start_candidates: int = 3
     screen_iterations: int = 20
     max_joint_acceleration: float | None = None
-    acceleration_factor: float | None = 2.5
+    acceleration_factor: float | None = 1.5
 
     def __post_init__(self) -> None:
         as_int(self.max_iterations, "max_iterations", lo=1)

@@ -367,11 +367,11 @@ class OptimizerConfig(_Section):
         lo=1e-9,
     )
     acceleration_factor: float | None = _opt(
-        2.5,
+        1.5,
         "float",
         "constrained: without max_joint_acceleration, the limit on |joint acceleration| as "
-        "this times the demonstrated motion's peak (2.5: a via point's corner is capped; on "
-        "wam4_ball it binds only at E' limits <= 5e-4, +0.3 % c_tau); 0 = no limit",
+        "this times the demonstrated motion's peak (caps a via point's corner; measured cost "
+        "0-2 % of c_tau); 0 = no limit",
         lo=0.0,
     )
     init_rounds: int = _opt(
