@@ -2,12 +2,10 @@
 
 The operator against ``numpy.gradient`` twice (what ``peak_joint_acceleration`` reports), the
 constraint rows' gradients against central differences, the limit at the result, its cost in
-c_τ, the error naming the key, and a via point's corner capped on ``wam4_via``.
+c_τ, and the error naming the key (the scenarios' figures: ``test_scenario_quality.py``).
 """
 
 from __future__ import annotations
-
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,12 +13,10 @@ import pytest
 from wamopt.errors import InfeasibleError
 from wamopt.optimize import ConstrainedOptions, Problem, constrained_solve, minimal_deviation_start
 from wamopt.optimize import constrained as C
-from wamopt.optimize.quality import max_turning_deg, peak_joint_acceleration
+from wamopt.optimize.quality import peak_joint_acceleration
 from wamopt.robot import RobotModel, Sphere
 from wamopt.scenario.config import PathConfig
 from wamopt.scenario.path import sinusoid
-
-SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 
 
 @pytest.fixture(scope="module")
@@ -104,20 +100,3 @@ def test_an_unreachable_limit_names_its_key(problem, start):
     with pytest.raises(InfeasibleError, match=r"optimizer\.max_joint_acceleration") as exc:
         constrained_solve(problem, start, o)
     assert exc.value.reason == "joint_acceleration"
-
-
-def test_via_point_corner_is_capped_on_wam4_via():
-    """The shipped via-point scenario with the default limit: no needle at the via point,
-    peak |q̈| within 2.5x the demonstration's (without the limit: 8.4x, 11 degrees)."""
-    from wamopt.scenario import load_scenario, run_scenario
-
-    r = run_scenario(load_scenario(SCENARIOS / "wam4_via.toml")).result
-    demo = r["quality_demonstration"]
-    assert r["collision_free"] and r["e_prime"] <= r["e_prime_limit"]
-    assert r["waypoint_error_max"] < 1e-9
-    assert r["peak_joint_acceleration"] <= 2.5 * demo["peak_joint_acceleration"]
-    assert r["max_turning_deg"] <= 20
-    assert max_turning_deg(np.asarray(r["path_optimized"])) == pytest.approx(
-        r["max_turning_deg"], abs=1e-9
-    )
-    assert r["ripple_index"] <= 2 * demo["ripple_index"] + 0.5
