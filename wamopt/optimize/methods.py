@@ -6,9 +6,10 @@ and an optional progress callback, and returns a :class:`Solution`:
 * ``"paper"`` — the paper's §4.2 procedure: repulsion start
   (:func:`~wamopt.optimize.collision_free_start`) and steepest descent stopped by the E′
   breaking criterion (:func:`~wamopt.optimize.gradient_descent`);
-* ``"constrained"`` — min c_τ subject to E′ ≤ ε, the safety margin at every sample and the
-  optional tube, by SLSQP from the collision-free start of near-minimal E′
-  (:mod:`wamopt.optimize.constrained`).
+* ``"constrained"`` — min c_τ subject to E′ ≤ ε, the safety margin at every sample, the
+  joint-acceleration limit (``acceleration_factor`` × the demonstration's peak, or
+  ``max_joint_acceleration``) and the optional tube, by SLSQP from the collision-free start
+  of near-minimal E′ (:mod:`wamopt.optimize.constrained`).
 """
 
 from __future__ import annotations
