@@ -29,10 +29,12 @@ short; the corner is a joint-acceleration spike that the arm cannot follow.
 Active set: distance constraints only for the (sample, ball) pairs within
 ``constraint_activation`` of the margin at the start of a round, acceleration constraints
 only for the entries with ``|q̈_ij| ≥ 0.8 a_max``; a round ends at SLSQP's
-optimum, and if any other pair comes near the margin there, it joins the set and the next
-round starts from there.
+optimum, and if any other pair comes near the margin (or entry near ``a_max``) there, it
+joins the set and the next round starts from there.
 Every evaluated point that satisfies every constraint is remembered; the result is the
-best of them, so it is feasible and never costs more than the start.
+best of them, so it is feasible and never costs more than a feasible start. A start above
+``a_max`` (a via point's corner) is repaired by SLSQP: if no screened candidate reached a
+feasible point, the first one is run on to convergence.
 
 Start (:func:`minimal_deviation_start`): the same machinery minimises
 ``E′ + μ Σ_k ‖y_k − p'_k‖² / m`` subject to the distance constraints from the
