@@ -114,7 +114,7 @@ class ConstrainedOptions:
     start_weight: float = 1e-3
     start_tolerance: float = 1e-5
     start_candidates: int = 3
-    screen_iterations: int = 20
+    screen_iterations: int = 40
     max_joint_acceleration: float | None = None
     acceleration_factor: float | None = 1.5
 

@@ -353,9 +353,11 @@ class OptimizerConfig(_Section):
         hi=20,
     )
     screen_iterations: int = _opt(
-        20,
+        40,
         "int",
-        "constrained: SLSQP iterations per start candidate before the best one is finished",
+        "constrained: SLSQP iterations per start candidate before the best one is finished "
+        "(40, measured: at E' <= 5e-4 on wam4_ball 20 picks the basin above the ball, c_tau "
+        "20.8, 40 the one in front, 13.9)",
         lo=1,
         hi=100000,
     )
