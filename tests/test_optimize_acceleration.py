@@ -100,3 +100,17 @@ def test_an_unreachable_limit_names_its_key(problem, start):
     with pytest.raises(InfeasibleError, match=r"optimizer\.max_joint_acceleration") as exc:
         constrained_solve(problem, start, o)
     assert exc.value.reason == "joint_acceleration"
+
+
+def test_c_tau_non_increasing_in_the_limit_with_a_binding_acceleration_limit(problem, start):
+    """0.55 rad/s² binds at the tighter E′ limits (their peaks end on it)."""
+    costs, peaks = [], []
+    for eps in (2e-4, 1e-3, 5e-3):
+        o = ConstrainedOptions(e_prime_limit=eps, max_joint_acceleration=0.55)
+        ev = constrained_solve(problem, start, o).evaluation
+        assert ev.e_prime <= eps and ev.min_distance > problem.required_distance
+        peaks.append(peak_joint_acceleration(ev.tracking.q, problem.times))
+        costs.append(ev.c_tau)
+    assert max(peaks) <= 0.55
+    assert peaks[0] > 0.55 * (1 - 1e-5)  # active
+    assert costs[0] >= costs[1] >= costs[2]
