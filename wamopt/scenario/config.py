@@ -353,11 +353,28 @@ class OptimizerConfig(_Section):
         hi=20,
     )
     screen_iterations: int = _opt(
-        20,
+        40,
         "int",
-        "constrained: SLSQP iterations per start candidate before the best one is finished",
+        "constrained: SLSQP iterations per start candidate before the best one is finished "
+        "(40, measured: at E' <= 5e-4 on wam4_ball 20 picks the basin above the ball, c_tau "
+        "20.8, 40 the one in front, 13.9)",
         lo=1,
         hi=100000,
+    )
+    max_joint_acceleration: float | None = _opt(
+        None,
+        "float",
+        "constrained: limit on |joint acceleration| at every sample and joint [rad/s^2]; "
+        "unset = acceleration_factor times the demonstration's peak",
+        lo=1e-9,
+    )
+    acceleration_factor: float | None = _opt(
+        1.5,
+        "float",
+        "constrained: without max_joint_acceleration, the limit on |joint acceleration| as "
+        "this times the demonstrated motion's peak (caps a via point's corner; measured cost "
+        "0-2 % of c_tau); 0 = no limit",
+        lo=0.0,
     )
     init_rounds: int = _opt(
         12, "int", "rounds of the collision-free initialisation (clearance grows)", lo=1, hi=1000
