@@ -271,7 +271,7 @@ def _fig_spatial(rows: list[dict], path: Path) -> None:
 def _fig_tradeoff(rows: list[dict], path: Path) -> None:
     plt = _plt()
     rows = sorted(rows, key=lambda r: r["result"]["e_prime_limit"])
-    fig = plt.figure(figsize=(13, 3.9))
+    fig = plt.figure(figsize=(14, 4.6))
     a1 = fig.add_subplot(1, 3, 1, projection="3d")
     a2 = fig.add_subplot(1, 3, 2)
     a3 = fig.add_subplot(1, 3, 3)
@@ -299,8 +299,7 @@ def _fig_tradeoff(rows: list[dict], path: Path) -> None:
         drawn.append(P0)
         drawn += [sphere_box(ob["center"], ob["radius"]) for ob in spheres]
         equal_aspect_3d(a1, np.vstack(drawn))
-    a1.set_title("optimised end-effector paths")
-    a1.legend(fontsize=7, loc="upper left")
+    a1.set_title("end-effector paths (colours: middle)")
     a2.set_xlabel("t [s]")
     a2.set_ylabel("summed |joint velocity| [rad/s]")
     a2.set_title("joint motion")
