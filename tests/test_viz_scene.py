@@ -84,14 +84,14 @@ def test_every_element_is_its_own_named_node(result_dir):
         objects[f"/meshcat/{NODES['waypoints']}/waypoint_0"]["object"]["materials"][0]["color"]
     )
     assert len(colors) == 4
-    # The optimised robot is shown, the initial one hidden (toggle it in meshcat's controls).
+    # Both motions are shown by default (toggle them in meshcat's controls).
     props = {
         (c["path"], c["property"]): c["value"]
         for c in window.commands
         if c["type"] == "set_property"
     }
     assert props[(f"/meshcat/{NODES['robot_optimized']}", "visible")] is True
-    assert props[(f"/meshcat/{NODES['robot_initial']}", "visible")] is False
+    assert props[(f"/meshcat/{NODES['robot_initial']}", "visible")] is True
     assert set(scene.nodes) >= {"robot_optimized", "robot_initial", "obstacles", "waypoints"}
 
 
@@ -105,6 +105,17 @@ def test_live_switch_to_the_initial_motion():
     assert props[(f"/meshcat/{NODES['robot_initial']}", "visible")] is True
     with pytest.raises(InputError):
         set_motion(meshcat.Visualizer(window=window), "fastest")  # type: ignore[arg-type]
+
+
+def test_motion_optimized_shows_only_the_optimised_robot(result_dir):
+    window, _, _ = record(result_dir, SceneOptions(motion="optimized"))
+    props = {
+        (c["path"], c["property"]): c["value"]
+        for c in window.commands
+        if c["type"] == "set_property"
+    }
+    assert props[(f"/meshcat/{NODES['robot_optimized']}", "visible")] is True
+    assert props[(f"/meshcat/{NODES['robot_initial']}", "visible")] is False
 
 
 def test_motion_option_switches_the_visible_robot(result_dir):

@@ -72,7 +72,7 @@ def add_view_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument(
         "--motion",
         choices=("optimized", "initial", "both"),
-        default="optimized",
+        default="both",
         help="which motion is shown at first (default: %(default)s)",
     )
     p.add_argument(

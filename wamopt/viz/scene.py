@@ -84,7 +84,8 @@ class SceneOptions:
     Attributes
     ----------
     motion : {"optimized", "initial", "both"}
-        Which robot(s) are visible at first (the others are loaded, hidden, on the same clock).
+        Which robot(s) are visible at first (the others are loaded, hidden, on the same clock);
+        by default both, the demonstrated one translucent.
     colors : Colors
         Element colours.
     urdf_colors : bool
@@ -118,7 +119,7 @@ class SceneOptions:
         Top and bottom colour of the background gradient (``None``: meshcat's default).
     """
 
-    motion: Motion = "optimized"
+    motion: Motion = "both"
     colors: Colors = field(default_factory=Colors)
     urdf_colors: bool = False
     fps: float = 30.0
@@ -126,7 +127,7 @@ class SceneOptions:
     repetitions: int = 1
     line_width: float = 3.0
     path_radius: float = 0.004
-    support_size: float = 0.015
+    support_size: float = 0.03
     waypoint_radius: float = 0.02
     camera_direction: tuple[float, float, float] = (1.5, -1.0, 0.9)
     camera_distance: float = 1.4
