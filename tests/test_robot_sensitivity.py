@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
-from wamopt.errors import RobotError, ShapeError
+from wamopt.errors import RobotError, ShapeError, SolverError
 from wamopt.robot.cost import joint_velocity_cost
 from wamopt.robot.ik import IKOptions, track_path
 from wamopt.robot.model import WAM4_URDF, RobotModel
@@ -180,3 +182,13 @@ def test_sensitivity_refuses_failed_or_6d_results(robots):
     assert short.success and not short.converged.all()
     with pytest.raises(RobotError, match="stationarity"):
         path_sensitivity(robot, short)
+
+
+def test_sensitivity_reports_a_singular_kkt_system(robots):
+    """Every joint held at a limit: J_F = 0, the multiplier is undetermined."""
+    robot = robots["wam4"]
+    P, t = path_for(robot, 10)
+    res = track_path(robot, P, t)
+    held = dataclasses.replace(res, at_limit=np.ones_like(res.at_limit))
+    with pytest.raises(SolverError, match="singular Jacobian"):
+        path_sensitivity(robot, held)

@@ -499,7 +499,8 @@ def _c2_kernel(
     P, S, delta, tau, Pc, Y, w, Tc, ec, ring, scale, uniform, lo, di, up, row_w, on_support, gX
 ):
     """The c2 join's Jacobian as a dense ``(n, 9m)`` array ``out`` with
-    ``J[3i + c, col] = out[i, 3 col + c]`` — or, if ``gX`` (n, 3) is not empty, only
+    ``J[3i + c, col] = out[i, 3m c + col]`` (so ``out.reshape(3n, 3m)`` is ``J``) — or, if
+    ``gX`` (n, 3) is not empty, only
     ``Jᵀ gX`` (3m,) by one adjoint solve. Returns ``(out, JᵀgX, rc)``.
 
     The c2 solve is linear in the support positions and in the rotated coordinates
@@ -519,6 +520,7 @@ def _c2_kernel(
     for k in range(m - 1):
         longest = max(longest, S[k + 1] - S[k] + 1)
     dDs = np.zeros((longest, 3 * NP))
+    m3 = 3 * m
     gY = np.zeros(3 * m)
     lam = np.zeros((n, 3))
     rc = 0
@@ -559,19 +561,24 @@ def _c2_kernel(
             for u in range(nU):
                 for cc in range(3):
                     for c in range(3):
+                        # the rotated coordinates depend on ξ_k, ξ_{k+1} (parameters
+                        # 6 … 11) and, with scaling, s̄_k, s̄_{k+1} (18, 19) only
                         acc = 0.0
-                        for p in range(NP):
+                        for p in range(6, 12):
                             acc += dDs[i, 3 * p + c] * D[p, u, cc]
+                        if scale:
+                            acc += dDs[i, 54 + c] * D[18, u, cc]
+                            acc += dDs[i, 57 + c] * D[19, u, cc]
                         if vjp:
                             gY[3 * U[u] + cc] += acc * lam[a + i, c]
                         else:
-                            rhs[a + i, 3 * (3 * U[u] + cc) + c] += acc
+                            rhs[a + i, m3 * c + 3 * U[u] + cc] += acc
     if vjp:
         return rhs, gY, rc
     fixval = np.zeros((n, 9 * m))
     for k in range(m):
         for c in range(3):
-            fixval[S[k], 3 * (3 * k + c) + c] = 1.0
+            fixval[S[k], m3 * c + 3 * k + c] = 1.0
     out = np.empty((n, 9 * m))
     if uniform:
         out[:] = fixval
@@ -700,7 +707,7 @@ def multires_jacobian(plan: MultiresPlan, Y: np.ndarray) -> sp.csr_array:
     """
     n, m = plan.P.shape[0], plan.S.size
     if plan.join == JOIN_C2:  # dense: stored row by row, without a COO pass
-        J = _run(plan, Y, np.zeros(0))[0].reshape(n, 3 * m, 3).transpose(0, 2, 1).ravel()
+        J = _run(plan, Y, np.zeros(0))[0].ravel()
         indptr = np.arange(0, 9 * n * m + 1, 3 * m)
         return sp.csr_array((J, np.tile(np.arange(3 * m), 3 * n), indptr), shape=(3 * n, 3 * m))
     rows, cols, vals, _ = _run(plan, Y, np.zeros(0))

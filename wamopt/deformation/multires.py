@@ -407,6 +407,9 @@ def _c2_closed_form(X, Ds, S):
     # ∂g/∂ρ_k, ∂g/∂ρ_{k+1} of segment k: 2 Σ j²/ℓ², 2 Σ j(ℓ − j)/ℓ², j = 1 … ℓ − 1
     cA = np.zeros(m - 1)
     cB = np.zeros(m - 1)
+    # the columns are independent: loops run row by row with the column innermost (the
+    # Jacobian solves 9m columns at once), each column's arithmetic in the same order
+    ck = np.empty(d)
     for k in range(m - 1):
         a = S[k]
         b = S[k + 1]
@@ -414,14 +417,13 @@ def _c2_closed_form(X, Ds, S):
         A2 = (ell - 1) * ell * (2 * ell - 1) / 6.0
         cA[k] = 2.0 * A2 / (ell * ell)
         cB[k] = 2.0 * (0.5 * ell * ell * (ell - 1) - A2) / (ell * ell)
+        ck[:] = 0.0
+        for i in range(a + 1, b):
+            for c in range(d):
+                ck[c] -= 2.0 * (b - i) * Ds[i, c]
+                sumh[k, c] -= 2.0 * Ds[i, c]
         for c in range(d):
-            ck = 0.0
-            ek = 0.0
-            for i in range(a + 1, b):
-                ck -= 2.0 * (b - i) * Ds[i, c]
-                ek -= 2.0 * Ds[i, c]
-            gfree[k, c] = (X[b, c] - X[a, c] - ck) / ell
-            sumh[k, c] = ek
+            gfree[k, c] = (X[b, c] - X[a, c] - ck[c]) / ell
     for q in range(1, m - 1):
         k = q - 1
         lk = S[q] - S[k]
@@ -442,18 +444,21 @@ def _c2_closed_form(X, Ds, S):
         for c in range(d):
             nxt = rho[q + 1, c] if q + 1 < m - 1 else 0.0
             rho[q, c] = (rhs[q, c] - up[q] * nxt) / di[q]
+    g = np.empty(d)
+    x = np.empty(d)
     for k in range(m - 1):
         a = S[k]
         b = S[k + 1]
         ell = b - a
         for c in range(d):
-            g = gfree[k, c] + cA[k] * rho[k, c] + cB[k] * rho[k + 1, c]
-            x = X[a, c]
-            for i in range(a + 1, b):
-                x += g
-                X[i, c] = x
+            g[c] = gfree[k, c] + cA[k] * rho[k, c] + cB[k] * rho[k + 1, c]
+            x[c] = X[a, c]
+        for i in range(a + 1, b):
+            for c in range(d):
+                x[c] += g[c]
+                X[i, c] = x[c]
                 r = (rho[k, c] * (b - i) + rho[k + 1, c] * (i - a)) / ell
-                g += -2.0 * (Ds[i, c] + r)
+                g[c] += -2.0 * (Ds[i, c] + r)
 
 
 @njit(cache=True)

@@ -224,9 +224,9 @@ def _orientation_error(R_target, R_now, Rerr, w):
 
 
 @njit(cache=True)
-def _cholesky_solve(A, r, m, y):
-    """Solve the SPD system ``A[:m, :m] y = r[:m]`` in place of a small dense Cholesky."""
-    L = np.zeros((m, m))
+def _cholesky_solve(A, r, m, y, L):
+    """Solve the SPD system ``A[:m, :m] y = r[:m]`` by a small dense Cholesky, with ``L``
+    (at least ``m × m``) as scratch (no allocation: it runs twice per IK iteration)."""
     for i in range(m):
         for j in range(i + 1):
             s = A[i, j]
@@ -323,6 +323,7 @@ def track_kernel(
     y0 = np.empty(6)
     A = np.empty((6, 6))
     A0 = np.empty((6, 6))
+    L = np.empty((6, 6))
     w = np.empty(3)
     Rerr = np.empty((3, 3))
     qa = q0.copy()
@@ -332,9 +333,13 @@ def track_kernel(
     free = np.empty(dof, dtype=np.bool_)
     lam2 = damping * damping
     anc = np.empty(dof)
+    fk_valid = False  # R_f, p_f hold fk(q): the accepted line-search trial is the next q
     for i in range(n):
         for c in range(dof):
-            q[c] = q_init[c] if i == 0 else qa[c]
+            v = q_init[c] if i == 0 else qa[c]
+            if v != q[c]:
+                fk_valid = False
+            q[c] = v
             free[c] = True
         limit = max_iter_first if i == 0 else max_iter
         if i == 0 and first_mode == 2:
@@ -348,7 +353,9 @@ def track_kernel(
         phase1 = i == 0
         it = 0
         while True:
-            chain_frames(q, Rj, pj, axis, kind, qi, Re, pe, R_f, p_f)
+            if not fk_valid:
+                chain_frames(q, Rj, pj, axis, kind, qi, Re, pe, R_f, p_f)
+                fk_valid = True
             for a in range(3):
                 e[a] = X[i, a] - p_f[k, a]
             en = math.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
@@ -405,10 +412,10 @@ def track_kernel(
                         A0[b, a] = s
                     A[a, a] += mu
                     A0[a, a] += 1e-12
-                if not _cholesky_solve(A, r, m, y):
+                if not _cholesky_solve(A, r, m, y, L):
                     ok = False
                     break
-                if not _cholesky_solve(A0, r0, m, y0):
+                if not _cholesky_solve(A0, r0, m, y0, L):
                     ok = False
                     break
                 step2 = 0.0
@@ -467,6 +474,7 @@ def track_kernel(
                 # residual stays within max(2‖e‖, 1e-4). Near the solution the full step is
                 # always accepted, so the fixed point is unchanged.
                 bound = max(2.0 * etot, 1e-4)
+                accepted = False
                 for _ in range(30):
                     for c in range(dof):
                         qn[c] = min(upper[c], max(lower[c], q[c] + dq[c]))
@@ -480,9 +488,15 @@ def track_kernel(
                         for a in range(3):
                             et += (w_rot * w[a]) ** 2
                     if math.sqrt(et) <= bound:
+                        accepted = True
                         break
                     for c in range(dof):
                         dq[c] *= 0.5
+                if accepted:  # q⁺ = qn, whose fk is in R_f, p_f
+                    for c in range(dof):
+                        q[c] = qn[c]
+                    continue
+            fk_valid = False
             for c in range(dof):
                 q[c] = min(upper[c], max(lower[c], q[c] + dq[c]))
         met = en <= tol and rn <= rot_tol

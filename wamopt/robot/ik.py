@@ -397,7 +397,11 @@ def track_path(
         )
         if found is not None:
             q_init, mode = found, 2
+    else:
+        q_init, mode = first[0][0], 2  # solved above: not again
     Q, perr, rerr, iters, active = run(X, Rt, q_init, mode)
+    if first_ok:
+        iters[0], active[0] = first[3][0], first[4][0]
     limits = np.full(n, options.max_iter)
     limits[0] = options.max_iter_first
     converged = iters < limits

@@ -149,6 +149,113 @@ def _vjp_kernel(A, B, gQ, gX):
             gX[i, c] = s
 
 
+_SINGULAR_JACOBIAN = 1
+_SINGULAR_KKT = 2
+
+
+@njit(cache=True)
+def _lu_solve(M, R, m, nc):
+    """Solve ``M[:m, :m] X = R[:m, :nc]`` in place (``R`` becomes ``X``) by Gaussian
+    elimination with partial pivoting; False at an exactly zero pivot (as LAPACK's gesv)."""
+    for j in range(m):
+        p = j
+        for r in range(j + 1, m):
+            if abs(M[r, j]) > abs(M[p, j]):
+                p = r
+        if M[p, j] == 0.0:
+            return False
+        if p != j:
+            for c in range(m):
+                M[j, c], M[p, c] = M[p, c], M[j, c]
+            for c in range(nc):
+                R[j, c], R[p, c] = R[p, c], R[j, c]
+        for r in range(j + 1, m):
+            f = M[r, j] / M[j, j]
+            if f == 0.0:
+                continue
+            for c in range(j + 1, m):
+                M[r, c] -= f * M[j, c]
+            for c in range(nc):
+                R[r, c] -= f * R[j, c]
+    for j in range(m - 1, -1, -1):
+        for c in range(nc):
+            s = R[j, c]
+            for t in range(j + 1, m):
+                s -= M[j, t] * R[t, c]
+            R[j, c] = s / M[j, j]
+    return True
+
+
+@njit(cache=True)
+def _sensitivity_kernel(Q, q_start, at_limit, curvature, Rj, pj, axis, kind, qi, Re, pe, A, B):
+    """``A (n, dof, 3)``, ``B (n, dof, dof)`` of the module docstring, sample by sample: the
+    kinematics at ``q_i``, the multiplier ``ν = (J_F J_Fᵀ)⁻¹ J_F (q_i − q_{i−1})_F`` (exact
+    at a KKT point), then one solve of the KKT matrix for the ``3 + dof`` unit right-hand
+    sides. Returns 0, ``_SINGULAR_JACOBIAN`` or ``_SINGULAR_KKT``."""
+    n, dof = Q.shape
+    k = Rj.shape[0]
+    m = dof + 3
+    R_f = np.empty((k + 1, 3, 3))
+    p_f = np.empty((k + 1, 3))
+    J6 = np.empty((6, dof))
+    H = np.zeros((3, dof, dof))
+    J = np.empty((3, dof))
+    d = np.empty(dof)
+    G = np.empty((3, 3))
+    nu = np.empty((3, 1))
+    M = np.empty((m, m))
+    rhs = np.empty((m, 3 + dof))
+    for i in range(n):
+        K.chain_frames(Q[i], Rj, pj, axis, kind, qi, Re, pe, R_f, p_f)
+        K.chain_jacobian(R_f, p_f, axis, kind, qi, J6)
+        if curvature:
+            K.chain_position_hessian(R_f, p_f, axis, kind, qi, J6, H)
+        for c in range(dof):
+            free = not at_limit[i, c]
+            prev = q_start[c] if i == 0 else Q[i - 1, c]
+            d[c] = Q[i, c] - prev if free else 0.0
+            for a in range(3):
+                J[a, c] = J6[a, c] if free else 0.0
+        for a in range(3):
+            s = 0.0
+            for c in range(dof):
+                s += J[a, c] * d[c]
+            nu[a, 0] = s
+            for b in range(3):
+                s = 0.0
+                for c in range(dof):
+                    s += J[a, c] * J[b, c]
+                G[a, b] = s
+        if not _lu_solve(G, nu, 3, 1):
+            return _SINGULAR_JACOBIAN
+        M[:, :] = 0.0
+        rhs[:, :] = 0.0
+        for a in range(dof):
+            fa = not at_limit[i, a]
+            for b in range(dof):
+                if fa and not at_limit[i, b]:
+                    M[a, b] = (1.0 if a == b else 0.0) - (
+                        nu[0, 0] * H[0, a, b] + nu[1, 0] * H[1, a, b] + nu[2, 0] * H[2, a, b]
+                    )
+                elif a == b:
+                    M[a, b] = 1.0  # a held joint: dq_a = 0
+            for r in range(3):
+                M[a, dof + r] = -J[r, a]
+                M[dof + r, a] = J[r, a]
+            if fa:
+                rhs[a, 3 + a] = 1.0
+        for r in range(3):
+            rhs[dof + r, r] = 1.0
+        if not _lu_solve(M, rhs, m, 3 + dof):
+            return _SINGULAR_KKT
+        for a in range(dof):
+            for c in range(3):
+                A[i, a, c] = rhs[a, c]
+            for b in range(dof):
+                B[i, a, b] = rhs[a, 3 + b]
+    return 0
+
+
 def path_sensitivity(
     robot: RobotModel, result: TrackingResult, *, curvature: bool = True
 ) -> PathSensitivity:
@@ -190,37 +297,16 @@ def path_sensitivity(
         raise RobotError("path sensitivity is implemented for position-only tracking only")
     Q = result.q
     n, dof = Q.shape
-    P = np.empty((n, 3))
-    J6 = np.empty((n, 6, dof))
-    H = np.empty((n, 3, dof, dof))
-    K.batch_kinematics(Q, *robot.chain.args, P, J6, H)
-    free = ~result.at_limit  # (n, dof)
-    J = J6[:, :3, :] * free[:, None, :]  # J_F, active columns zeroed
-    d = Q - np.vstack([result.q_start[None, :], Q[:-1]])
-    d = d * free
-    # multiplier from (q − q_{i−1})_F = J_Fᵀ ν (least squares; exact at a KKT point)
-    JJt = J @ np.swapaxes(J, 1, 2)
-    try:
-        nu = np.linalg.solve(JJt, np.einsum("nkj,nj->nk", J, d)[..., None])[..., 0]
-    except np.linalg.LinAlgError:
-        raise SolverError("singular Jacobian along the path (kinematic singularity)") from None
-    m = dof + 3
-    M = np.zeros((n, m, m))
-    eye = np.broadcast_to(np.eye(dof), (n, dof, dof))
-    fmask = free[:, :, None] & free[:, None, :]
-    Hnu = np.einsum("nk,nkab->nab", nu, H) if curvature else np.zeros((n, dof, dof))
-    M[:, :dof, :dof] = np.where(fmask, eye - Hnu, eye)  # active rows: dq_j = 0
-    M[:, :dof, dof:] = -np.swapaxes(J, 1, 2)
-    M[:, dof:, :dof] = J
-    rhs = np.zeros((n, m, 3 + dof))
-    rhs[:, dof:, :3] = np.eye(3)
-    rhs[:, :dof, 3:] = eye * fmask
-    try:
-        sol = np.linalg.solve(M, rhs)
-    except np.linalg.LinAlgError:
-        raise SolverError("singular KKT system along the path (kinematic singularity)") from None
-    A = np.ascontiguousarray(sol[:, :dof, :3])
-    B = np.ascontiguousarray(sol[:, :dof, 3:])
+    A = np.empty((n, dof, 3))
+    B = np.empty((n, dof, dof))
+    rc = _sensitivity_kernel(
+        np.ascontiguousarray(Q), np.ascontiguousarray(result.q_start),
+        np.ascontiguousarray(result.at_limit), curvature, *robot.chain.args, A, B,
+    )  # fmt: skip
+    if rc == _SINGULAR_JACOBIAN:
+        raise SolverError("singular Jacobian along the path (kinematic singularity)")
+    if rc == _SINGULAR_KKT:
+        raise SolverError("singular KKT system along the path (kinematic singularity)")
     return PathSensitivity(A=A, B=B)
 
 
