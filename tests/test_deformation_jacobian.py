@@ -14,7 +14,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from wamopt.deformation import Deformer, downsample, multires_jacobian, multires_vjp
+from wamopt.deformation import (
+    Deformer,
+    downsample,
+    multires_jacobian,
+    multires_jacobian_dense,
+    multires_vjp,
+)
 from wamopt.errors import InputError
 
 
@@ -172,3 +178,16 @@ def test_vjp_equals_the_transposed_jacobian(join, rng):
     )
     with pytest.raises(InputError, match=r"gX.*shape \(120, 3\)"):
         multires_vjp(d.plan, Y, gX[:-1])
+
+
+@pytest.mark.parametrize("join", JOINS)
+def test_dense_jacobian_is_the_sparse_one_and_matches_finite_differences(join, rng):
+    P = _straight_then_curved()
+    S = np.array(_MIXED_S)
+    d = Deformer(P, S, n_support=S.size, scaling="reconstruction", weights="scale", join=join)
+    Y = P[S] + rng.normal(scale=0.01, size=(S.size, 3))
+    dense = multires_jacobian_dense(d.plan, Y)
+    assert dense.shape == (P.shape[0], 3, 3 * S.size)
+    np.testing.assert_array_equal(dense.reshape(3 * P.shape[0], -1),
+                                  multires_jacobian(d.plan, Y).toarray())  # fmt: skip
+    assert _rel(dense.reshape(3 * P.shape[0], -1), _fd_jacobian(d, Y)) < 1e-6

@@ -35,7 +35,7 @@ from wamopt.deformation.deformer import (
     multires,
 )
 from wamopt.deformation.downsample import downsample
-from wamopt.deformation.jacobian import multires_jacobian, multires_vjp
+from wamopt.deformation.jacobian import multires_jacobian, multires_jacobian_dense, multires_vjp
 from wamopt.deformation.laplacian import laplacian, laplacian_coordinates
 from wamopt.deformation.lte import lte
 from wamopt.deformation.similarity import similarity
@@ -52,6 +52,7 @@ __all__ = [
     "lte",
     "multires",
     "multires_jacobian",
+    "multires_jacobian_dense",
     "multires_vjp",
     "similarity",
 ]

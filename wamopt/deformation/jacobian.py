@@ -65,7 +65,7 @@ from wamopt.deformation.rotations import log_rotation, matmul_into, minimal_rota
 from wamopt.errors import InputError
 from wamopt.so3 import rodrigues_into
 
-__all__ = ["multires_jacobian", "multires_vjp"]
+__all__ = ["multires_jacobian", "multires_jacobian_dense", "multires_vjp"]
 
 #: Most support points one rotation depends on (its ring, a neighbour's ring, its tangent).
 _G = 8
@@ -712,6 +712,16 @@ def multires_jacobian(plan: MultiresPlan, Y: np.ndarray) -> sp.csr_array:
         return sp.csr_array((J, np.tile(np.arange(3 * m), 3 * n), indptr), shape=(3 * n, 3 * m))
     rows, cols, vals, _ = _run(plan, Y, np.zeros(0))
     return sp.csr_array((vals, (rows, cols)), shape=(3 * n, 3 * m))
+
+
+def multires_jacobian_dense(plan: MultiresPlan, Y: np.ndarray) -> np.ndarray:
+    """:func:`multires_jacobian` as a dense ``array, shape (n, 3, 3m)``: ``[i, c, 3k + c']``
+    is ``∂x_ic/∂y_kc'``. For the c2 join, whose Jacobian is dense, without a sparse pass
+    (an optimiser that slices columns saves the sparse indexing)."""
+    n, m = plan.P.shape[0], plan.S.size
+    if plan.join == JOIN_C2:
+        return _run(plan, Y, np.zeros(0))[0].reshape(n, 3, 3 * m)
+    return multires_jacobian(plan, Y).toarray().reshape(n, 3, 3 * m)
 
 
 def multires_vjp(plan: MultiresPlan, Y: np.ndarray, gX: np.ndarray) -> np.ndarray:

@@ -112,20 +112,22 @@ def _jvp_kernel(A, B, dX, dQ):
     """``dQ (n, dof, K)`` from ``dX (n, 3, K)``: the recursion, column by column."""
     n, dof, K = A.shape[0], A.shape[1], dX.shape[2]
     prev = np.zeros((dof, K))
-    cur = np.empty((dof, K))
     for i in range(n):
+        # the columns k innermost (contiguous, vectorised), each sum in the same order
         for a in range(dof):
             for k in range(K):
-                s = 0.0
-                for c in range(3):
-                    s += A[i, a, c] * dX[i, c, k]
-                for b in range(dof):
-                    s += B[i, a, b] * prev[b, k]
-                cur[a, k] = s
+                dQ[i, a, k] = 0.0
+            for c in range(3):
+                f = A[i, a, c]
+                for k in range(K):
+                    dQ[i, a, k] += f * dX[i, c, k]
+            for b in range(dof):
+                f = B[i, a, b]
+                for k in range(K):
+                    dQ[i, a, k] += f * prev[b, k]
         for a in range(dof):
             for k in range(K):
-                prev[a, k] = cur[a, k]
-                dQ[i, a, k] = cur[a, k]
+                prev[a, k] = dQ[i, a, k]
 
 
 @njit(cache=True)
