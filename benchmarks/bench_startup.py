@@ -23,7 +23,7 @@ from __future__ import annotations
 import argparse
 import os
 import platform
-import selectors
+import pty
 import shutil
 import statistics
 import subprocess
@@ -40,25 +40,23 @@ WAMOPT = [sys.executable, "-m", "wamopt.cli"]
 
 
 def timed_process(cmd: list[str], env: dict[str, str], cwd: Path) -> tuple[float, float, int]:
-    """Run ``cmd``; return (wall seconds, longest gap without output [s], exit code). Output
-    is read line by line as it arrives, stdout and stderr alike."""
+    """Run ``cmd`` on a pseudo-terminal, as in a user's terminal (wamopt prints its compile
+    status only there); return (wall seconds, longest gap without output [s], exit code)."""
+    master, slave = pty.openpty()
     t0 = time.perf_counter()
-    proc = subprocess.Popen(
-        cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, cwd=cwd, bufsize=0
-    )
-    sel = selectors.DefaultSelector()
-    for stream in (proc.stdout, proc.stderr):
-        sel.register(stream, selectors.EVENT_READ)
-    last, gap, open_streams = t0, 0.0, 2
-    while open_streams:
-        for key, _ in sel.select():
-            chunk = os.read(key.fileobj.fileno(), 65536)  # type: ignore[union-attr]
-            now = time.perf_counter()
-            if not chunk:
-                sel.unregister(key.fileobj)
-                open_streams -= 1
-                continue
-            gap, last = max(gap, now - last), now
+    proc = subprocess.Popen(cmd, stdout=slave, stderr=slave, env=env, cwd=cwd)
+    os.close(slave)
+    last, gap = t0, 0.0
+    while True:
+        try:
+            chunk = os.read(master, 65536)
+        except OSError:  # EIO: the child closed the terminal
+            break
+        if not chunk:
+            break
+        now = time.perf_counter()
+        gap, last = max(gap, now - last), now
+    os.close(master)
     code = proc.wait()
     end = time.perf_counter()
     return end - t0, max(gap, end - last), code

@@ -77,7 +77,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         )
 
     print(f"scenario {cfg.name}: {cfg.description}".rstrip(": "), flush=True)
-    with CompileMonitor(sys.stderr):  # a first run compiles kernels: say so, never be silent
+    # a first run compiles kernels: on a terminal say so, and never be silent for long
+    with CompileMonitor(sys.stderr if sys.stderr.isatty() else None):
         run = run_scenario(cfg, progress=None if args.quiet else progress)
     write_results(run, out, plot=not args.no_plot)
     print()

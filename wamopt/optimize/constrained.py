@@ -62,8 +62,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.optimize as so
 
+from wamopt._blas import with_single_blas_thread
 from wamopt._validate import as_int
-from wamopt.deformation import multires_jacobian
+from wamopt.deformation import multires_jacobian_dense
 from wamopt.errors import InfeasibleError, RobotError, SolverError
 from wamopt.optimize.problem import Evaluation, Problem
 from wamopt.robot import path_sensitivity, velocity_operator
@@ -215,8 +216,8 @@ class _Model:
             sens = path_sensitivity(self.pb.robot, pt.ev.tracking)
         except (RobotError, SolverError):
             return False
-        J = multires_jacobian(self.pb.plan, pt.ev.Y)[:, self.cols].toarray()
-        pt.dX = J.reshape(-1, 3, self.cols.size)
+        J = multires_jacobian_dense(self.pb.plan, pt.ev.Y)  # (n, 3, 3m)
+        pt.dX = np.ascontiguousarray(J[:, :, self.cols])
         pt.dQ = sens.jvp(pt.dX)
         return True
 
@@ -514,6 +515,7 @@ def _limit_step(
     return step(hi)
 
 
+@with_single_blas_thread  # small matrices: a second BLAS thread only waits
 def minimal_deviation_start(
     problem: Problem,
     options: ConstrainedOptions | None = None,
@@ -561,6 +563,7 @@ def minimal_deviation_start(
     return ev
 
 
+@with_single_blas_thread  # small matrices: a second BLAS thread only waits
 def constrained_solve(
     problem: Problem,
     start: Evaluation,
@@ -672,6 +675,7 @@ def _raise_acceleration(options: ConstrainedOptions, a_max: float | None) -> Non
     )
 
 
+@with_single_blas_thread  # small matrices: a second BLAS thread only waits
 def warm_resolve(
     problem: Problem,
     previous: Evaluation,
