@@ -15,7 +15,8 @@ Then the constrained method (targets: each solve <= 150 ms, c_tau at or below th
 the E′ frontier on ``wam4_ball`` at five
 limits — c_τ, E′, the motion-quality figures and the solve time (median of repeats, warm
 in process), next to a general-purpose peer's frontier interpolated at the same E′ — for
-both reconstruction scalings, the five-limit sweep by continuation (each limit warm-started
+the scenarios' curvature-continuous join (c2) and the paper's C1 join (with Scaling1, its
+smoother variant), the five-limit sweep by continuation (each limit warm-started
 from the previous solution), a warm re-solve after the ball moves 1 cm against a cold
 solve of the moved problem, and the paper's descent at the same limits.
 """
@@ -188,9 +189,14 @@ def constrained_frontier() -> list[str]:
         f"  {'limit':>7} {'c_tau':>8} {'peer':>7} {'E_prime':>9} {'jerk':>7} {'peak_acc':>8} "
         f"{'ripple':>6} {'turn_deg':>8} {'max_dev':>7} {'iters':>5} {'time_s':>7}"
     )
-    for scaling in ("none", "reconstruction"):
+    for join, scaling in (("c2", "none"), ("c1", "reconstruction")):
         cfg = load_scenario(
-            SCENARIO, ['optimizer.method="constrained"', f'deformation.scaling="{scaling}"']
+            SCENARIO,
+            [
+                'optimizer.method="constrained"',
+                f'deformation.join="{join}"',
+                f'deformation.scaling="{scaling}"',
+            ],
         )
         problem = prepare(cfg).problem
         minimal_deviation_start(problem)  # warm-up (numba caches)
@@ -198,7 +204,7 @@ def constrained_frontier() -> list[str]:
         q = motion_quality(start.tracking.q, start.X, problem.P, problem.times)
         lines += [
             "",
-            f"  deformation.scaling = {scaling!r}: minimal-deviation start E' "
+            f"  deformation.join = {join!r}, scaling = {scaling!r}: minimal-deviation start E' "
             f"{start.e_prime:.3g}, c_tau {start.c_tau:.3f}, max deviation "
             f"{q['max_deviation']:.4f} m, {t_start:.3f} s",
             "  each limit from the start (cold):",
@@ -264,8 +270,8 @@ def constrained_frontier() -> list[str]:
             f"{1e3 * tc:.1f} ms (start + solve, c_tau {rc.evaluation.c_tau:.3f})"
         )
 
-    # the paper's descent at the same limits (repulsion start, breaking criterion)
-    cfg = load_scenario(SCENARIO)
+    # the paper's descent at the same limits (repulsion start, breaking criterion, C1 join)
+    cfg = load_scenario(SCENARIO, ['deformation.join="c1"'])
     problem = prepare(cfg).problem
     o = cfg.optimizer
     start, _ = collision_free_start(problem, clearance=o.init_clearance, rounds=o.init_rounds)
