@@ -9,33 +9,22 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from _scenarios import rel, small_problem
 
 from wamopt.errors import InfeasibleError
-from wamopt.optimize import ConstrainedOptions, Problem, constrained_solve, minimal_deviation_start
+from wamopt.optimize import ConstrainedOptions, constrained_solve, minimal_deviation_start
 from wamopt.optimize import constrained as C
 from wamopt.optimize.quality import peak_joint_acceleration
-from wamopt.robot import RobotModel, Sphere
-from wamopt.scenario.config import PathConfig
-from wamopt.scenario.path import sinusoid
 
 
 @pytest.fixture(scope="module")
 def problem():
-    t, P = sinusoid(PathConfig(samples=60))
-    n = t.size
-    return Problem(
-        RobotModel.wam4(), t, P, [0, n - 1], P[[0, n - 1]], [Sphere((0.65, 0.0, 0.45), 0.06)],
-        n_support=8,
-    )  # fmt: skip
+    return small_problem()
 
 
 @pytest.fixture(scope="module")
 def start(problem):
     return minimal_deviation_start(problem)
-
-
-def _rel(a, b):
-    return float(np.linalg.norm(a - b) / np.linalg.norm(b))
 
 
 def test_operator_is_numpy_gradient_twice(problem, rng):
@@ -71,7 +60,7 @@ def test_acceleration_rows_gradients_are_exact(problem, start):
         zm[k] -= h
         fd[:, k] = (s.cons(zp)[rows] - s.cons(zm)[rows]) / (2 * h)
     for r in range(Jc.shape[0]):
-        assert _rel(Jc[r], fd[r]) < 1e-5, r
+        assert rel(Jc[r], fd[r]) < 1e-5, r
 
 
 def test_the_limit_holds_at_the_result_and_costs_c_tau(problem, start):

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from _scenarios import SMALL_WORLD, rel, small_problem
 
 from wamopt.errors import InfeasibleError
 from wamopt.optimize import (
@@ -20,28 +21,17 @@ from wamopt.optimize import (
     warm_resolve,
 )
 from wamopt.optimize import constrained as C
-from wamopt.robot import CollisionChecker, RobotModel, Sphere
-from wamopt.scenario.config import PathConfig
-from wamopt.scenario.path import sinusoid
+from wamopt.robot import CollisionChecker, Sphere
 
 
 @pytest.fixture(scope="module")
 def problem():
-    t, P = sinusoid(PathConfig(samples=60))
-    n = t.size
-    return Problem(
-        RobotModel.wam4(), t, P, [0, n - 1], P[[0, n - 1]], [Sphere((0.65, 0.0, 0.45), 0.06)],
-        n_support=8,
-    )  # fmt: skip
+    return small_problem()
 
 
 @pytest.fixture(scope="module")
 def start(problem):
     return minimal_deviation_start(problem)
-
-
-def _rel(a, b):
-    return float(np.linalg.norm(a - b) / np.linalg.norm(b))
 
 
 def test_e_prime_gradient_is_exact(problem, rng):
@@ -56,7 +46,7 @@ def test_e_prime_gradient_is_exact(problem, rng):
             Yp[i, c] += h
             Ym[i, c] -= h
             fd[i, c] = (problem.e_prime(Yp) - problem.e_prime(Ym)) / (2 * h)
-    assert _rel(g, fd) < 1e-7
+    assert rel(g, fd) < 1e-7
 
 
 def test_batched_sensitivity_jvp_matches_single_columns(problem, start, rng):
@@ -94,9 +84,9 @@ def test_objective_and_constraint_gradients_are_exact(problem, start, objective)
         zm[k] -= h
         fd_g[k] = (s.fun(zp) - s.fun(zm)) / (2 * h)
         fd_c[:, k] = (s.cons(zp) - s.cons(zm)) / (2 * h)
-    assert _rel(g, fd_g) < 1e-5
+    assert rel(g, fd_g) < 1e-5
     for r in range(Jc.shape[0]):
-        assert _rel(Jc[r], fd_c[r]) < 1e-5, r
+        assert rel(Jc[r], fd_c[r]) < 1e-5, r
 
 
 def test_start_is_collision_free_with_small_deviation(problem, start):
@@ -193,20 +183,7 @@ def test_closed_form_distance_gradients_are_exact(problem, start, rng):
         np.testing.assert_allclose(g[t], fd, rtol=0, atol=1e-8 * max(1.0, np.abs(fd).max()))
 
 
-SMALL = """
-name = "small"
-safety_margin = 0.02
-[path]
-samples = 60
-[[obstacles]]
-center = [0.65, 0.0, 0.45]
-radius = 0.06
-[deformation]
-n_support = 8
-[optimizer]
-method = "constrained"
-e_prime_limit = 1e-12
-"""
+SMALL = SMALL_WORLD + '[optimizer]\nmethod = "constrained"\ne_prime_limit = 1e-12\n'
 
 
 def test_cli_below_the_minimal_e_prime_exits_1_naming_it_and_runs_at_1_05_times(tmp_path, capsys):

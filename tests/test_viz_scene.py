@@ -58,6 +58,15 @@ def result_dir(tmp_path_factory) -> Path:
     return write_example_result(tmp_path_factory.mktemp("scene") / "wam4_example", n=90)
 
 
+def _properties(window) -> dict:
+    """The recorded ``set_property`` commands as ``{(path, property): value}``."""
+    return {
+        (c["path"], c["property"]): c["value"]
+        for c in window.commands
+        if c["type"] == "set_property"
+    }
+
+
 def test_every_element_is_its_own_named_node(result_dir):
     window, scene, data = record(result_dir)
     objects = window.of("set_object")
@@ -85,11 +94,7 @@ def test_every_element_is_its_own_named_node(result_dir):
     )
     assert len(colors) == 4
     # Both motions are shown by default (toggle them in meshcat's controls).
-    props = {
-        (c["path"], c["property"]): c["value"]
-        for c in window.commands
-        if c["type"] == "set_property"
-    }
+    props = _properties(window)
     assert props[(f"/meshcat/{NODES['robot_optimized']}", "visible")] is True
     assert props[(f"/meshcat/{NODES['robot_initial']}", "visible")] is True
     assert set(scene.nodes) >= {"robot_optimized", "robot_initial", "obstacles", "waypoints"}
@@ -109,22 +114,14 @@ def test_live_switch_to_the_initial_motion():
 
 def test_motion_optimized_shows_only_the_optimised_robot(result_dir):
     window, _, _ = record(result_dir, SceneOptions(motion="optimized"))
-    props = {
-        (c["path"], c["property"]): c["value"]
-        for c in window.commands
-        if c["type"] == "set_property"
-    }
+    props = _properties(window)
     assert props[(f"/meshcat/{NODES['robot_optimized']}", "visible")] is True
     assert props[(f"/meshcat/{NODES['robot_initial']}", "visible")] is False
 
 
 def test_motion_option_switches_the_visible_robot(result_dir):
     window, _, _ = record(result_dir, SceneOptions(motion="both"))
-    props = {
-        (c["path"], c["property"]): c["value"]
-        for c in window.commands
-        if c["type"] == "set_property"
-    }
+    props = _properties(window)
     assert props[(f"/meshcat/{NODES['robot_optimized']}", "visible")] is True
     assert props[(f"/meshcat/{NODES['robot_initial']}", "visible")] is True
 
