@@ -250,7 +250,7 @@ _NAME = re.compile(r"\w[\w.+\- ]*")
 
 
 def as_name(value: Any, argument: str, *, error: type[InputError] = InputError) -> str:
-    """A name that is safe as one folder name (``results/<name>``): letters, digits, spaces
+    """A name that is safe as one folder name (``runs/<name>``): letters, digits, spaces
     and ``_ . + -``, starting with a letter, digit or ``_``: never ``.``, ``..``, hidden, an
     option or a path."""
     if not isinstance(value, str) or not _NAME.fullmatch(value) or len(value) > 128:

@@ -3,7 +3,7 @@
 A sweep file (TOML, see ``scenarios/sweeps/``) names what every point runs and the
 parameters that vary::
 
-    name = "tradeoff"                 # default output folder results/sweeps/<name>
+    name = "tradeoff"                 # default output folder runs/sweeps/<name>
     kind = "scenario"                 # or "deformation"
     base = "../wam4_ball.toml"        # scenario kind: base scenario (relative to this file)
     repeats = 1                       # each point is run this many times (timing sweeps)
