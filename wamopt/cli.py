@@ -38,7 +38,6 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from wamopt.jit import CompileMonitor
     from wamopt.outputs import RUN, check_output_dir
     from wamopt.scenario import (
         describe,
@@ -78,8 +77,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     print(f"scenario {cfg.name}: {cfg.description}".rstrip(": "), flush=True)
     # a first run compiles kernels: on a terminal say so, and never be silent for long
-    with CompileMonitor(sys.stderr if sys.stderr.isatty() else None):
-        run = run_scenario(cfg, progress=None if args.quiet else progress)
+    run = run_scenario(
+        cfg,
+        progress=None if args.quiet else progress,
+        compile_stream=sys.stderr if sys.stderr.isatty() else None,
+    )
     write_results(run, out, plot=not args.no_plot)
     print()
     print(format_summary(run.result))

@@ -25,11 +25,11 @@ the same place removes. Files get the user's umask (like any file a program crea
 from __future__ import annotations
 
 import contextlib
-import errno
 import fcntl
 import json
 import os
 import re
+import shutil
 import signal
 import struct
 import tempfile
@@ -288,13 +288,13 @@ class ResultWriter:
     def __init__(self, folder: Path, kind: ResultKind) -> None:
         self.folder = folder
         self.kind = kind
-        self._staged: dict[str, str] = {}  # final name -> temporary path
+        self._staged: dict[str, Path] = {}  # final name -> temporary path
 
     def write(self, name: str, write: Callable[[IO[Any]], None], *, binary: bool = False) -> None:
         """Stage ``name`` (one of the kind's files) by calling ``write(fh)``."""
         if name not in self.kind.files:
             raise ValueError(f"{name!r} is not a file of {self.kind.label}")
-        self._staged[name] = str(stage_file(self.folder / name, write, binary=binary))
+        self._staged[name] = stage_file(self.folder / name, write, binary=binary)
 
     def _commit(self) -> None:
         names = sorted(self._staged, key=lambda n: n == self.kind.manifest)  # manifest last
@@ -308,7 +308,7 @@ class ResultWriter:
 
     def _discard(self) -> None:
         for tmp in self._staged.values():
-            Path(tmp).unlink(missing_ok=True)
+            tmp.unlink(missing_ok=True)
         self._staged.clear()
 
 
@@ -334,6 +334,7 @@ def open_result_dir(
             if _own_temp(entry, kind) and (out / entry).is_file():
                 with contextlib.suppress(FileNotFoundError):
                     (out / entry).unlink()
+        _remove_legacy_temp_folders(out)
         writer = ResultWriter(out, kind)
         try:
             yield writer
@@ -348,11 +349,9 @@ def open_result_dir(
         os.close(fd)  # releases the lock
 
 
-def remove_legacy_temp_folders(out: Path) -> None:
+def _remove_legacy_temp_folders(out: Path) -> None:
     """Remove the sibling temporary folders that earlier wamopt versions left when killed
     while writing ``out`` (``.NAME.XXXX.tmp/``, ``.NAME.old-PID/``)."""
-    import shutil
-
     parent = out.parent
     if not parent.is_dir():
         return
@@ -361,7 +360,3 @@ def remove_legacy_temp_folders(out: Path) -> None:
         p = parent / entry
         if pattern.match(entry) and p.is_dir() and not p.is_symlink():
             shutil.rmtree(p, ignore_errors=True)
-
-
-# errno values that mean "this place cannot be written", for callers that catch OSError late
-UNWRITABLE = frozenset({errno.EACCES, errno.EPERM, errno.EROFS, errno.ENOSPC, errno.ENOTDIR})

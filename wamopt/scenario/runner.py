@@ -18,14 +18,14 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, Any, TextIO
 
 import numpy as np
 
 from wamopt.errors import InfeasibleError, InputError
 from wamopt.io import write_csv_to, write_json_to
 from wamopt.jit import CompileMonitor
-from wamopt.outputs import RUN, open_result_dir, remove_legacy_temp_folders
+from wamopt.outputs import RUN, open_result_dir
 from wamopt.plotting import equal_aspect_3d, plot_sphere, sphere_box
 from wamopt.scenario.config import ScenarioConfig
 from wamopt.scenario.path import demonstrated_path
@@ -181,11 +181,15 @@ def prepare(cfg: ScenarioConfig) -> Setup:
 
 
 def run_scenario(
-    cfg: ScenarioConfig, progress: Callable[[dict], None] | None = None
+    cfg: ScenarioConfig,
+    progress: Callable[[dict], None] | None = None,
+    *,
+    compile_stream: TextIO | None = None,
 ) -> ScenarioRun:
     """Solve the scenario: collision-free start, then the upper level under the E′ limit.
     ``result["timing"]["compile_s"]`` is the part of the time spent compiling numba kernels
-    (a first run on a machine only).
+    (a first run on a machine only); ``compile_stream`` receives progress lines while they
+    compile (:class:`wamopt.jit.CompileMonitor`).
 
     Raises
     ------
@@ -195,7 +199,7 @@ def run_scenario(
         Unreachable waypoint, obstacle covering a fixed waypoint, no collision-free path,
         E′ limit below the collision-free start, or a failed final check (exit status 1).
     """
-    with CompileMonitor() as jit:
+    with CompileMonitor(compile_stream) as jit:
         run = _solve(cfg, progress)
     run.result["timing"]["compile_s"] = jit.seconds
     return run
@@ -418,7 +422,6 @@ def write_results(run: ScenarioRun, out_dir: str | os.PathLike, *, plot: bool = 
     xyz = ["t", "x", "y", "z"]
     names = ["t", *r["joint_names"]]
     with open_result_dir(out_dir, RUN) as w:
-        remove_legacy_temp_folders(w.folder)
         for name, table, header in (
             ("path_initial.csv", r["path_initial"], xyz),
             ("path_collision_free_start.csv", r["path_collision_free_start"], xyz),
