@@ -19,7 +19,7 @@ def rpy_matrix(rpy) -> np.ndarray:
     return Rz @ Ry @ Rx
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def rodrigues_into(x, y, z, c, s, out):
     """Rotation about the unit axis ``(x, y, z)`` with ``cos θ = c``, ``sin θ = s`` (Rodrigues),
     written into ``out``, ``array, shape (3, 3)``."""

@@ -30,7 +30,7 @@ __all__ = ["SINGULAR", "banded_lstsq", "banded_normal_solve"]
 SINGULAR = -1
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _push_row(R, z, has, j, a0, a1, a2, b, n):
     """Rotate one row (coefficients at columns j, j+1, j+2; rhs ``b``) into ``R``, ``z``."""
     d = b.shape[0]
@@ -130,7 +130,7 @@ def banded_lstsq(lo, di, up, rhs, row_w, fixed, fixval, cidx, cval, cw, out):
                 c_up = 0.0
             scale = max(scale, abs(c_lo), abs(c_di), abs(c_up))
             if i == 0:
-                _push_row(R, z, has, 0, c_di, c_up, 0.0, b, n)
+                _push_row(R, z, has, i, c_di, c_up, 0.0, b, n)  # i == 0, typed int64
             else:
                 _push_row(R, z, has, i - 1, c_lo, c_di, c_up, b, n)
         # Soft rows whose column has been reached (leading columns stay sorted).
@@ -185,7 +185,7 @@ def banded_normal_solve(lo, di, up, row_w, fixed, g, out):
         c_up = w * up[i] if i < n - 1 and not fixed[i + 1] else 0.0
         scale = max(scale, abs(c_lo), abs(c_di), abs(c_up))
         if i == 0:
-            _push_row(R, none, has, 0, c_di, c_up, 0.0, b, n)
+            _push_row(R, none, has, i, c_di, c_up, 0.0, b, n)  # i == 0, typed int64
         else:
             _push_row(R, none, has, i - 1, c_lo, c_di, c_up, b, n)
     tol = 1e-13 * scale

@@ -73,14 +73,14 @@ _G = 8
 _U = 32
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _cross_into(a, b, out):
     out[0] = a[1] * b[2] - a[2] * b[1]
     out[1] = a[2] * b[0] - a[0] * b[2]
     out[2] = a[0] * b[1] - a[1] * b[0]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _skew_into(a, out):
     out[0, 0] = 0.0
     out[0, 1] = -a[2]
@@ -125,7 +125,9 @@ def _add_block(idx, blk, k, j, B):
     for q in range(idx.shape[1]):
         if idx[k, q] == j or idx[k, q] < 0:
             idx[k, q] = j
-            blk[k, q] += B
+            for a in range(B.shape[0]):  # element loops: array `+=` compiles shape checks
+                for b in range(B.shape[1]):
+                    blk[k, q, a, b] += B[a, b]
             return
     raise RuntimeError("multires_jacobian: block list overflow")
 
@@ -195,7 +197,6 @@ def _rotation_jacobians(P, S, Pc, Y, w, Tc, ring, That, R, gidx, gblk, tidx, tbl
     Jv = np.empty((3, 3))
     K = np.empty((3, 3))
     M = np.empty((3, 3))
-    r = np.empty(3)
     for k in range(m):  # well-determined ring fits: the implicit function theorem
         if origin[k] != RING_FIT:
             continue
@@ -204,14 +205,14 @@ def _rotation_jacobians(P, S, Pc, Y, w, Tc, ring, That, R, gidx, gblk, tidx, tbl
             wj = w[min(j, k)]
             a = Pc[j] - Pc[k]
             b = Y[j] - Y[k]
-            r[:] = R[k] @ a
+            r = R[k] @ a
             rb = r @ b
             for p in range(3):
                 for q in range(3):
                     A[p, q] += wj * (r[p] * b[q] - (rb if p == q else 0.0))
         Ainv = np.linalg.inv(A)
         for j in (k - 1, k + 1):
-            r[:] = R[k] @ (Pc[j] - Pc[k])
+            r = R[k] @ (Pc[j] - Pc[k])
             _skew_into(r, K)
             B = -w[min(j, k)] * (Ainv @ K)
             _add_block(gidx, gblk, k, j, B)
@@ -253,7 +254,10 @@ def _rotation_jacobians(P, S, Pc, Y, w, Tc, ring, That, R, gidx, gblk, tidx, tbl
         C = M - Ju @ K
         for q in range(gidx.shape[1]):
             if gidx[k, q] >= 0:
-                gblk[k, q] = C @ gblk[k, q]
+                G = C @ gblk[k, q]
+                for a in range(3):  # element loops: a slice assignment compiles shape checks
+                    for b in range(3):
+                        gblk[k, q, a, b] = G[a, b]
         B = Jv @ N
         _add_block(gidx, gblk, k, j, B)
         _add_block(gidx, gblk, k, k, -B)
@@ -288,7 +292,7 @@ def _left_jacobian_into(x, inverse, out):
     out[2, 1] += c1 * x[0]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _handle_jvp(sigma, t, sbar, dbase, dsigma, dt, dsbar, out):
     """Derivative of :func:`wamopt.deformation.multires._handle`,
     ``p̂ + σ + (s̄ − 1)(σ·t) t``."""
@@ -298,7 +302,7 @@ def _handle_jvp(sigma, t, sbar, dbase, dsigma, dt, dsbar, out):
         out[r] = dbase[r] + dsigma[r] + dsbar * st * t[r] + (sbar - 1.0) * (dst * t[r] + st * dt[r])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _slot(U, nU, j):
     """Position of support point ``j`` in the list ``U[:nU]`` (appended if new)."""
     for u in range(nU):
@@ -315,7 +319,7 @@ def _segment_parameters(P, S, Y, R, That, ec, k, scale, gidx, gblk, tidx, tblk, 
     """The local parameters θ of segment ``k`` and ``D = ∂θ/∂Y`` over the support points
     ``U``: θ = (p̂_k, p̂_{k+1}, ξ_k, ξ_{k+1}[, t̂_k, t̂_{k+1}, s̄_k, s̄_{k+1}, ŝ_k]).
     Returns ``len(U)``."""
-    nU = 0
+    nU = np.int64(0)  # not the literal 0: one specialisation of _slot
     D[:] = 0.0
     m1 = Y.shape[0] - 1
     for c in range(2):  # p̂_k, p̂_{k+1}
@@ -327,14 +331,18 @@ def _segment_parameters(P, S, Y, R, That, ec, k, scale, gidx, gblk, tidx, tblk, 
             j = gidx[k + c, q]
             if j >= 0:
                 u, nU = _slot(U, nU, j)
-                D[6 + 3 * c : 9 + 3 * c, u, :] += gblk[k + c, q]
+                for a in range(3):  # element loops: array `+=` compiles shape checks
+                    for b in range(3):
+                        D[6 + 3 * c + a, u, b] += gblk[k + c, q, a, b]
     if scale:
         for c in range(2):  # t̂_k, t̂_{k+1}
             for q in range(tidx.shape[1]):
                 j = tidx[k + c, q]
                 if j >= 0:
                     u, nU = _slot(U, nU, j)
-                    D[12 + 3 * c : 15 + 3 * c, u, :] += tblk[k + c, q]
+                    for a in range(3):
+                        for b in range(3):
+                            D[12 + 3 * c + a, u, b] += tblk[k + c, q, a, b]
         for p in range(3):  # s̄_k, s̄_{k+1} (mean stretch), ŝ_k
             if p < 2:
                 e1, e2 = mean_stretch_edges(m1, k + p)
@@ -344,9 +352,11 @@ def _segment_parameters(P, S, Y, R, That, ec, k, scale, gidx, gblk, tidx, tblk, 
                 x = Y[e + 1] - Y[e]
                 g = 0.5 * x / (math.sqrt(x @ x) * ec[e])
                 u, nU = _slot(U, nU, e + 1)
-                D[18 + p, u, :] += g
+                for b in range(3):
+                    D[18 + p, u, b] += g[b]
                 u, nU = _slot(U, nU, e)
-                D[18 + p, u, :] -= g
+                for b in range(3):
+                    D[18 + p, u, b] -= g[b]
     return nU
 
 
@@ -581,7 +591,9 @@ def _c2_kernel(
             fixval[S[k], m3 * c + 3 * k + c] = 1.0
     out = np.empty((n, 9 * m))
     if uniform:
-        out[:] = fixval
+        for i in range(n):
+            for col in range(9 * m):
+                out[i, col] = fixval[i, col]
         _c2_closed_form(out, rhs, S)
         return out, gY, 0
     rc = banded_lstsq(lo, di, up, rhs, row_w, on_support, fixval, np.zeros(0, dtype=np.int64),

@@ -195,7 +195,9 @@ def _align_unit_edges(Rhat, Phat, P, S, side):
             v[r] /= nv
         minimal_rotation(u, v, M)
         matmul_into(M, Rhat[k], tmp)
-        Rhat[k, :, :] = tmp
+        for r in range(d):  # element loops: a slice assignment compiles numba's shape checks
+            for c in range(d):
+                Rhat[k, r, c] = tmp[r, c]
 
 
 @njit(cache=True)
@@ -306,7 +308,7 @@ def adapt(
     return 0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def slerp_apply(Rk, axis, phi, x, out):
     """``out = R̂_k exp(φ [a]×) x`` — a SLERPed rotation applied to ``x`` (d,) by Rodrigues
     (``axis`` the unit body-frame axis ``a`` of ``R̂_kᵀ R̂_{k+1}``; 2-D: ``φ`` the angle)."""
@@ -330,7 +332,7 @@ def slerp_apply(Rk, axis, phi, x, out):
             out[r] = Rk[r, 0] * v0 + Rk[r, 1] * v1
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _handle(R, e, t, sbar, base, out):
     """C¹ boundary point of Eqs. (14)–(18): ``p̂_k + σ⊥ + s̄ σ∥`` with ``σ = R̂_k e``."""
     d = e.shape[0]
@@ -475,6 +477,7 @@ def _segment_banded(lo, di, up, Ds, X, a, b, out):
     row_w = np.ones(ns)
     row_w[0] = 0.0
     row_w[ns - 1] = 0.0
+    no_idx = np.zeros(0, dtype=np.int64)  # not the global: frozen read-only in a kernel
     return banded_lstsq(
         lo[a : b + 1],
         di[a : b + 1],
@@ -483,7 +486,7 @@ def _segment_banded(lo, di, up, Ds, X, a, b, out):
         row_w,
         fixed,
         X[a : b + 1],
-        _NO_IDX,
+        no_idx,
         Ds[:0],
         1.0,
         out,
@@ -569,10 +572,13 @@ def reconstruct(
             for c in range(d):
                 fixval[S[k], c] = Phat[k, c]
         if uniform:
-            X[:] = fixval
+            for i in range(n):
+                for c in range(d):
+                    X[i, c] = fixval[i, c]
             _c2_closed_form(X, Ds, S)
             return 0
-        return banded_lstsq(lo, di, up, Ds, row_w, on_support, fixval, _NO_IDX, Ds[:0], 1.0, X)
+        no_idx = np.zeros(0, dtype=np.int64)  # not the global: read-only in a kernel
+        return banded_lstsq(lo, di, up, Ds, row_w, on_support, fixval, no_idx, Ds[:0], 1.0, X)
     e = np.empty(d)
     cp = np.empty(d)
     cm = np.empty(d)

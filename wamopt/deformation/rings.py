@@ -18,7 +18,7 @@ from wamopt.deformation.rotations import RANK1_TOL, arun, arun_work, minimal_rot
 __all__ = ["ring_energy", "ring_rotations"]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _unit(x, y, z):
     n = math.sqrt(x * x + y * y + z * z)
     if n == 0.0:

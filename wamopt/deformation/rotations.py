@@ -27,7 +27,7 @@ __all__ = ["arun", "arun_batch", "arun_work", "minimal_rotation", "slerp"]
 RANK1_TOL = 1e-6
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _sym_eig3(a, V, lam):
     """Eigen-decomposition of a symmetric 3×3 ``a`` (overwritten) by cyclic Jacobi.
 
@@ -180,7 +180,7 @@ def arun(H, R, work, lam):
     return s2 / s1
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def matmul_into(A, B, out):
     """``out = A @ B`` for small square matrices, without BLAS or allocation."""
     d = A.shape[0]
@@ -192,7 +192,7 @@ def matmul_into(A, B, out):
             out[i, j] = acc
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def tmatmul_into(A, B, out):
     """``out = Aᵀ @ B`` for small square matrices."""
     d = A.shape[0]
@@ -298,7 +298,7 @@ def log_rotation(Rr, axis):
     return th
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def exp_rotation(axis, th, out):
     """Rotation of angle ``th`` about unit ``axis`` (Rodrigues); 2-D: angle ``th``."""
     d = out.shape[0]

@@ -211,7 +211,7 @@ def _log3(R, out):
         out[2] = f * v2
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _orientation_error(R_target, R_now, Rerr, w):
     """World-frame orientation error ``w = log(R_target R_nowᵀ)`` (axis-angle, (3,))."""
     for a in range(3):

@@ -634,7 +634,7 @@ def _sphere_signed_distance(kind, par, R, p, c, r):
     return math.sqrt(ax * ax + ay * ay + az * az) + min(max(qx, max(qy, qz)), 0.0) - r
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _place_geometry(R_f, p_f, c, gR, gp, R_out, p_out):
     """World pose of a geometry fixed in chain frame ``c`` (``c < 0``: the world) at local
     pose ``(gR, gp)``: ``R_out = R_f[c] gR``, ``p_out = p_f[c] + R_f[c] gp``."""
@@ -752,8 +752,10 @@ def _distance_gradient_kernel(
             if d < best:
                 best = d
                 bg = g
-                best_R[:, :] = Rw
-                best_p[:] = pw
+                for r in range(3):  # loops: a slice assignment compiles numba's shape checks
+                    best_p[r] = pw[r]
+                    for c in range(3):
+                        best_R[r, c] = Rw[r, c]
         dist[t] = best
         if bg < 0 or best <= 0.0:
             continue

@@ -228,7 +228,7 @@ def _sensitivity_kernel(Q, q_start, at_limit, curvature, Rj, pj, axis, kind, qi,
                 for c in range(dof):
                     s += J[a, c] * J[b, c]
                 G[a, b] = s
-        if not _lu_solve(G, nu, 3, 1):
+        if not _lu_solve(G, nu, np.int64(3), np.int64(1)):  # int64: one specialisation
             return _SINGULAR_JACOBIAN
         M[:, :] = 0.0
         rhs[:, :] = 0.0
