@@ -52,3 +52,29 @@ def test_nothing_compiled_nothing_said():
     with CompileMonitor(out) as jit:
         kernel(np.arange(4.0))
     assert (jit.kernels, jit.seconds, out.getvalue()) == (0, 0.0, "")
+
+
+def _numba_config_after_cli_settings(env_extra: dict[str, str]) -> list:
+    """In a fresh interpreter: apply the command line's settings, then import numba."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import json, sys; from wamopt.jit import use_cli_compile_settings as u; "
+        "applied = u(); import numba; c = numba.config; "
+        "print(json.dumps([applied, int(c.OPT), c.LOOP_VECTORIZE, c.SLP_VECTORIZE, u()]))"
+    )
+    env = {k: v for k, v in os.environ.items() if not k.startswith("NUMBA_")}
+    env.update(env_extra)
+    out = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
+    )
+    return json.loads(out.stdout)
+
+
+def test_cli_compile_settings_reach_numba_and_leave_a_users_own_alone():
+    # applied before numba's import; a second call, after it, changes nothing
+    assert _numba_config_after_cli_settings({}) == [True, 2, 0, 0, False]
+    assert _numba_config_after_cli_settings({"NUMBA_OPT": "3"})[1] == 3

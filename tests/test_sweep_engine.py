@@ -17,6 +17,7 @@ import pytest
 from wamopt.cli import main
 from wamopt.errors import InputError
 from wamopt.sweep import SweepStateError, load_records, parse_sweep, run_sweep
+from wamopt.sweep.engine import default_workers
 
 ROOT = Path(__file__).resolve().parents[1]
 BASE = str(ROOT / "scenarios" / "wam4_ball.toml")
@@ -80,6 +81,8 @@ def test_by_default_this_process_shares_the_points_with_the_pool(tmp_path, monke
     worker needs seconds of imports first), so its first point starts at once; each point
     runs once, on this process or a pool worker."""
     monkeypatch.setattr(os, "cpu_count", lambda: 2)
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1}, raising=False)
+    monkeypatch.setattr(os, "getloadavg", lambda: (0.0, 0.0, 0.0))  # the second core idle
     spec = _deformation_spec(n=[40, 50, 60, 70, 80, 90])
     seen = []
     res = run_sweep(spec, tmp_path, progress=False, report=False, on_record=seen.append)
@@ -87,6 +90,28 @@ def test_by_default_this_process_shares_the_points_with_the_pool(tmp_path, monke
     assert seen[0]["pid"] == os.getpid()
     assert sorted(r["id"] for r in seen) == sorted(p.id for p in spec.points)
     assert len({r["pid"] for r in seen}) <= 2  # at most this process and one worker
+
+
+@pytest.mark.parametrize(
+    ("cores", "load", "points", "max_workers", "expected"),
+    [
+        (2, 0.0, 12, None, 2),  # idle: this process and one pool worker
+        (2, 0.4, 12, None, 2),
+        (2, 0.6, 12, None, 1),  # the second core mostly busy: in process
+        (2, 3.5, 12, None, 1),
+        (8, 2.0, 12, None, 6),  # 8 cores - this process - 2 busy: 5 workers
+        (8, 0.0, 3, None, 3),  # no more processes than points
+        (8, 0.0, 12, 2, 2),  # the sweep's max_workers
+        (1, 0.0, 12, None, 1),
+    ],
+)
+def test_default_workers_use_idle_cores_only(
+    monkeypatch, cores, load, points, max_workers, expected
+):
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: set(range(cores)), raising=False)
+    monkeypatch.setattr(os, "cpu_count", lambda: cores)
+    monkeypatch.setattr(os, "getloadavg", lambda: (load, load, load))
+    assert default_workers(points, max_workers) == expected
 
 
 def test_existing_records_need_resume_and_resume_runs_only_missing_points(tmp_path):

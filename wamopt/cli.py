@@ -82,9 +82,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
         progress=None if args.quiet else progress,
         compile_stream=sys.stderr if sys.stderr.isatty() else None,
     )
-    write_results(run, out, plot=not args.no_plot)
     print()
-    print(format_summary(run.result))
+    print(format_summary(run.result), flush=True)  # at once: the files take a moment
+    write_results(run, out, plot=not args.no_plot)
     print(f"results written to {out}/")
     if args.view:
         from wamopt.viz.cli import show_result
@@ -223,7 +223,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--workers",
         type=_workers,
         default=None,
-        help="local pool processes (default: one process per core, up to the sweep's "
+        help="local pool processes (default: one process per idle core, up to the sweep's "
         "max_workers: this one runs points too while the pool workers start)",
     )
     sweep.add_argument(
@@ -253,6 +253,9 @@ def _raise_terminated(signum: int, frame: object) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run one ``wamopt`` command; returns its exit status (see the module docstring)."""
+    from wamopt.jit import use_cli_compile_settings
+
+    use_cli_compile_settings()  # before any command imports numba
     main_thread = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGTERM, _raise_terminated) if main_thread else None
     try:

@@ -8,16 +8,38 @@ listens to those events: it counts the kernels compiled, sums the wall time spen
 (nested compiles of called kernels counted once), and optionally writes progress to a
 stream, at least once a second while a compile is running, so that a first run is never
 silent.
+
+:func:`use_cli_compile_settings` makes those compiles cheaper in wamopt's own processes.
 """
 
 from __future__ import annotations
 
+import os
+import sys
 import threading
 import time
 from types import TracebackType
 from typing import TextIO
 
-__all__ = ["CompileMonitor"]
+__all__ = ["CLI_NUMBA_SETTINGS", "CompileMonitor", "use_cli_compile_settings"]
+
+#: numba settings of the command line (environment variables, so that spawned sweep workers
+#: inherit them): LLVM at -O2 without its loop and SLP vectorisers compiles the kernels in
+#: about a fifth less time, and the kernels, small loops over 3-vectors, run as fast. The
+#: results are bit for bit the same: numba compiles without fast-math, so no optimisation
+#: level reorders a floating-point operation.
+CLI_NUMBA_SETTINGS = {"NUMBA_OPT": "2", "NUMBA_LOOP_VECTORIZE": "0", "NUMBA_SLP_VECTORIZE": "0"}
+
+
+def use_cli_compile_settings() -> bool:
+    """Apply :data:`CLI_NUMBA_SETTINGS` where the environment does not set them already
+    (a user's own ``NUMBA_OPT`` wins). numba reads them once, when it is imported: returns
+    False, changing nothing, if it has been imported already."""
+    if "numba" in sys.modules:
+        return False
+    for key, value in CLI_NUMBA_SETTINGS.items():
+        os.environ.setdefault(key, value)
+    return True
 
 
 def _kernel(ev: object) -> tuple[str, bool]:
@@ -46,7 +68,7 @@ class CompileMonitor:
         Number of wamopt kernels compiled (called kernels that compile with them included).
     """
 
-    def __init__(self, stream: TextIO | None = None, *, interval: float = 0.8) -> None:
+    def __init__(self, stream: TextIO | None = None, *, interval: float = 0.5) -> None:
         self.stream = stream
         self.interval = interval
         self.seconds = 0.0
@@ -98,7 +120,7 @@ class CompileMonitor:
         self._last_print = time.perf_counter()
 
     def _heartbeat(self) -> None:
-        while not self._stop.wait(self.interval / 4):
+        while not self._stop.wait(self.interval / 5):
             with self._lock:
                 now = time.perf_counter()
                 if self._depth > 0 and now - self._last_print >= self.interval:

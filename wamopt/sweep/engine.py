@@ -332,6 +332,24 @@ def _warm_up() -> None:
     import wamopt.sweep.tasks  # noqa: F401
 
 
+def default_workers(n_points: int, max_workers: int | None = None) -> int:
+    """The default number of local processes for ``n_points`` points: this process, plus
+    one pool worker per core that is idle now (cores minus this process minus the 1-minute
+    load average, rounded), at most ``max_workers`` and ``n_points`` in all. A worker on a
+    busy core only takes CPU from this process, which runs points meanwhile: on a loaded
+    machine a sweep runs in process, as fast as ``--workers 1``."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:  # not on every platform
+        cores = os.cpu_count() or 1
+    try:
+        load = os.getloadavg()[0]
+    except (AttributeError, OSError):  # no load average: assume idle cores
+        load = 0.0
+    idle = max(0, int(cores - 1 - load + 0.5))
+    return max(1, min(1 + idle, max_workers or cores, n_points))
+
+
 def _local(
     todo: list[Point], ctx: dict[str, Any], workers: int, *, share: bool
 ) -> Iterator[tuple[Point, dict]]:
@@ -556,10 +574,10 @@ def run_sweep(
         With ``resume``: also run again the points whose record is a failure (after fixing
         what made them fail); their records are replaced atomically.
     workers : int or None
-        Local process pool size; 1 = in process. ``None``: one process per core
-        (``os.cpu_count()``), at most the sweep's ``max_workers``, this process one of them:
-        it runs points while the pool workers start, so that a small sweep is never slower
-        than in process.
+        Local process pool size; 1 = in process. ``None``: one process per idle core
+        (:func:`default_workers`), at most the sweep's ``max_workers``, this process one of
+        them: it runs points while the pool workers start, so that a small sweep is never
+        slower than in process.
     scheduler : str or None
         Address of a Dask scheduler (``tcp://127.0.0.1:8786``): run the points there.
     progress : bool
@@ -641,8 +659,8 @@ def _run(
             stream = _dask(todo, ctx, client, scheduler_timeout)
         else:
             # asked for: that many pool workers; by default this process and one worker per
-            # further core, up to the sweep's max_workers (see _local)
-            n_workers = workers or min(spec.max_workers or 10**6, os.cpu_count() or 1)
+            # further idle core, up to the sweep's max_workers (see _local)
+            n_workers = workers or default_workers(len(todo), spec.max_workers)
             stream = _local(todo, ctx, min(n_workers, len(todo)), share=workers is None)
         try:
             for point, body in stream:
