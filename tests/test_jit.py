@@ -78,3 +78,59 @@ def test_cli_compile_settings_reach_numba_and_leave_a_users_own_alone():
     # applied before numba's import; a second call, after it, changes nothing
     assert _numba_config_after_cli_settings({}) == [True, 2, 0, 0, False]
     assert _numba_config_after_cli_settings({"NUMBA_OPT": "3"})[1] == 3
+
+
+def test_background_kernels_have_the_argument_types_of_a_run(tmp_path):
+    """The second process compiles exactly the specialisations a run uses (else the run
+    compiles them again): the default method and join, on the small scenario."""
+    import importlib
+
+    from tests._scenarios import SMALL_WORLD
+    from wamopt.jit import BACKGROUND_KERNELS, kernel_signature
+    from wamopt.scenario import load_scenario, run_scenario
+
+    f = tmp_path / "small.toml"
+    f.write_text(SMALL_WORLD)
+    run_scenario(load_scenario(f, []))
+    for module, name, codes in BACKGROUND_KERNELS:
+        kernel = getattr(importlib.import_module(module), name)
+        assert kernel_signature(codes) in kernel.signatures, name
+
+
+def test_a_monitor_with_background_compiles_in_a_second_process(tmp_path, monkeypatch):
+    """At the first compile the monitor starts the second process; await_background waits
+    until it has written its kernels into the cache (here one small kernel)."""
+    import numpy as np
+
+    from wamopt import jit
+
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))  # the second process's cache
+    monkeypatch.setattr(
+        jit,
+        "BACKGROUND_KERNELS",
+        (("wamopt.deformation.geometry", "edge_lengths", "F2"),),
+    )
+    kernel = _kernel_pair()
+    with CompileMonitor(background=True) as mon:
+        kernel(np.arange(3.0))  # a compile: the second process starts
+        proc = jit._background
+        assert proc is not None
+        seconds = mon.seconds
+        jit.await_background()
+        assert proc.returncode == 0 and jit._background is None
+        assert mon.seconds > seconds  # the wait counts as compile time
+    assert list(tmp_path.rglob("geometry.edge_lengths-*.nbi"))
+    jit.await_background()  # none running: returns at once
+
+
+def test_a_second_process_still_running_ends_with_the_monitor(tmp_path, monkeypatch):
+    import numpy as np
+
+    from wamopt import jit
+
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    kernel = _kernel_pair()
+    with CompileMonitor(background=True):
+        kernel(np.arange(3.0))
+        proc = jit._background
+    assert proc.poll() is not None and jit._background is None  # not left running

@@ -81,6 +81,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         cfg,
         progress=None if args.quiet else progress,
         compile_stream=sys.stderr if sys.stderr.isatty() else None,
+        background_compile=True,
     )
     print()
     print(format_summary(run.result), flush=True)  # at once: the files take a moment

@@ -10,18 +10,118 @@ stream, at least once a second while a compile is running, so that a first run i
 silent.
 
 :func:`use_cli_compile_settings` makes those compiles cheaper in wamopt's own processes.
+On a machine with a second core, a first run also compiles in parallel: a monitor made with
+``background=True`` starts, at the first compile it sees, a second process that compiles
+:data:`BACKGROUND_KERNELS` (the kernels a run needs last) into numba's cache while this
+process compiles the others; :func:`await_background` (called before those kernels' first
+use) waits for it, so that the kernels load from the cache instead of compiling twice.
 """
 
 from __future__ import annotations
 
 import os
+import subprocess
 import sys
 import threading
 import time
+from pathlib import Path
 from types import TracebackType
 from typing import TextIO
 
-__all__ = ["CLI_NUMBA_SETTINGS", "CompileMonitor", "use_cli_compile_settings"]
+__all__ = [
+    "BACKGROUND_KERNELS",
+    "CLI_NUMBA_SETTINGS",
+    "CompileMonitor",
+    "await_background",
+    "kernel_signature",
+    "use_cli_compile_settings",
+]
+
+#: Kernels compiled by the second process of a first run, in this order: (module, name,
+#: argument types) with the types a run passes, each code a C-contiguous array of float64
+#: (F), int64 (I) or bool (B) and its dimensions, or a bool scalar (b). The Jacobian of the
+#: deformation and the path sensitivity are needed last and are about 40 % of the compile.
+BACKGROUND_KERNELS = (
+    ("wamopt.robot.sensitivity", "_sensitivity_kernel", "F2 F1 B2 b F3 F2 F2 I1 I1 F2 F1 F3 F3"),
+    (
+        "wamopt.deformation.jacobian",
+        "_c2_kernel",
+        "F2 I1 F2 F1 F2 F2 F1 F2 F1 b b b F1 F1 F1 F1 B1 F2",
+    ),
+)
+
+_background: subprocess.Popen | None = None  # the second process, while it may run
+
+
+def kernel_signature(codes: str) -> tuple:
+    """numba argument types from the codes of :data:`BACKGROUND_KERNELS`."""
+    from numba import types
+
+    dtype = {"F": types.float64, "I": types.int64, "B": types.boolean}
+    return tuple(
+        types.boolean if c == "b" else types.Array(dtype[c[0]], int(c[1:]), "C")
+        for c in codes.split()
+    )
+
+
+def _start_background() -> None:
+    """Start the second process (once); it runs this module as a script."""
+    global _background
+    if _background is not None:
+        return
+    root = str(Path(__file__).resolve().parents[1])  # this source tree: the same cache
+    path = os.environ.get("PYTHONPATH")
+    env = {**os.environ, "PYTHONPATH": root + (os.pathsep + path if path else "")}
+    try:
+        _background = subprocess.Popen(
+            [sys.executable, "-m", "wamopt.jit", *(":".join(k) for k in BACKGROUND_KERNELS)],
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            env=env,
+        )
+    except OSError:  # no second process: this one compiles everything, as without it
+        _background = None
+
+
+def _stop_background() -> None:
+    """End a second process still running (the command ended before it was needed)."""
+    global _background
+    proc, _background = _background, None
+    if proc is not None and proc.poll() is None:
+        proc.terminate()  # numba writes cache files atomically: nothing half-written stays
+        proc.wait()
+
+
+def await_background(timeout: float = 600.0) -> None:
+    """Wait until the second process (if any) has compiled :data:`BACKGROUND_KERNELS`; the
+    wait counts as compile time of a :class:`CompileMonitor`. Without one running, returns
+    at once. After ``timeout`` seconds [s], or if it failed, this process compiles them."""
+    global _background
+    proc = _background
+    if proc is None:
+        return
+    if proc.poll() is None:
+        from numba.core import event
+
+        with event.trigger_event("numba:compile", data={"dispatcher": None}):
+            try:
+                proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                _stop_background()
+    _background = None
+
+
+def _compile_background_kernels(specs: list[str]) -> None:
+    """The second process: compile the kernels ``module:name:codes`` (entries of
+    :data:`BACKGROUND_KERNELS`) into numba's cache. Not niced: the first process waits for
+    it at the end of its own compiles."""
+    import importlib
+
+    for spec in specs:
+        module, name, codes = spec.split(":")
+        getattr(importlib.import_module(module), name).compile(kernel_signature(codes))
+
 
 #: numba settings of the command line (environment variables, so that spawned sweep workers
 #: inherit them): LLVM at -O2 without its loop and SLP vectorisers compiles the kernels in
@@ -59,6 +159,10 @@ class CompileMonitor:
         Where to write progress (e.g. ``sys.stderr``); ``None`` measures silently.
     interval : float
         Longest time between two progress lines while compiling [s].
+    background : bool
+        At the first compile, start the second process that compiles
+        :data:`BACKGROUND_KERNELS` (module docstring); it is ended, if still running, when
+        the block ends.
 
     Attributes
     ----------
@@ -68,9 +172,12 @@ class CompileMonitor:
         Number of wamopt kernels compiled (called kernels that compile with them included).
     """
 
-    def __init__(self, stream: TextIO | None = None, *, interval: float = 0.5) -> None:
+    def __init__(
+        self, stream: TextIO | None = None, *, interval: float = 0.4, background: bool = False
+    ) -> None:
         self.stream = stream
         self.interval = interval
+        self.background = background
         self.seconds = 0.0
         self.kernels = 0
         self._depth = 0
@@ -90,9 +197,11 @@ class CompileMonitor:
             now = time.perf_counter()
             if self._depth == 0:
                 self._started = now
-                if self.kernels == 0:
+                if self.kernels == 0 and self._first == 0.0:
                     self._first = now
                     self._say("compiling numba kernels (first run only, cached afterwards) ...")
+                    if self.background:
+                        _start_background()
             self._depth += 1
             name, own = _kernel(ev)
             if own:
@@ -120,11 +229,13 @@ class CompileMonitor:
         self._last_print = time.perf_counter()
 
     def _heartbeat(self) -> None:
-        while not self._stop.wait(self.interval / 5):
+        while not self._stop.wait(self.interval / 4):
             with self._lock:
                 now = time.perf_counter()
                 if self._depth > 0 and now - self._last_print >= self.interval:
                     now_at = f", now {self._stack[0]}" if self._stack else ""
+                    if not self._stack and _background is not None:
+                        now_at = ", now the second process's"
                     self._say(
                         f"  ... {self.kernels} compiled, {now - self._first:.0f} s{now_at}",
                         transient=True,
@@ -160,8 +271,14 @@ class CompileMonitor:
         self._stop.set()
         if self._thread is not None:
             self._thread.join()
+        if self.background:
+            _stop_background()
         event.unregister("numba:compile", self._listener)
         if self.kernels and exc_type is None:
             self._say(f"compiled {self.kernels} numba kernels in {self.seconds:.1f} s (cached now)")
         elif self._transient:
             self._say("")
+
+
+if __name__ == "__main__":
+    _compile_background_kernels(sys.argv[1:])

@@ -63,6 +63,7 @@ from wamopt.deformation.multires import (
 from wamopt.deformation.rings import ring_rotations
 from wamopt.deformation.rotations import log_rotation, matmul_into, minimal_rotation
 from wamopt.errors import InputError
+from wamopt.jit import await_background
 from wamopt.so3 import rodrigues_into
 
 __all__ = ["multires_jacobian", "multires_jacobian_dense", "multires_vjp"]
@@ -684,6 +685,7 @@ def _run(plan: MultiresPlan, Y: np.ndarray, gX: np.ndarray) -> tuple:
     w = plan.wa if plan.variant == 2 else plan.wc
     if plan.join == JOIN_C2:
         g = gX.reshape(-1, 3) if gX.size else np.zeros((0, 3))
+        await_background()  # a first run may compile this kernel in a second process
         out, gY, rc = _c2_kernel(
             plan.P, plan.S, plan.delta, plan.tau, plan.Pc, Y, w, plan.Tc, plan.ec, ring,
             plan.scale_recon, plan.uniform, *plan.bands, plan.row_w, plan.on_support, g,

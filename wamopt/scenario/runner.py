@@ -185,11 +185,13 @@ def run_scenario(
     progress: Callable[[dict], None] | None = None,
     *,
     compile_stream: TextIO | None = None,
+    background_compile: bool = False,
 ) -> ScenarioRun:
     """Solve the scenario: collision-free start, then the upper level under the E′ limit.
     ``result["timing"]["compile_s"]`` is the part of the time spent compiling numba kernels
     (a first run on a machine only); ``compile_stream`` receives progress lines while they
-    compile (:class:`wamopt.jit.CompileMonitor`).
+    compile (:class:`wamopt.jit.CompileMonitor`), and ``background_compile`` lets a first
+    run compile part of them in a second process, in parallel (the command line does).
 
     Raises
     ------
@@ -199,7 +201,7 @@ def run_scenario(
         Unreachable waypoint, obstacle covering a fixed waypoint, no collision-free path,
         E′ limit below the collision-free start, or a failed final check (exit status 1).
     """
-    with CompileMonitor(compile_stream) as jit:
+    with CompileMonitor(compile_stream, background=background_compile) as jit:
         run = _solve(cfg, progress)
     run.result["timing"]["compile_s"] = jit.seconds
     return run
