@@ -18,6 +18,7 @@ Errors end the command with one clear line on stderr, never a traceback. Exit st
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import sys
 import threading
@@ -282,11 +283,18 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def console() -> None:
     """The ``wamopt`` script: :func:`main`, then exit. Once the command has ended, a late
-    Ctrl-C or SIGTERM must not turn into a traceback during interpreter shutdown."""
+    Ctrl-C or SIGTERM must not turn into a traceback during interpreter shutdown; and the
+    shutdown itself is skipped: every command has closed its files, pools and connections
+    when it returns, and tearing down numba, LLVM and matplotlib takes a third of a second."""
     code = main()
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
-    sys.exit(code)
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe (`wamopt ... | head`)
+            code = code or 1
+    os._exit(code)
 
 
 if __name__ == "__main__":
