@@ -355,7 +355,9 @@ def optimization_figure(run: ScenarioRun) -> Any:
 
     r = run.result
     t = np.asarray(r["times"])
-    fig = Figure(figsize=(11, 8), layout="constrained")
+    fig = Figure(figsize=(11, 8))
+    # fixed margins: the constrained layout measured every label and took half the PNG's time
+    fig.subplots_adjust(left=0.06, right=0.98, bottom=0.07, top=0.95, wspace=0.22, hspace=0.3)
     ax = fig.add_subplot(2, 2, 1, projection="3d")
     paths = ("path_initial", "path_collision_free_start", "path_optimized")
     for key, label, style in zip(
