@@ -16,6 +16,10 @@ Measured, each as its own process, as a user would start it:
 Targets (2-core machine): first run <= 20 s and never more than 1 s silent; warm run
 <= 1.2 s; ``--help`` and ``import wamopt`` <= 0.3 s; the default sweep no slower than
 ``--workers 1``.
+
+Wall times depend on what else the machine runs: the file records the load average before
+and after, and the CPU time [s] of the runs (the process and the processes it waited for,
+e.g. the first run's second compile process), which load changes less.
 """
 
 from __future__ import annotations
@@ -39,9 +43,12 @@ SCENARIO = ROOT / "scenarios" / "wam4_ball.toml"
 WAMOPT = [sys.executable, "-m", "wamopt.cli"]
 
 
-def timed_process(cmd: list[str], env: dict[str, str], cwd: Path) -> tuple[float, float, int]:
+def timed_process(
+    cmd: list[str], env: dict[str, str], cwd: Path
+) -> tuple[float, float, int, float]:
     """Run ``cmd`` on a pseudo-terminal, as in a user's terminal (wamopt prints its compile
-    status only there); return (wall seconds, longest gap without output [s], exit code)."""
+    status only there); return (wall seconds, longest gap without output [s], exit code,
+    CPU seconds of the process and of the processes it waited for)."""
     master, slave = pty.openpty()
     t0 = time.perf_counter()
     proc = subprocess.Popen(cmd, stdout=slave, stderr=slave, env=env, cwd=cwd)
@@ -57,9 +64,10 @@ def timed_process(cmd: list[str], env: dict[str, str], cwd: Path) -> tuple[float
         now = time.perf_counter()
         gap, last = max(gap, now - last), now
     os.close(master)
-    code = proc.wait()
+    _, status, usage = os.wait4(proc.pid, 0)
+    proc.returncode = code = os.waitstatus_to_exitcode(status)
     end = time.perf_counter()
-    return end - t0, max(gap, end - last), code
+    return end - t0, max(gap, end - last), code, usage.ru_utime + usage.ru_stime
 
 
 def median_time(cmd: list[str], env: dict[str, str], cwd: Path, repeats: int) -> float:
@@ -81,22 +89,23 @@ def main(quick: bool = False) -> str:
     lines = [
         "wamopt start-up benchmarks (each a fresh process; medians)",
         f"python {platform.python_version()}, {platform.machine()}, {os.cpu_count()} cpus, "
-        f"{time.strftime('%Y-%m-%d %H:%M:%S', time.gmtime())} UTC",
+        f"{time.strftime('%Y-%m-%d %H:%M:%S', time.gmtime())} UTC, load average before "
+        f"{os.getloadavg()[0]:.2f}",
         "",
     ]
     with tempfile.TemporaryDirectory(prefix="wamopt-startup-") as tmp:
         tmp = Path(tmp)
         env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp / "numba-cache"), "PYTHONUNBUFFERED": "1"}
         run = [*WAMOPT, "run", str(SCENARIO), "--out"]
-        wall, gap, code = timed_process([*run, str(tmp / "first")], env, ROOT)
+        wall, gap, code, cpu = timed_process([*run, str(tmp / "first")], env, ROOT)
         lines += [
             f"first run, empty kernel cache      {wall:7.2f} s   (longest silence {gap:.2f} s, "
-            f"exit {code}; target <= 20 s, <= 1 s silent)",
+            f"exit {code}, CPU {cpu:.1f} s; target <= 20 s, <= 1 s silent)",
         ]
         warm = [timed_process([*run, str(tmp / f"warm{k}")], env, ROOT) for k in range(repeats)]
         lines.append(
             f"warm run process                   {statistics.median(w[0] for w in warm):7.2f} s"
-            "   (target <= 1.2 s)"
+            f"   (CPU {statistics.median(w[3] for w in warm):.2f} s; target <= 1.2 s)"
         )
         t_help = median_time([*WAMOPT, "--help"], env, ROOT, 5)
         lines.append(f"wamopt --help                      {t_help:7.3f} s   (target <= 0.3 s)")
@@ -108,7 +117,7 @@ def main(quick: bool = False) -> str:
         for k in range(repeats):  # interleaved
             for label, extra, bucket in (("1", ["--workers", "1"], one), ("d", [], default)):
                 out = tmp / f"sweep-{label}{k}"
-                wall, _, code = timed_process(
+                wall, _, code, _ = timed_process(
                     [*WAMOPT, "sweep", str(sweep), "--out", str(out), "--quiet", *extra], env, ROOT
                 )
                 bucket.append(wall if code == 0 else float("nan"))
@@ -119,6 +128,7 @@ def main(quick: bool = False) -> str:
             f"12-point sweep, default workers     {td:7.2f} s   (ratio {td / t1:.2f}; "
             "target <= 1)"
         )
+    lines.append(f"load average after                 {os.getloadavg()[0]:7.2f}")
     text = "\n".join(lines) + "\n"
     print(text, end="")
     if not quick:
