@@ -546,39 +546,53 @@ def rotated_coordinates(delta, tau, S, Rhat, shat, scale, join, Ds):
 
 
 @njit(cache=True)
-def reconstruct(
+def _reconstruct_c2(
     P, S, delta, tau, Phat, Rhat, shat, That, scale, uniform, join, on_support, row_w, lo, di,
     up, X,
 ):  # fmt: skip
-    """Trajectory reconstruction of §3.5, writing the full path into ``X`` (n, d).
+    """Trajectory reconstruction of §3.5 with the c2 join, writing the full path into
+    ``X`` (n, d): one LTE solve (Eq. (5)) of the whole path with the rows of ``L`` weighted
+    by ``row_w`` (n,) (the interior ones, the support samples' own included) and the support
+    points (``on_support`` (n,) marks them) as hard constraints.
 
     ``delta`` (n, d) are the fine Laplacian coordinates ``Δ = L P``; ``tau`` (n,) the
     arc-length fraction of every sample within its segment; ``lo, di, up`` the fine
-    Laplacian bands (used when ``uniform`` is false); ``on_support`` (n,) marks the support
-    samples. Returns 0 or ``SINGULAR``.
-
-    c1 (the paper): per segment an LTE solve with the two ends and the C¹ handles of
-    Eq. (18) fixed. c2: one LTE solve (Eq. (5)) of the whole path with the rows of ``L``
-    weighted by ``row_w`` (n,) (the interior ones, the support samples' own included) and
-    the support points as hard constraints.
+    Laplacian bands (used when ``uniform`` is false). Returns 0 or ``SINGULAR``. The
+    arguments are those of :func:`_reconstruct_c1` (one call for both joins); a kernel per
+    join, so that a run compiles only the one it uses.
     """
     n, d = P.shape
     m = S.shape[0]
     Ds = np.empty((n, d))  # only the rows the join reads are written
     rotated_coordinates(delta, tau, S, Rhat, shat, scale, join, Ds)
-    if join == JOIN_C2:
-        fixval = np.empty((n, d))
-        for k in range(m):
+    fixval = np.empty((n, d))
+    for k in range(m):
+        for c in range(d):
+            fixval[S[k], c] = Phat[k, c]
+    if uniform:
+        for i in range(n):
             for c in range(d):
-                fixval[S[k], c] = Phat[k, c]
-        if uniform:
-            for i in range(n):
-                for c in range(d):
-                    X[i, c] = fixval[i, c]
-            _c2_closed_form(X, Ds, S)
-            return 0
-        no_idx = np.zeros(0, dtype=np.int64)  # not the global: read-only in a kernel
-        return banded_lstsq(lo, di, up, Ds, row_w, on_support, fixval, no_idx, Ds[:0], 1.0, X)
+                X[i, c] = fixval[i, c]
+        _c2_closed_form(X, Ds, S)
+        return 0
+    no_idx = np.zeros(0, dtype=np.int64)  # not the global: read-only in a kernel
+    return banded_lstsq(lo, di, up, Ds, row_w, on_support, fixval, no_idx, Ds[:0], 1.0, X)
+
+
+@njit(cache=True)
+def _reconstruct_c1(
+    P, S, delta, tau, Phat, Rhat, shat, That, scale, uniform, join, on_support, row_w, lo, di,
+    up, X,
+):  # fmt: skip
+    """Trajectory reconstruction of §3.5 with the c1 join (the paper), writing the full path
+    into ``X`` (n, d): per segment an LTE solve with the two ends and the C¹ handles of
+    Eq. (18) fixed. Arguments as in :func:`_reconstruct_c2` (``on_support`` and ``row_w``
+    unused). Returns 0 or ``SINGULAR``.
+    """
+    n, d = P.shape
+    m = S.shape[0]
+    Ds = np.empty((n, d))  # only the rows the join reads are written
+    rotated_coordinates(delta, tau, S, Rhat, shat, scale, join, Ds)
     e = np.empty(d)
     cp = np.empty(d)
     cm = np.empty(d)
@@ -848,6 +862,7 @@ class MultiresPlan:
     ) -> np.ndarray:
         """§3.5 for given adaption outputs: the full path, ``array, shape (n, d)`` [m]."""
         X = np.empty(self._out_shape)
+        reconstruct = _reconstruct_c2 if self.join == JOIN_C2 else _reconstruct_c1
         rc = reconstruct(
             self.P,
             self.S,
