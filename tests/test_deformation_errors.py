@@ -107,6 +107,21 @@ def test_unknown_names_list_the_valid_ones():
     raises(WamoptError, "scaling", multires, P, IDX, POS, adaption="arap", scaling="both")
 
 
+@pytest.mark.parametrize(
+    ("option", "own_name"),
+    [("downsample", "method"), ("weights", "weights"), ("adaption", "adaption")],
+)
+def test_unknown_names_are_reported_under_the_callers_argument(option, own_name):
+    """``multires(downsample="x")`` names ``downsample``, not the registry's ``method``
+    (the argument of ``downsample()``); a close name is suggested."""
+    err = raises(UnknownNameError, f"^{option}: expected one of", multires, P, IDX, POS,
+                 **{option: "x"})  # fmt: skip
+    assert err.argument == option and err.value == "x"
+    if own_name != option:
+        raises(UnknownNameError, f"^{own_name}: expected", downsample, P, 10, method="x")
+    raises(UnknownNameError, "did you mean 'sma'", multires, P, IDX, POS, downsample="smaa")
+
+
 def test_bad_iterations():
     raises(WamoptError, "iterations", arap, P, IDX, POS, iterations=-1)
     raises(WamoptError, "iterations", multires, P, IDX, POS, iterations=0)

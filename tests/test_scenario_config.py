@@ -166,14 +166,62 @@ def test_shipped_scenarios_are_valid():
 def test_options_listing_names_the_allowed_values_of_every_choice():
     import dataclasses
 
-    from wamopt.scenario.config import _SECTIONS, describe
+    from wamopt.scenario.config import _SECTIONS, choices, describe
 
     blocks = {b.splitlines()[0]: b.splitlines()[1:] for b in describe().split("\n\n")}
+    checked = []
     for section, cls in _SECTIONS.items():
         for f in dataclasses.fields(cls):
-            kind = f.metadata.get("kind", "")
-            if not kind.startswith("choice:"):
+            if f.metadata.get("kind") != "choice":
                 continue
             line = next(t for t in blocks[f"[{section}]"] if t.startswith(f"{f.name} = "))
-            listed = ", ".join(f'"{c}"' for c in kind[7:].split("|"))
+            listed = ", ".join(f'"{c}"' for c in choices(f.metadata))
             assert line.endswith("one of " + listed), (section, line)
+            checked.append(f"{section}.{f.name}")
+    assert len(checked) == 8, checked  # path.kind, five deformation keys, two optimizer keys
+
+
+def test_choice_keys_take_their_names_from_the_registries():
+    """Each choice key accepts exactly its registry's names (no copied list to update)."""
+    import dataclasses
+
+    from wamopt.deformation.downsample import DOWNSAMPLERS
+    from wamopt.deformation.laplacian import WEIGHTS
+    from wamopt.deformation.multires import ADAPTIONS, JOINS, SCALINGS
+    from wamopt.optimize import METHODS
+    from wamopt.optimize.descent import DIRECTIONS
+    from wamopt.scenario.config import DeformationConfig, OptimizerConfig, choices
+
+    meta = {f.name: f.metadata for c in (DeformationConfig, OptimizerConfig)
+            for f in dataclasses.fields(c)}  # fmt: skip
+    for key, registry in (
+        ("weights", WEIGHTS),
+        ("downsample", DOWNSAMPLERS),
+        ("adaption", ADAPTIONS),
+        ("scaling", SCALINGS),
+        ("join", JOINS),
+        ("method", METHODS),
+        ("direction", DIRECTIONS),
+    ):
+        assert choices(meta[key]) == registry.names(), key
+
+
+def test_a_newly_registered_variant_is_accepted_by_scenario_and_sweep_files(tmp_path):
+    from wamopt.deformation.downsample import DOWNSAMPLERS
+    from wamopt.sweep import parse_sweep
+
+    data = {"deformation": {"downsample": "every_other"}}
+    with pytest.raises(InputError, match=r"deformation\.downsample: expected one of"):
+        parse_scenario(data, name="x")
+    DOWNSAMPLERS.register("every_other")(DOWNSAMPLERS.get("every"))
+    try:
+        cfg = parse_scenario(data, name="x")
+        assert cfg.deformation.downsample == "every_other"
+        assert "every_other" in describe()
+        sweep = {"kind": "deformation", "grid": {"downsample": ["every_other", "sma"]}}
+        spec = parse_sweep(sweep, name="s", base_dir=tmp_path)
+        assert [p.params["downsample"] for p in spec.points] == ["every_other", "sma"]
+    finally:
+        DOWNSAMPLERS.unregister("every_other")
+    with pytest.raises(InputError, match="downsample: expected one of"):
+        parse_scenario(data, name="x")

@@ -12,11 +12,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _example_result import write_example_result
 from PIL import Image  # Pillow comes with matplotlib
 
+from wamopt.cli import main as view_main
 from wamopt.viz import SceneOptions, browser, view, write_static_html
-from wamopt.viz._testing import write_example_result
-from wamopt.viz.cli import main as view_main
 
 CHROMIUM = browser.chromium_path()
 if CHROMIUM is None:

@@ -11,11 +11,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _example_result import example_result
 
 from wamopt.errors import InputError
 from wamopt.io import write_json
 from wamopt.viz import ResultFormatError, display_robot, load_result, parse_result
-from wamopt.viz._testing import example_result
 
 
 @pytest.fixture(scope="module")

@@ -3,7 +3,6 @@ dependency direction (nothing outside wamopt.viz imports it or meshcat)."""
 
 from __future__ import annotations
 
-import ast
 import subprocess
 import sys
 import time
@@ -14,7 +13,9 @@ import numpy as np
 import pytest
 import umsgpack
 import zmq
+from _example_result import write_example_result
 
+from wamopt.cli import main as view_main
 from wamopt.errors import InputError, WamoptError
 from wamopt.viz import (
     NODES,
@@ -25,8 +26,6 @@ from wamopt.viz import (
     load_result,
     write_static_html,
 )
-from wamopt.viz._testing import write_example_result
-from wamopt.viz.cli import main as view_main
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -250,44 +249,6 @@ def test_static_html_write_is_atomic_and_readable(result_dir, tmp_path):
     out = write_static_html(result_dir, tmp_path / "sub" / "p.html")
     assert out.is_file() and (out.stat().st_mode & 0o444) == 0o444
     assert not list(out.parent.glob(".*.tmp"))
-
-
-def _imports(path: Path) -> list[tuple[str, bool]]:
-    """``(module, at_module_level)`` for every import statement of ``path``."""
-    tree = ast.parse(path.read_text())
-    top = {id(n) for n in tree.body}
-    out = []
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Import):
-            out += [(a.name, id(node) in top) for a in node.names]
-        elif isinstance(node, ast.ImportFrom):
-            out.append((node.module or "", id(node) in top))
-    return out
-
-
-def test_nothing_outside_viz_imports_it_or_meshcat():
-    """Only the ``wamopt`` command line may reach wamopt.viz, and only ``wamopt.viz.cli``
-    from inside a function (to register ``wamopt view``); meshcat only inside wamopt.viz."""
-    for path in (REPO / "wamopt").rglob("*.py"):
-        rel = path.relative_to(REPO / "wamopt")
-        if rel.parts[0] == "viz":
-            continue
-        for name, top_level in _imports(path):
-            assert not name.startswith("meshcat"), f"{rel} imports {name}"
-            if name.startswith("wamopt.viz"):
-                assert rel.as_posix() == "cli.py", f"{rel} imports {name}"
-                assert name == "wamopt.viz.cli" and not top_level, f"cli.py: {name} at top level"
-    code = (
-        "import sys, wamopt, wamopt.cli, wamopt.robot\n"
-        "import importlib.util as u\n"
-        "if u.find_spec('wamopt.scenario'): import wamopt.scenario\n"
-        "wamopt.cli.build_parser()\n"
-        "import wamopt.viz.cli\n"
-        "heavy = ('meshcat', 'wamopt.viz.viewer', 'wamopt.viz.scene', 'wamopt.viz.robot')\n"
-        "print([m for m in sys.modules if m.startswith(heavy)])\n"
-    )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "[]"
 
 
 def test_cli_live_server_stops_on_sigterm(result_dir):

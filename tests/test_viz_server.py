@@ -17,13 +17,13 @@ import time
 from pathlib import Path
 
 import pytest
+from _example_result import write_example_result
 from _viewer_run import run_and_view
 
+from wamopt.cli import main as view_main
 from wamopt.errors import InputError
 from wamopt.viz import ViewerSession
-from wamopt.viz._testing import write_example_result
 from wamopt.viz.cli import check_host
-from wamopt.viz.cli import main as view_main
 from wamopt.viz.viewer import is_loopback
 
 pytestmark = pytest.mark.skipif(

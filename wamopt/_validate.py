@@ -1,14 +1,20 @@
-"""Input validation shared by every public entry point.
+"""Input validation shared by every public entry point and every file reader.
 
-Each helper returns a clean, C-contiguous float64/int64 array (never a view that the
-caller's data could be written through) or raises an :class:`~wamopt.errors.InputError`
-subclass naming the argument.
+The one dialect of wamopt's checks: function arguments, scenario and sweep files and the
+viewer's ``result.json`` all go through these helpers. Each returns the clean value (an
+array helper a C-contiguous float64/int64 copy, never a view that the caller's data could
+be written through) or raises an :class:`~wamopt.errors.InputError` naming the argument
+and the expected form, in one line. ``error=`` chooses the subclass raised (a file
+reader's own error class); choices come from a :class:`~wamopt.registry.Registry` or any
+iterable of names, so a newly registered variant is accepted everywhere at once.
 """
 
 from __future__ import annotations
 
+import json
 import math
 import re
+from collections.abc import Iterable
 from typing import Any
 
 import numpy as np
@@ -18,18 +24,26 @@ from wamopt.errors import (
     InputError,
     NonFiniteError,
     ShapeError,
+    UnknownNameError,
 )
 
 __all__ = [
     "OMEGA_HARD",
+    "as_array",
+    "as_bool",
+    "as_choice",
     "as_constraints",
+    "as_float",
     "as_indices",
     "as_int",
     "as_name",
+    "as_number_list",
     "as_points",
     "as_positive",
+    "as_str",
     "as_vector",
     "from_normalised",
+    "json_summary",
     "scale_exponent",
     "to_normalised",
 ]
@@ -192,16 +206,143 @@ def as_positive(value: Any, argument: str, *, allow_inf: bool = False) -> float:
     return x
 
 
-def as_int(value: Any, argument: str, *, lo: int | None = None, hi: int | None = None) -> int:
+def _bound(x: float | None, default: str) -> str:
+    if x is None:
+        return default
+    return str(x) if isinstance(x, int) else f"{x:g}"
+
+
+def as_int(
+    value: Any,
+    argument: str,
+    *,
+    lo: int | None = None,
+    hi: int | None = None,
+    error: type[InputError] = InputError,
+) -> int:
     """An integer in ``[lo, hi]`` (bools rejected)."""
     if isinstance(value, bool) or not isinstance(value, int | np.integer):
-        raise InputError(argument, "an integer", value)
+        raise error(argument, "an integer", value)
     x = int(value)
     if (lo is not None and x < lo) or (hi is not None and x > hi):
-        lo_s = "-inf" if lo is None else str(lo)
-        hi_s = "inf" if hi is None else str(hi)
-        raise InputError(argument, f"an integer in [{lo_s}, {hi_s}]", x)
+        raise error(argument, f"an integer in [{_bound(lo, '-inf')}, {_bound(hi, 'inf')}]", x)
     return x
+
+
+def as_float(
+    value: Any,
+    argument: str,
+    *,
+    lo: float | None = None,
+    hi: float | None = None,
+    lo_open: bool = False,
+    finite: bool = False,
+    unit: str = "",
+    error: type[InputError] = InputError,
+) -> float:
+    """A real number in ``[lo, hi]`` (``(lo, hi]`` with ``lo_open``), as a float.
+
+    Bools, strings and NaN are rejected; ``±inf`` only if the range admits it and not with
+    ``finite``. ``unit`` (``"m"``) is named in the message."""
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        raise error(argument, "a number" + (f" [{unit}]" if unit else ""), value)
+    x = float(value)
+    below = lo is not None and (x <= lo if lo_open else x < lo)
+    if math.isnan(x) or below or (hi is not None and x > hi) or (finite and math.isinf(x)):
+        interval = f"{'(' if lo_open else '['}{_bound(lo, '-inf')}, {_bound(hi, 'inf')}]"
+        what = "a finite number" if finite else "a number"
+        raise error(argument, f"{what} in {interval}" + (f" [{unit}]" if unit else ""), value)
+    return x
+
+
+def as_bool(value: Any, argument: str, *, error: type[InputError] = InputError) -> bool:
+    """``True`` or ``False`` (no 0/1, no strings)."""
+    if not isinstance(value, bool):
+        raise error(argument, "true or false", value)
+    return value
+
+
+def as_str(
+    value: Any, argument: str, *, nonempty: bool = False, error: type[InputError] = InputError
+) -> str:
+    """A string (non-empty with ``nonempty``)."""
+    if not isinstance(value, str) or (nonempty and not value):
+        raise error(argument, "a non-empty string" if nonempty else "a string", value)
+    return value
+
+
+def as_choice(value: Any, argument: str, choices: Iterable[str]) -> str:
+    """One of ``choices`` (a :class:`~wamopt.registry.Registry` or any iterable of names);
+    otherwise an :class:`~wamopt.errors.UnknownNameError` listing them, with the closest
+    name as a hint."""
+    names = tuple(choices)
+    if not isinstance(value, str) or value not in names:
+        raise UnknownNameError(argument, value, names)
+    return value
+
+
+def as_number_list(
+    value: Any,
+    argument: str,
+    *,
+    length: int | None = None,
+    min_length: int | None = None,
+    max_length: int | None = None,
+    bound: float | None = None,
+    error: type[InputError] = InputError,
+) -> tuple[float, ...]:
+    """A list of finite numbers as a tuple of floats: exactly ``length`` of them (3 reads
+    as a point ``[x, y, z]``), or between ``min_length`` and ``max_length``; with
+    ``bound`` every component in ``[-bound, bound]``."""
+    if not isinstance(value, list | tuple) or not all(
+        isinstance(v, int | float) and not isinstance(v, bool) for v in value
+    ):
+        raise error(argument, "a list of numbers", value)
+    out = tuple(float(v) for v in value)
+    if not all(math.isfinite(v) for v in out):
+        raise error(argument, "finite numbers", value)
+    if length is not None and len(out) != length:
+        raise error(argument, f"a list of {length} numbers" + (" [x, y, z]" * (length == 3)), value)
+    if (min_length is not None and len(out) < min_length) or (
+        max_length is not None and len(out) > max_length
+    ):
+        raise error(argument, f"a list of {min_length} to {max_length} numbers", value)
+    if bound is not None and out and max(map(abs, out)) > bound:
+        raise error(argument, f"coordinates in [-{bound:g}, {bound:g}]", value)
+    return out
+
+
+def _shape_text(shape: tuple[int | None, ...]) -> str:
+    dims = ", ".join("n" if s is None else str(s) for s in shape)
+    return f"an array of shape ({dims}{',' if len(shape) == 1 else ''})"
+
+
+def as_array(
+    value: Any,
+    argument: str,
+    shape: tuple[int | None, ...],
+    *,
+    error: type[InputError] = InputError,
+) -> np.ndarray:
+    """A finite float64 array of ``shape`` (``None`` = any length on that axis), copied.
+    For data read from files; function arguments use :func:`as_points`/:func:`as_vector`."""
+    try:
+        a = np.array(value, dtype=np.float64, copy=True, order="C")
+    except (TypeError, ValueError):
+        raise error(argument, _shape_text(shape) + " of numbers", json_summary(value)) from None
+    if a.ndim != len(shape) or any(
+        s is not None and s != d for s, d in zip(shape, a.shape, strict=True)
+    ):
+        raise error(argument, _shape_text(shape), f"shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise error(argument, "finite numbers", detail="contains NaN or infinity")
+    return a
+
+
+def json_summary(v: Any) -> str:
+    """A short text (at most 60 characters) of a decoded JSON value, for messages."""
+    text = json.dumps(v, default=str)
+    return text if len(text) <= 60 else text[:57] + "..."
 
 
 def scale_exponent(P: np.ndarray) -> int:

@@ -97,7 +97,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from wamopt.sweep import load_sweep, run_sweep
-    from wamopt.sweep.engine import check_out
+    from wamopt.sweep.records import check_out
 
     specs = [load_sweep(f) for f in args.sweep]  # validate every file before running any
     outs = []

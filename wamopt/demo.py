@@ -19,31 +19,12 @@ from wamopt.deformation import Deformer, arap, lte, similarity
 from wamopt.deformation.geometry import turning_angles
 from wamopt.io import write_csv_to, write_json_to
 from wamopt.outputs import DEMO, check_output_dir, open_result_dir
+from wamopt.problems import spatial_comparison_problem
 
-__all__ = ["DEMO_FORMAT", "run_demo", "spatial_comparison_problem"]
+__all__ = ["DEMO_FORMAT", "run_demo"]
 
 #: Layout version of the demo's ``summary.json`` (marks the folder as a demo result).
 DEMO_FORMAT = "wamopt-demo/1"
-
-
-def spatial_comparison_problem(
-    n: int = 500, angle_deg: float = 60.0, noise: float = 0.0, seed: int = 0
-):
-    """The helix path ``P`` (n, 3) [m] and constraints ``(indices, positions)``.
-
-    ``noise`` > 0 adds seeded Gaussian noise of that standard deviation [m] to every sample,
-    like a hand-demonstrated path; the constraints then rotate the noisy end pair.
-    """
-    t = np.linspace(0.0, 6 * np.pi, n)
-    P = np.c_[np.cos(t), np.sin(t), 0.3 * t]
-    if noise > 0.0:
-        P = P + np.random.default_rng(seed).normal(scale=noise, size=P.shape)
-    a = np.deg2rad(angle_deg)
-    Q = np.array([[1.0, 0.0, 0.0], [0.0, np.cos(a), -np.sin(a)], [0.0, np.sin(a), np.cos(a)]])
-    idx = np.array([0, 1, n - 2, n - 1])
-    pos = P[idx].copy()
-    pos[2:] = (P[[n - 2, n - 1]] - P[n // 2]) @ Q.T + P[n // 2]
-    return P, idx, pos
 
 
 def _best_time(fn, repeats: int = 7) -> tuple[Any, float]:

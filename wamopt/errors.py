@@ -8,17 +8,31 @@ callers that do not know wamopt. Each error carries the data that explains it
 
 from __future__ import annotations
 
+import difflib
 from collections.abc import Iterable
 from typing import Any
 
 __all__ = [
+    "BrowserError",
     "ConstraintConflictError",
+    "FrameNotFoundError",
+    "InfeasibleError",
     "InputError",
+    "JointLimitError",
+    "MeshcatServerError",
     "NonFiniteError",
+    "OutputError",
+    "ResultFormatError",
     "RobotError",
+    "SchedulerError",
+    "SchedulerLostError",
     "ShapeError",
     "SolverError",
+    "SweepFileError",
+    "SweepStateError",
     "UnknownNameError",
+    "UnreachableError",
+    "UrdfError",
     "WamoptError",
 ]
 
@@ -89,11 +103,49 @@ class ConstraintConflictError(InputError):
 
 
 class UnknownNameError(InputError):
-    """A variant was chosen by a name that is not registered; ``choices`` lists valid names."""
+    """A variant (or a key) was chosen by a name that is not registered; ``choices`` lists
+    the valid names, and the message suggests the closest one ("did you mean ...?").
 
-    def __init__(self, argument: str, value: str, choices: Iterable[str]) -> None:
+    Parameters
+    ----------
+    argument : str
+        The argument or key the name was given in.
+    value : str
+        The name given.
+    choices : iterable of str
+        The valid names.
+    kind : str, optional
+        For an unknown *key* (``"key"``, ``"option"``): ``argument`` is then the key itself,
+        the message says "unknown <kind>" instead of repeating the value, and the hint is
+        ``prefix`` + the closest valid key.
+    prefix : str
+        Prepended to the suggested name (a dotted key's section, ``"optimizer."``).
+    """
+
+    def __init__(
+        self,
+        argument: str,
+        value: Any,
+        choices: Iterable[str],
+        *,
+        kind: str | None = None,
+        prefix: str = "",
+    ) -> None:
         self.choices = tuple(sorted(choices))
-        super().__init__(argument, "one of " + ", ".join(repr(c) for c in self.choices), value)
+        close = (
+            difflib.get_close_matches(value, self.choices, n=1, cutoff=0.5)
+            if isinstance(value, str)
+            else []
+        )
+        hint = f"did you mean {prefix + close[0]!r}?" if close else ""
+        detail = "; ".join(t for t in (f"unknown {kind}" if kind else "", hint) if t) or None
+        super().__init__(
+            argument,
+            "one of " + ", ".join(repr(c) for c in self.choices),
+            None if kind else value,
+            detail=detail,
+        )
+        self.value = value
 
 
 class SolverError(WamoptError, ArithmeticError):
@@ -147,9 +199,6 @@ class UnreachableError(RobotError):
         )
 
 
-__all__ += ["FrameNotFoundError", "JointLimitError", "UnreachableError", "UrdfError"]
-
-
 # --- Scenario runner and optimiser ----------------------------------------------------------
 
 
@@ -165,10 +214,28 @@ class InfeasibleError(WamoptError):
         super().__init__(message)
 
 
-__all__ += ["InfeasibleError"]
+# --- Output folders ----------------------------------------------------------------------
+
+
+class OutputError(InputError):
+    """An output path wamopt must not (or cannot) write: it would replace files wamopt did
+    not write, or the place is not writable. ``argument`` names the option (``--out``)."""
 
 
 # --- Sweeps -------------------------------------------------------------------------------
+
+
+class SweepFileError(InputError):
+    """A sweep file is missing, not TOML, or has an unknown key or a bad value."""
+
+
+class SchedulerError(InputError):
+    """The Dask scheduler given by ``--scheduler`` cannot be reached."""
+
+
+class SweepStateError(InputError):
+    """The output folder holds records of a sweep, but ``resume`` was not asked for (or it
+    holds another sweep)."""
 
 
 class SchedulerLostError(WamoptError):
@@ -197,4 +264,19 @@ class SchedulerLostError(WamoptError):
         )
 
 
-__all__ += ["SchedulerLostError"]
+# --- Viewer ---------------------------------------------------------------------------------
+
+
+class ResultFormatError(InputError):
+    """A result directory or ``result.json`` is missing, unreadable or malformed.
+
+    ``argument`` is ``"<file>: <key>"`` (or just the path for a missing file/directory).
+    """
+
+
+class MeshcatServerError(WamoptError):
+    """The meshcat server could not be started or reached."""
+
+
+class BrowserError(WamoptError):
+    """No Chromium was found, or it produced no screenshot."""

@@ -40,7 +40,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
 
-from wamopt.errors import InputError
+from wamopt.errors import OutputError
 from wamopt.io import stage_file
 
 __all__ = [
@@ -56,11 +56,6 @@ __all__ = [
     "mark_png",
     "open_result_dir",
 ]
-
-
-class OutputError(InputError):
-    """An output path wamopt must not (or cannot) write: it would replace files wamopt did
-    not write, or the place is not writable. ``argument`` names the option (``--out``)."""
 
 
 @dataclass(frozen=True)

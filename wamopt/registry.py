@@ -36,16 +36,25 @@ class Registry(Generic[T]):
 
         return deco
 
-    def get(self, name: str) -> T:
-        """The object registered as ``name``; :class:`UnknownNameError` otherwise."""
+    def unregister(self, name: str) -> T:
+        """Remove ``name`` (a plug-in that is unloaded, a test's temporary variant) and
+        return its object; :class:`UnknownNameError` if it is not registered."""
+        obj = self.get(name)
+        del self._items[name]
+        return obj
+
+    def get(self, name: str, argument: str | None = None) -> T:
+        """The object registered as ``name``; otherwise an :class:`UnknownNameError`
+        naming ``argument`` (default: the registry's own argument name)."""
         try:
             return self._items[name]
         except (KeyError, TypeError):
-            raise UnknownNameError(self.argument, name, self._items) from None
+            raise UnknownNameError(argument or self.argument, name, self._items) from None
 
-    def check(self, name: str) -> str:
-        """Validate ``name`` and return it."""
-        self.get(name)
+    def check(self, name: str, argument: str | None = None) -> str:
+        """Validate ``name`` and return it; errors name ``argument`` — the caller's name of
+        the value, e.g. ``"downsample"`` for the registry of ``downsample(method=...)``."""
+        self.get(name, argument)
         return name
 
     def names(self) -> tuple[str, ...]:

@@ -26,18 +26,18 @@ Modules follow the method: :mod:`.laplacian` (Eqs. 1–4) → :mod:`.banded` and
 This package imports nothing from the robot, collision or visualisation code.
 """
 
-from wamopt.deformation.arap import arap
 from wamopt.deformation.deformer import (
     ArapOptions,
     Deformer,
     LteOptions,
     MultiresOptions,
+    arap,
+    lte,
     multires,
 )
 from wamopt.deformation.downsample import downsample
 from wamopt.deformation.jacobian import multires_jacobian, multires_jacobian_dense, multires_vjp
 from wamopt.deformation.laplacian import laplacian, laplacian_coordinates
-from wamopt.deformation.lte import lte
 from wamopt.deformation.similarity import similarity
 
 __all__ = [

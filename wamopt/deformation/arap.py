@@ -13,18 +13,19 @@ the measure E2 (= min over R of E) never increases over the iterations.
 
 The first global solve uses ``R_i = I`` (the membrane deformation); ``iterations`` counts
 the local/global rounds after it.
+
+This module holds the kernel; the public :func:`wamopt.arap` is in :mod:`.deformer`, whose
+:class:`~wamopt.deformation.Deformer` it runs (magnitude normalisation included).
 """
 
 from __future__ import annotations
-
-from typing import Any
 
 import numpy as np
 from numba import njit
 
 from wamopt.deformation.rings import ring_rotations
 
-__all__ = ["arap", "arap_factor", "arap_kernel"]
+__all__ = ["arap_factor", "arap_kernel"]
 
 
 @njit(cache=True)
@@ -131,38 +132,3 @@ def arap_kernel(P, w, fixed, fixval, soft_w2, soft_val, iterations, X, R, warm=F
             for r in range(d):
                 X[i, r] = b[i, r] / D[i] - Lsub[i + 1] * X[i + 1, r]
     return 0
-
-
-def arap(
-    P: Any,
-    indices: Any,
-    positions: Any,
-    *,
-    iterations: int = 10,
-    weights: str = "uniform",
-) -> np.ndarray:
-    """ARAP deformation of the path ``P`` with hard positional constraints.
-
-    Parameters
-    ----------
-    P : array_like, shape (n, d)
-        Original path [m], ``d`` in {2, 3}, ``n ≥ 3``.
-    indices : array_like of int, shape (p,)
-        Constrained samples, ``p ≥ 1``.
-    positions : array_like, shape (p, d)
-        Their new positions [m], met exactly.
-    iterations : int
-        Local/global rounds after the initial membrane solve (``≥ 0``).
-    weights : {"uniform", "scale"}
-        Edge weights ``w_ij`` (1 or ``1/l_ij``).
-
-    Returns
-    -------
-    array, shape (n, d)
-        The deformed path [m].
-    """
-    # The Deformer normalises extreme magnitudes; it imports this module's kernel.
-    from wamopt.deformation.deformer import Deformer
-
-    d = Deformer(P, indices, method="arap", iterations=iterations, weights=weights)
-    return d.deform(positions)

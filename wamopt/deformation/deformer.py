@@ -13,7 +13,6 @@ Sorkine–Alexa baseline) and ``"multires"`` (§3.3–3.5); each has a frozen op
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -36,7 +35,7 @@ from wamopt.deformation.downsample import DOWNSAMPLERS, support_indices
 from wamopt.deformation.laplacian import WEIGHTS, apply_bands, edge_weights, laplacian_bands
 from wamopt.deformation.lte import solve_lte
 from wamopt.deformation.multires import ADAPTIONS, JOINS, SCALINGS, MultiresPlan
-from wamopt.errors import InputError, SolverError
+from wamopt.errors import InputError, SolverError, UnknownNameError
 from wamopt.registry import Registry
 
 __all__ = [
@@ -45,7 +44,9 @@ __all__ = [
     "Deformer",
     "LteOptions",
     "MultiresOptions",
+    "arap",
     "auto_n_support",
+    "lte",
     "multires",
 ]
 
@@ -78,7 +79,7 @@ class LteOptions:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "omega", as_positive(self.omega, "omega", allow_inf=True))
-        WEIGHTS.check(self.weights)
+        WEIGHTS.check(self.weights, "weights")
 
 
 @dataclass(frozen=True)
@@ -90,7 +91,7 @@ class ArapOptions:
 
     def __post_init__(self) -> None:
         as_int(self.iterations, "iterations", lo=0)
-        WEIGHTS.check(self.weights)
+        WEIGHTS.check(self.weights, "weights")
 
 
 @dataclass(frozen=True)
@@ -137,14 +138,14 @@ class MultiresOptions:
     def __post_init__(self) -> None:
         if self.n_support is not None:
             as_int(self.n_support, "n_support", lo=2)
-        DOWNSAMPLERS.check(self.downsample)
-        ADAPTIONS.check(self.adaption)
+        DOWNSAMPLERS.check(self.downsample, "downsample")
+        ADAPTIONS.check(self.adaption, "adaption")
         if self.iterations is not None:
             as_int(self.iterations, "iterations", lo=1)
-        SCALINGS.check(self.scaling)
+        SCALINGS.check(self.scaling, "scaling")
         object.__setattr__(self, "omega", as_positive(self.omega, "omega", allow_inf=True))
-        WEIGHTS.check(self.weights)
-        JOINS.check(self.join)
+        WEIGHTS.check(self.weights, "weights")
+        JOINS.check(self.join, "join")
         if self.scaling == "both" and self.adaption == "arap":
             raise InputError(
                 "scaling",
@@ -238,13 +239,7 @@ def _make_options(method: str, cls: type, options: dict[str, Any]) -> Any:
     valid = [f.name for f in dataclasses.fields(cls)]
     for key in options:
         if key not in valid:
-            close = difflib.get_close_matches(key, valid, n=1)
-            hint = f"; did you mean {close[0]!r}?" if close else ""
-            raise InputError(
-                key,
-                f"an option of method {method!r} (" + ", ".join(valid) + ")",
-                detail=f"unknown option{hint}",
-            )
+            raise UnknownNameError(key, key, valid, kind=f"option of method {method!r}")
     return cls(**options)
 
 
@@ -347,3 +342,67 @@ def multires(P: Any, indices: Any, positions: Any, **options: Any) -> np.ndarray
         The deformed path [m].
     """
     return Deformer(P, indices, method="multires", **options).deform(positions)
+
+
+def lte(
+    P: Any,
+    indices: Any,
+    positions: Any,
+    *,
+    omega: float = math.inf,
+    weights: str = "uniform",
+) -> np.ndarray:
+    """Deform a path by Laplacian trajectory editing, Eq. (5).
+
+    Parameters
+    ----------
+    P : array_like, shape (n, d)
+        Original path [m], ``n ≥ 3``.
+    indices : array_like of int, shape (p,)
+        Constrained samples, ``p ≥ 1``.
+    positions : array_like, shape (p, d)
+        Their new positions [m].
+    omega : float, optional
+        Constraint weight ``ω > 0``; ``numpy.inf`` (default) = hard constraints, met exactly
+        (as is any ``ω ≥ 1e8``, see :class:`Deformer`).
+    weights : {"uniform", "scale"}
+        Umbrella weights of the Laplacian (Eq. (1)).
+
+    Returns
+    -------
+    array, shape (n, d)
+        The deformed path ``P_s`` [m].
+    """
+    return Deformer(P, indices, method="lte", omega=omega, weights=weights).deform(positions)
+
+
+def arap(
+    P: Any,
+    indices: Any,
+    positions: Any,
+    *,
+    iterations: int = 10,
+    weights: str = "uniform",
+) -> np.ndarray:
+    """ARAP deformation of the path ``P`` with hard positional constraints.
+
+    Parameters
+    ----------
+    P : array_like, shape (n, d)
+        Original path [m], ``d`` in {2, 3}, ``n ≥ 3``.
+    indices : array_like of int, shape (p,)
+        Constrained samples, ``p ≥ 1``.
+    positions : array_like, shape (p, d)
+        Their new positions [m], met exactly.
+    iterations : int
+        Local/global rounds after the initial membrane solve (``≥ 0``).
+    weights : {"uniform", "scale"}
+        Edge weights ``w_ij`` (1 or ``1/l_ij``).
+
+    Returns
+    -------
+    array, shape (n, d)
+        The deformed path [m].
+    """
+    d = Deformer(P, indices, method="arap", iterations=iterations, weights=weights)
+    return d.deform(positions)

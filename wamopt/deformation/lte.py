@@ -9,19 +9,21 @@ where ``Δ`` are target Laplacian coordinates (``Δ = L P`` keeps the local shap
 constraints: the constrained samples are eliminated and met exactly. The solve is the
 banded Givens QR of :mod:`wamopt.deformation.banded` — O(n), accurate for any ``n`` and
 ``ω`` (the normal equations are never formed).
+
+This module holds the solver; the public :func:`wamopt.lte` is in :mod:`.deformer`, whose
+:class:`~wamopt.deformation.Deformer` it runs (magnitude normalisation, ω ≥ 1e8 made hard).
 """
 
 from __future__ import annotations
 
 import math
-from typing import Any
 
 import numpy as np
 
 from wamopt.deformation.banded import SINGULAR, banded_lstsq
 from wamopt.errors import SolverError
 
-__all__ = ["lte", "solve_lte"]
+__all__ = ["solve_lte"]
 
 _NO_IDX = np.zeros(0, dtype=np.int64)
 
@@ -57,39 +59,3 @@ def solve_lte(
             "the LTE system is singular: at least one positional constraint is needed"
         )
     return out
-
-
-def lte(
-    P: Any,
-    indices: Any,
-    positions: Any,
-    *,
-    omega: float = math.inf,
-    weights: str = "uniform",
-) -> np.ndarray:
-    """Deform a path by Laplacian trajectory editing, Eq. (5).
-
-    Parameters
-    ----------
-    P : array_like, shape (n, d)
-        Original path [m], ``n ≥ 3``.
-    indices : array_like of int, shape (p,)
-        Constrained samples, ``p ≥ 1``.
-    positions : array_like, shape (p, d)
-        Their new positions [m].
-    omega : float, optional
-        Constraint weight ``ω > 0``; ``numpy.inf`` (default) = hard constraints, met exactly
-        (as is any ``ω ≥ 1e8``, see :class:`Deformer`).
-    weights : {"uniform", "scale"}
-        Umbrella weights of the Laplacian (Eq. (1)).
-
-    Returns
-    -------
-    array, shape (n, d)
-        The deformed path ``P_s`` [m].
-    """
-    # The Deformer normalises extreme magnitudes and hardens a huge ω; it imports this
-    # module's solver.
-    from wamopt.deformation.deformer import Deformer
-
-    return Deformer(P, indices, method="lte", omega=omega, weights=weights).deform(positions)

@@ -70,7 +70,7 @@ class DescentOptions:
     window: int = 10
 
     def __post_init__(self) -> None:
-        DIRECTIONS.check(self.direction)
+        DIRECTIONS.check(self.direction, "direction")
         as_int(self.memory, "memory", lo=1)
         as_int(self.window, "window", lo=1)
 

@@ -12,16 +12,26 @@ Units: lengths [m], times [s], angles [rad].
 from __future__ import annotations
 
 import dataclasses
-import difflib
+import functools
 import json
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from wamopt._validate import as_name
-from wamopt.errors import InputError
+from wamopt._validate import (
+    as_bool,
+    as_choice,
+    as_float,
+    as_int,
+    as_name,
+    as_number_list,
+    as_str,
+)
+from wamopt.errors import InputError, UnknownNameError
 from wamopt.io import read_toml
+from wamopt.registry import Registry
 
 try:  # Python >= 3.11
     import tomllib
@@ -50,58 +60,66 @@ __all__ = [
 MAX_COORDINATE = 1e3
 
 
-def _opt(default: Any, kind: str, doc: str, lo: float | None = None, hi: float | None = None):
-    """A schema field: ``kind`` in {"float", "int", "bool", "str", "vec3", "floats", "choice:a|b"};
-    ``lo``/``hi`` bound numbers (inclusive), list lengths for "floats"; ``hi`` bounds the
-    magnitude of each component for "vec3"."""
-    return field(default=default, metadata={"kind": kind, "doc": doc, "lo": lo, "hi": hi})
+def _opt(
+    default: Any,
+    kind: str,
+    doc: str,
+    lo: float | None = None,
+    hi: float | None = None,
+    choices: str | tuple[str, ...] | None = None,
+):
+    """A schema field: ``kind`` in {"float", "int", "bool", "str", "vec3", "floats",
+    "choice"}; ``lo``/``hi`` bound numbers (inclusive), list lengths for "floats"; ``hi``
+    bounds the magnitude of each component for "vec3". A "choice" takes its names from
+    ``choices``: a registry's name in :func:`_registries` (so a newly registered variant is
+    accepted without an edit here) or a fixed tuple."""
+    meta = {"kind": kind, "doc": doc, "lo": lo, "hi": hi, "choices": choices}
+    return field(default=default, metadata=meta)
 
 
-def _check_value(name: str, value: Any, meta: dict[str, Any]) -> Any:
+@functools.cache
+def _registries() -> dict[str, Registry]:
+    """The registries behind the scenario's choice keys. Imported on first validation, not
+    with this module: the optimiser's registry loads the robot libraries."""
+    from wamopt.deformation.downsample import DOWNSAMPLERS
+    from wamopt.deformation.laplacian import WEIGHTS
+    from wamopt.deformation.multires import ADAPTIONS, JOINS, SCALINGS
+    from wamopt.optimize.descent import DIRECTIONS
+    from wamopt.optimize.methods import METHODS
+
+    return {
+        "weights": WEIGHTS,
+        "downsample": DOWNSAMPLERS,
+        "adaption": ADAPTIONS,
+        "scaling": SCALINGS,
+        "join": JOINS,
+        "direction": DIRECTIONS,
+        "method": METHODS,
+    }
+
+
+def choices(meta: Mapping[str, Any]) -> tuple[str, ...]:
+    """The names a "choice" field (its metadata ``meta``) accepts, in registration order."""
+    source = meta["choices"]
+    return tuple(_registries()[source] if isinstance(source, str) else source)
+
+
+def _check_value(name: str, value: Any, meta: Mapping[str, Any]) -> Any:
     kind, lo, hi = meta["kind"], meta["lo"], meta["hi"]
     if kind == "float":
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise InputError(name, "a number", value)
-        x = float(value)
-        if math.isnan(x) or (lo is not None and x < lo) or (hi is not None and x > hi):
-            raise InputError(name, f"a number in [{lo}, {hi}]", value)
-        return x
+        return as_float(value, name, lo=lo, hi=hi)
     if kind == "int":
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise InputError(name, "an integer", value)
-        if (lo is not None and value < lo) or (hi is not None and value > hi):
-            raise InputError(name, f"an integer in [{lo}, {hi}]", value)
-        return int(value)
+        return as_int(value, name, lo=lo, hi=hi)
     if kind == "bool":
-        if not isinstance(value, bool):
-            raise InputError(name, "true or false", value)
-        return value
+        return as_bool(value, name)
     if kind == "str":
-        if not isinstance(value, str):
-            raise InputError(name, "a string", value)
-        return value
-    if kind.startswith("choice:"):
-        choices = kind[7:].split("|")
-        if value not in choices:
-            raise InputError(name, "one of " + ", ".join(repr(c) for c in choices), value)
-        return value
-    if kind in ("vec3", "floats"):
-        if not isinstance(value, list | tuple) or not all(
-            isinstance(v, int | float) and not isinstance(v, bool) for v in value
-        ):
-            raise InputError(name, "a list of numbers", value)
-        out = tuple(float(v) for v in value)
-        if not all(math.isfinite(v) for v in out):
-            raise InputError(name, "finite numbers", value)
-        if kind == "vec3" and len(out) != 3:
-            raise InputError(name, "a list of 3 numbers [x, y, z]", value)
-        if kind == "vec3" and hi is not None and max(map(abs, out)) > hi:
-            raise InputError(name, f"coordinates in [-{hi:g}, {hi:g}]", value)
-        if kind == "floats" and (
-            (lo is not None and len(out) < lo) or (hi is not None and len(out) > hi)
-        ):
-            raise InputError(name, f"a list of {lo} to {hi} numbers", value)
-        return out
+        return as_str(value, name)
+    if kind == "choice":
+        return as_choice(value, name, choices(meta))
+    if kind == "vec3":
+        return as_number_list(value, name, length=3, bound=hi)
+    if kind == "floats":
+        return as_number_list(value, name, min_length=lo, max_length=hi)
     raise AssertionError(kind)  # pragma: no cover
 
 
@@ -115,7 +133,7 @@ class _Section:
             value = getattr(self, f.name)
             if value is None:
                 continue
-            object.__setattr__(self, f.name, _check_value(f.name, value, dict(f.metadata)))
+            object.__setattr__(self, f.name, _check_value(f.name, value, f.metadata))
         self._validate()
 
     def _validate(self) -> None:
@@ -144,7 +162,9 @@ class RobotConfig(_Section):
 class PathConfig(_Section):
     """``[path]``: the demonstrated end-effector path (world frame)."""
 
-    kind: str = _opt("sinusoid", "choice:sinusoid|csv", '"sinusoid" (parameters) or "csv"')
+    kind: str = _opt(
+        "sinusoid", "choice", '"sinusoid" (parameters) or "csv"', choices=("sinusoid", "csv")
+    )
     samples: int = _opt(200, "int", "number of path samples n", lo=10, hi=100000)
     duration: float = _opt(
         4.0, "float", "sinusoid: duration of the motion [s] (csv: from its times)", lo=1e-3
@@ -209,16 +229,17 @@ class DeformationConfig(_Section):
 
     n_support: int = _opt(20, "int", "support points m (free variables: m minus waypoints)", lo=3)
     omega: float = _opt(math.inf, "float", "constraint weight (inf = hard)", lo=1e-3)
-    weights: str = _opt("uniform", "choice:uniform|scale", "fine Laplacian weights")
-    downsample: str = _opt("sma", "choice:every|sma|fft", "downsampling method (§3.3)")
-    adaption: str = _opt("arap", "choice:tangent|arun|arap", "adaption variant (§3.4)")
+    weights: str = _opt("uniform", "choice", "fine Laplacian weights", choices="weights")
+    downsample: str = _opt("sma", "choice", "downsampling method (§3.3)", choices="downsample")
+    adaption: str = _opt("arap", "choice", "adaption variant (§3.4)", choices="adaption")
     iterations: int = _opt(0, "int", "adaption iterations; 0 = the method's default", lo=0)
-    scaling: str = _opt("none", "choice:none|reconstruction|both", "scaling variant (Fig. 3)")
+    scaling: str = _opt("none", "choice", "scaling variant (Fig. 3)", choices="scaling")
     join: str = _opt(
         "c2",
-        "choice:c1|c2",
+        "choice",
         'segment join at the support points: "c1" the paper\'s C1 reconstruction (§3.5, '
         'Eqs. 14-18), "c2" one LTE solve with continuous curvature (smooth joint motion)',
+        choices="join",
     )
 
 
@@ -240,10 +261,11 @@ class OptimizerConfig(_Section):
 
     method: str = _opt(
         "constrained",
-        "choice:paper|constrained",
+        "choice",
         '"paper": repulsion start and the breaking-criterion descent (§4.2); "constrained": '
         "min c_tau s.t. E' <= e_prime_limit and the safety margin at every sample (SLSQP), "
         "from the collision-free path of near-minimal E'",
+        choices="method",
     )
     e_prime_limit: float = _opt(
         0.01, "float", "deviation limit E' (Eq. 8 on the support points) [m^2]", lo=0.0
@@ -257,9 +279,10 @@ class OptimizerConfig(_Section):
     )
     direction: str = _opt(
         "gradient",
-        "choice:gradient|lbfgs",
+        "choice",
         'paper method\'s search direction: "gradient" steepest descent with Barzilai-Borwein '
         'steps, "lbfgs" the gradient preconditioned by L-BFGS',
+        choices="direction",
     )
     memory: int = _opt(8, "int", "L-BFGS curvature pairs kept", lo=1, hi=1000)
     step: float = _opt(
@@ -416,9 +439,7 @@ class ScenarioConfig:
 
 
 def _unknown(key: str, valid: list[str], prefix: str) -> InputError:
-    close = difflib.get_close_matches(key, valid, n=1, cutoff=0.5)
-    hint = f"; did you mean {prefix + close[0]!r}?" if close else ""
-    return InputError(prefix + key, "one of " + ", ".join(valid), detail=f"unknown key{hint}")
+    return UnknownNameError(prefix + key, key, valid, kind="key", prefix=prefix)
 
 
 def _rename(exc: InputError, prefix: str) -> InputError:
@@ -463,12 +484,8 @@ def parse_scenario(data: dict, *, name: str, base_dir: Path | None = None) -> Sc
             raise InputError(f"obstacles[{i}].center", "a centre [x, y, z]", detail="missing")
     scen_name = data.get("name", name)
     as_name(scen_name, "name")
-    description = data.get("description", "")
-    if not isinstance(description, str):
-        raise InputError("description", "a string", description)
-    margin = _check_value(
-        "safety_margin", data.get("safety_margin", 0.02), {"kind": "float", "lo": 0.0, "hi": 10.0}
-    )
+    description = as_str(data.get("description", ""), "description")
+    margin = as_float(data.get("safety_margin", 0.02), "safety_margin", lo=0.0, hi=10.0)
     m = sections["deformation"].n_support
     if m > sections["path"].samples:
         raise InputError(
@@ -572,8 +589,7 @@ def describe() -> str:
             else:
                 value = f"{f.name} = {toml_literal(f.default)}"
             doc = f.metadata["doc"]
-            kind = f.metadata["kind"]
-            if kind.startswith("choice:"):  # every choice key lists what it accepts
-                doc += "; one of " + ", ".join(f'"{c}"' for c in kind[7:].split("|"))
+            if f.metadata["kind"] == "choice":  # every choice key lists what it accepts
+                doc += "; one of " + ", ".join(f'"{c}"' for c in choices(f.metadata))
             lines.append(f"{value:<34} # {doc}")
     return "\n".join(lines)

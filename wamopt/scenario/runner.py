@@ -18,7 +18,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
-from typing import IO, Any, TextIO
+from typing import IO, TYPE_CHECKING, Any, TextIO
 
 import numpy as np
 
@@ -31,6 +31,10 @@ from wamopt.scenario.config import ScenarioConfig
 from wamopt.scenario.path import demonstrated_path
 from wamopt.so3 import rpy_matrix
 
+if TYPE_CHECKING:  # types only: the runner loads the optimiser and the robot layer lazily
+    from wamopt.optimize import Problem
+    from wamopt.robot import IKOptions, RobotModel
+
 __all__ = ["ScenarioRun", "Setup", "format_summary", "prepare", "run_scenario", "write_results"]
 
 #: Layout version of ``result.json`` (readers check it).
@@ -42,7 +46,7 @@ RESULT_FORMAT = "wamopt-result/1"
 _ROBOT_KEYS = {"urdf_path": "robot.urdf", "ee_frame": "robot.ee_frame"}
 
 
-def load_robot(cfg: ScenarioConfig):
+def load_robot(cfg: ScenarioConfig) -> RobotModel:
     """The scenario's :class:`~wamopt.robot.RobotModel`; errors name the ``robot.*`` key."""
     from wamopt.robot import EXAMPLE_ROBOTS, RobotModel
 
@@ -91,14 +95,14 @@ class ScenarioRun:
 class Setup:
     """A scenario turned into solver objects (robot base frame) plus the world-frame data."""
 
-    robot: Any
-    problem: Any
+    robot: RobotModel
+    problem: Problem
     times: np.ndarray
     P_world: np.ndarray
     waypoints: list  # (label, sample, world position)
     obstacles_world: list  # (centre, radius)
     spheres: list
-    ik: Any
+    ik: IKOptions
     to_base: Callable[[np.ndarray], np.ndarray]
     to_world: Callable[[np.ndarray], np.ndarray]
 

@@ -9,7 +9,7 @@ parameters that vary::
     repeats = 1                       # each point is run this many times (timing sweeps)
     max_workers = 1                   # cap on local processes (timing sweeps: 1)
     store_paths = true                # keep the paths / summed |joint velocity| in records
-    figures = ["tradeoff"]            # report figures (see wamopt.sweep.report.FIGURES)
+    figures = ["tradeoff"]            # report figures (see wamopt.sweep.figures.FIGURES)
 
     [fixed]                           # applied to every point
     "optimizer.max_iterations" = 100
@@ -22,13 +22,15 @@ parameters that vary::
 
 Scenario points take any scenario key (dotted, as ``wamopt run --set``), checked against
 the scenario schema by applying them to the base scenario. Deformation points take the keys
-of :data:`DEFORMATION_KEYS` (the helix spatial-comparison problem of :mod:`wamopt.demo`).
+of :data:`DEFORMATION_KEYS` (the helix spatial-comparison problem,
+:func:`wamopt.problems.spatial_comparison_problem`).
 
 Errors are :class:`SweepFileError` (an :class:`~wamopt.errors.InputError`) naming the key.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import itertools
 import json
@@ -36,10 +38,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from wamopt._validate import as_name
-from wamopt.errors import InputError, UnknownNameError
+from wamopt._validate import as_bool, as_choice, as_float, as_int, as_name, as_str
+from wamopt.errors import InputError, SweepFileError, UnknownNameError
 from wamopt.io import read_toml
 from wamopt.scenario.config import toml_literal
+from wamopt.sweep.figures import FIGURES
 
 __all__ = [
     "DEFORMATION_KEYS",
@@ -73,19 +76,6 @@ DEFORMATION_KEYS: dict[str, Any] = {
     "omega": None,
     "weights": None,
 }
-_METHOD_OPTIONS = {
-    "lte": ("omega", "weights"),
-    "arap": ("iterations", "weights"),
-    "multires": (
-        "n_support",
-        "downsample",
-        "adaption",
-        "iterations",
-        "scaling",
-        "omega",
-        "weights",
-    ),
-}
 _TOP = (
     "name",
     "description",
@@ -99,10 +89,6 @@ _TOP = (
     "grid",
     "points",
 )
-
-
-class SweepFileError(InputError):
-    """A sweep file is missing, not TOML, or has an unknown key or a bad value."""
 
 
 def _err(argument: str, expected: str, value: Any = None, detail: str | None = None):
@@ -139,10 +125,8 @@ class Point:
     id: str = ""
 
     def __post_init__(self) -> None:
-        if self.kind not in KINDS:
-            raise UnknownNameError("kind", self.kind, KINDS)
-        if self.index < 0:
-            raise _err("index", "a non-negative integer", self.index)
+        as_choice(self.kind, "kind", KINDS)
+        as_int(self.index, "index", lo=0, error=SweepFileError)
         object.__setattr__(self, "id", point_id(self.kind, self.params))
 
 
@@ -170,8 +154,7 @@ class SweepSpec:
     source: Path | None = None
 
     def __post_init__(self) -> None:
-        if self.kind not in KINDS:
-            raise UnknownNameError("kind", self.kind, KINDS)
+        as_choice(self.kind, "kind", KINDS)
         if not self.points:
             raise _err("grid", "at least one point")
         if self.kind == "scenario" and self.base is None:
@@ -192,41 +175,42 @@ def scenario_config(base_data: dict, params: dict[str, Any], base_dir: Path, nam
     return parse_scenario(data, name=name, base_dir=base_dir)
 
 
+def _method_fields(method: str) -> tuple[str, ...]:
+    """The option names of deformation ``method``: the fields of its options class in
+    :data:`wamopt.deformation.deformer.METHODS` (so a newly registered method needs no edit
+    here)."""
+    from wamopt.deformation.deformer import METHODS
+
+    return tuple(f.name for f in dataclasses.fields(METHODS.get(method)[0]))
+
+
+def deformation_options(params: dict[str, Any]) -> dict[str, Any]:
+    """The options of a deformation point's ``method`` that ``params`` sets (not ``None``),
+    as keyword arguments of :class:`~wamopt.deformation.Deformer`."""
+    return {k: params[k] for k in _method_fields(params["method"]) if params.get(k) is not None}
+
+
 def _check_deformation(params: dict[str, Any]) -> dict[str, Any]:
     """Fill defaults and validate one deformation point's parameters."""
-    from wamopt.deformation import ArapOptions, LteOptions, MultiresOptions
+    from wamopt.deformation.deformer import METHODS
 
     for key in params:
         if key != "repeat" and key not in DEFORMATION_KEYS:
-            raise UnknownNameError(key, key, DEFORMATION_KEYS)
+            raise UnknownNameError(key, key, DEFORMATION_KEYS, kind="key")
     full = {**{k: v for k, v in DEFORMATION_KEYS.items() if v is not None}, **params}
-    method = full["method"]
-    if method not in _METHOD_OPTIONS:
-        raise UnknownNameError("method", method, _METHOD_OPTIONS)
-    n = full["n"]
-    if isinstance(n, bool) or not isinstance(n, int) or not 10 <= n <= 10_000_000:
-        raise _err("n", "an integer in [10, 1e7]", n)
-    inner = full["inner"]
-    if isinstance(inner, bool) or not isinstance(inner, int) or not 1 <= inner <= 10_000:
-        raise _err("inner", "an integer in [1, 10000]", inner)
-    a = full["angle_deg"]
-    if isinstance(a, bool) or not isinstance(a, int | float) or not -360 <= a <= 360:
-        raise _err("angle_deg", "a number in [-360, 360]", a)
-    noise = full["noise"]
-    if isinstance(noise, bool) or not isinstance(noise, int | float) or not 0 <= noise <= 1:
-        raise _err("noise", "a number in [0, 1] [m]", noise)
-    opts = {k: full[k] for k in _METHOD_OPTIONS["multires"] if full.get(k) is not None}
-    for k in opts:
-        if k not in _METHOD_OPTIONS[method]:
+    method = as_choice(full["method"], "method", METHODS)
+    as_int(full["n"], "n", lo=10, hi=10_000_000, error=SweepFileError)
+    as_int(full["inner"], "inner", lo=1, hi=10_000, error=SweepFileError)
+    as_float(full["angle_deg"], "angle_deg", lo=-360, hi=360, unit="deg", error=SweepFileError)
+    as_float(full["noise"], "noise", lo=0, hi=1, unit="m", error=SweepFileError)
+    valid = _method_fields(method)
+    for k, default in DEFORMATION_KEYS.items():  # a None default marks a method option
+        if default is None and k not in valid and full.get(k) is not None:
             raise _err(
-                k,
-                f"no {k!r} for method {method!r} (its options: "
-                f"{', '.join(_METHOD_OPTIONS[method])})",
-                opts[k],
+                k, f"no {k!r} for method {method!r} (its options: {', '.join(valid)})", full[k]
             )
-    cls = {"lte": LteOptions, "arap": ArapOptions, "multires": MultiresOptions}[method]
     try:
-        cls(**opts)
+        METHODS.get(method)[0](**deformation_options(full))
     except InputError as exc:
         raise _err(exc.argument, exc.expected, exc.value) from None
     return full
@@ -246,34 +230,20 @@ def parse_sweep(data: dict, *, name: str, base_dir: Path | None = None) -> Sweep
     base_dir = Path(base_dir) if base_dir is not None else Path.cwd()
     for key in data:
         if key not in _TOP:
-            raise UnknownNameError(key, key, _TOP)
-    sweep_name = data.get("name", name)
-    as_name(sweep_name, "name", error=SweepFileError)
-    description = data.get("description", "")
-    if not isinstance(description, str):
-        raise _err("description", "a string", description)
-    kind = data.get("kind", "scenario")
-    if kind not in KINDS:
-        raise UnknownNameError("kind", kind, KINDS)
-    repeats = data.get("repeats", 1)
-    if isinstance(repeats, bool) or not isinstance(repeats, int) or not 1 <= repeats <= 1000:
-        raise _err("repeats", "an integer in [1, 1000]", repeats)
+            raise UnknownNameError(key, key, _TOP, kind="key")
+    sweep_name = as_name(data.get("name", name), "name", error=SweepFileError)
+    description = as_str(data.get("description", ""), "description", error=SweepFileError)
+    kind = as_choice(data.get("kind", "scenario"), "kind", KINDS)
+    repeats = as_int(data.get("repeats", 1), "repeats", lo=1, hi=1000, error=SweepFileError)
     max_workers = data.get("max_workers")
-    if max_workers is not None and (
-        isinstance(max_workers, bool) or not isinstance(max_workers, int) or max_workers < 1
-    ):
-        raise _err("max_workers", "an integer >= 1", max_workers)
-    store_paths = data.get("store_paths", False)
-    if not isinstance(store_paths, bool):
-        raise _err("store_paths", "true or false", store_paths)
+    if max_workers is not None:
+        as_int(max_workers, "max_workers", lo=1, error=SweepFileError)
+    store_paths = as_bool(data.get("store_paths", False), "store_paths", error=SweepFileError)
     figures = data.get("figures", [])
-    from wamopt.sweep.report import FIGURES
-
     if not isinstance(figures, list):
         raise _err("figures", "a list of figure names", figures)
     for i, f in enumerate(figures):
-        if f not in FIGURES:
-            raise UnknownNameError(f"figures[{i}]", f, FIGURES)
+        as_choice(f, f"figures[{i}]", FIGURES)
     fixed = _as_table(data, "fixed")
     grid = _as_table(data, "grid")
     for key, values in grid.items():

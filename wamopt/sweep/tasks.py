@@ -8,7 +8,7 @@
   ``store_paths`` also the optimised path (n, 3) [m], the times (n,) [s] and the summed
   absolute joint velocity (n,) [rad/s] of the demonstrated, start and optimised motions.
 * ``"deformation"`` points deform the helix spatial-comparison problem
-  (:func:`wamopt.demo.spatial_comparison_problem`) with one method and record the median
+  (:func:`wamopt.problems.spatial_comparison_problem`) with one method and record the median
   time of ``inner`` calls (after a warm-up call), E1–E4, the constraint error and, for
   multires, the support points' spacing; with ``store_paths`` the deformed path.
 """
@@ -55,16 +55,18 @@ def time_calls(fn, inner: int) -> tuple[Any, list[float]]:
 
 
 def _deformation(params: dict[str, Any], store_paths: bool) -> dict[str, Any]:
-    from wamopt.deformation import Deformer, arap, lte, multires, similarity
-    from wamopt.demo import spatial_comparison_problem
-    from wamopt.sweep.spec import _METHOD_OPTIONS
+    from wamopt.deformation import Deformer, similarity
+    from wamopt.problems import spatial_comparison_problem
+    from wamopt.sweep.spec import deformation_options
 
     method = params["method"]
     n, angle, noise = int(params["n"]), float(params["angle_deg"]), float(params["noise"])
     P, idx, pos = spatial_comparison_problem(n, angle, noise)
-    opts = {k: params[k] for k in _METHOD_OPTIONS[method] if params.get(k) is not None}
-    fn = {"lte": lte, "arap": arap, "multires": multires}[method]
-    X, times = time_calls(lambda: fn(P, idx, pos, **opts), int(params["inner"]))
+    opts = deformation_options(params)
+    # what wamopt.lte/arap/multires(P, idx, pos, **opts) run, for any registered method
+    X, times = time_calls(
+        lambda: Deformer(P, idx, method=method, **opts).deform(pos), int(params["inner"])
+    )
     out: dict[str, Any] = {
         "time_median_s": statistics.median(times),
         "time_min_s": min(times),

@@ -13,13 +13,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from wamopt.errors import WamoptError
+from wamopt.errors import BrowserError
 
 __all__ = ["BrowserError", "chromium_path", "screenshot"]
-
-
-class BrowserError(WamoptError):
-    """No Chromium was found, or it produced no screenshot."""
 
 
 def chromium_path() -> str | None:

@@ -16,16 +16,20 @@ import argparse
 import signal
 import sys
 import time
-from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from wamopt.errors import InputError
 
-__all__ = ["add_view_parser", "check_host", "cmd_view", "main", "serve", "show_result"]
+if TYPE_CHECKING:  # types only: at run time these load lazily, meshcat only when needed
+    from wamopt.viz.loader import ResultData
+    from wamopt.viz.scene import SceneOptions
+    from wamopt.viz.viewer import ViewerSession
+
+__all__ = ["add_view_parser", "check_host", "cmd_view", "serve", "show_result"]
 
 
-def add_view_parser(subparsers: Any) -> argparse.ArgumentParser:
+def add_view_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Add the ``view`` sub-command to ``subparsers`` (from ``add_subparsers``)."""
     p = subparsers.add_parser(
         "view",
@@ -94,7 +98,7 @@ def add_view_parser(subparsers: Any) -> argparse.ArgumentParser:
     return p
 
 
-def _load(source: str) -> Any:
+def _load(source: str) -> ResultData:
     """A :class:`~wamopt.viz.ResultData` from a result directory, a result.json, or a
     scenario ``.toml`` file (which is run first)."""
     from wamopt.viz import load_result, parse_result
@@ -115,7 +119,7 @@ def _load(source: str) -> Any:
     return parse_result(run.result, path)
 
 
-def _screenshot(data: Any, png: Path, options: Any, html: Path | None) -> None:
+def _screenshot(data: ResultData, png: Path, options: SceneOptions, html: Path | None) -> None:
     """Render the static page (``html`` if just written, else a temporary one) into ``png``."""
     import tempfile
 
@@ -209,7 +213,9 @@ def show_result(
         session.close()
 
 
-def serve(session: Any, seconds: float | None = None, *, announce: str | None = None) -> None:
+def serve(
+    session: ViewerSession, seconds: float | None = None, *, announce: str | None = None
+) -> None:
     """Keep ``session``'s meshcat server running for ``seconds`` (``None``: until Ctrl-C or
     SIGTERM), then stop it. ``announce`` is printed once the signal handler is in place."""
 
@@ -231,15 +237,3 @@ def serve(session: Any, seconds: float | None = None, *, announce: str | None = 
     finally:
         signal.signal(signal.SIGTERM, previous)
         session.close()
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """Stand-alone entry point (``python -m wamopt.viz view ...``): the ``wamopt`` command
-    itself, so parsing, messages and exit codes are the same as ``wamopt view``."""
-    from wamopt.cli import main as wamopt_main
-
-    return wamopt_main(argv)
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -13,7 +13,6 @@ in the world frame, joint trajectories drive a robot standing at ``base_position
 from __future__ import annotations
 
 import json
-import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,7 +20,8 @@ from typing import Any
 
 import numpy as np
 
-from wamopt.errors import InputError
+from wamopt._validate import as_array, as_float, as_str, json_summary
+from wamopt.errors import ResultFormatError
 from wamopt.so3 import rpy_matrix
 
 __all__ = [
@@ -39,13 +39,6 @@ RESULT_FILE = "result.json"
 
 #: Values of the optional ``format`` key this viewer reads (absent = the current format).
 SUPPORTED_FORMATS = ("wamopt-result/1",)
-
-
-class ResultFormatError(InputError):
-    """A result directory or ``result.json`` is missing, unreadable or malformed.
-
-    ``argument`` is ``"<file>: <key>"`` (or just the path for a missing file/directory).
-    """
 
 
 @dataclass(frozen=True)
@@ -186,8 +179,11 @@ def parse_result(doc: Any, source: str | os.PathLike[str] = RESULT_FILE) -> Resu
     """Validate a parsed ``result.json`` document; ``source`` names it in error messages."""
     src = Path(source)
 
+    def where(key: str) -> str:  # how errors name a key: the file, then the key
+        return f"{src}: {key}"
+
     def err(key: str, expected: str, value: Any = None, detail: str | None = None) -> Exception:
-        return ResultFormatError(f"{src}: {key}", expected, value, detail=detail)
+        return ResultFormatError(where(key), expected, value, detail=detail)
 
     if not isinstance(doc, dict):
         raise err("<document>", "a JSON object", type(doc).__name__)
@@ -208,31 +204,18 @@ def parse_result(doc: Any, source: str | os.PathLike[str] = RESULT_FILE) -> Resu
         )
 
     def string(key: str) -> str:
-        v = doc[key]
-        if not isinstance(v, str) or not v:
-            raise err(key, "a non-empty string", v)
-        return v
+        return as_str(doc[key], where(key), nonempty=True, error=ResultFormatError)
 
     def array(key: str, shape: tuple[int | None, ...], value: Any = None) -> np.ndarray:
         v = doc[key] if value is None else value
-        try:
-            a = np.asarray(v, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise err(key, _shape_text(shape) + " of numbers", _summary(v)) from None
-        if a.ndim != len(shape) or any(
-            s is not None and s != d for s, d in zip(shape, a.shape, strict=True)
-        ):
-            raise err(key, _shape_text(shape), f"shape {a.shape}")
-        if not np.all(np.isfinite(a)):
-            raise err(key, "finite numbers", detail="contains NaN or infinity")
-        return a
+        return as_array(v, where(key), shape, error=ResultFormatError)
 
     scenario = string("scenario")
     urdf = Path(string("urdf"))
     ee_frame = string("ee_frame")
     robot = doc.get("robot")
-    if robot is not None and not isinstance(robot, str):
-        raise err("robot", "a string", robot)
+    if robot is not None:
+        as_str(robot, where("robot"), error=ResultFormatError)
 
     times = array("times", (None,))
     n = times.shape[0]
@@ -254,7 +237,7 @@ def parse_result(doc: Any, source: str | os.PathLike[str] = RESULT_FILE) -> Resu
         if a.size == 0:
             return np.zeros(0, dtype=np.int64)
         if a.ndim != 1 or not np.issubdtype(a.dtype, np.integer):
-            raise err(key, "a list of sample indices (integers)", _summary(v))
+            raise err(key, "a list of sample indices (integers)", json_summary(v))
         bad = np.flatnonzero((a < 0) | (a >= n))
         if bad.size:
             raise err(key, f"indices in [0, {n - 1}]", int(a[bad[0]]))
@@ -265,17 +248,16 @@ def parse_result(doc: Any, source: str | os.PathLike[str] = RESULT_FILE) -> Resu
 
     obs_doc = doc["obstacles"]
     if not isinstance(obs_doc, list):
-        raise err("obstacles", "a list of {center, radius} objects", _summary(obs_doc))
+        raise err("obstacles", "a list of {center, radius} objects", json_summary(obs_doc))
     obstacles = []
     for i, o in enumerate(obs_doc):
         key = f"obstacles[{i}]"
         if not isinstance(o, dict) or "center" not in o or "radius" not in o:
-            raise err(key, "an object with keys center and radius", _summary(o))
+            raise err(key, "an object with keys center and radius", json_summary(o))
         c = array(f"{key}.center", (3,), o["center"])
-        r = o["radius"]
-        if isinstance(r, bool) or not isinstance(r, (int, float)) or not math.isfinite(r) or r <= 0:
-            raise err(f"{key}.radius", "a positive radius [m]", r)
-        obstacles.append(ObstacleData(c, float(r)))
+        r = as_float(o["radius"], where(f"{key}.radius"), lo=0.0, lo_open=True, finite=True,
+                     unit="m", error=ResultFormatError)  # fmt: skip
+        obstacles.append(ObstacleData(c, r))
 
     base = np.eye(4)
     if "base_position" in doc:
@@ -312,15 +294,5 @@ def parse_result(doc: Any, source: str | os.PathLike[str] = RESULT_FILE) -> Resu
     )
 
 
-def _shape_text(shape: tuple[int | None, ...]) -> str:
-    dims = ", ".join("n" if s is None else str(s) for s in shape)
-    return f"an array of shape ({dims}{',' if len(shape) == 1 else ''})"
-
-
 def _is_scalar(v: Any) -> bool:
     return isinstance(v, (bool, int, float, str))
-
-
-def _summary(v: Any) -> str:
-    text = json.dumps(v, default=str)
-    return text if len(text) <= 60 else text[:57] + "..."

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import meshcat
 
-from wamopt.errors import InputError, WamoptError
+from wamopt.errors import InputError, MeshcatServerError
 from wamopt.io import write_text
 from wamopt.outputs import mark_html
 from wamopt.viz.loader import ResultData, load_result
@@ -31,10 +31,6 @@ __all__ = [
     "view",
     "write_static_html",
 ]
-
-
-class MeshcatServerError(WamoptError):
-    """The meshcat server could not be started or reached."""
 
 
 def is_loopback(host: str) -> bool:
