@@ -17,7 +17,6 @@ import os
 import platform
 import statistics
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -27,6 +26,7 @@ from scipy.spatial.transform import Rotation
 from wamopt import Deformer, arap, lte, multires, similarity
 from wamopt.deformation import downsample, multires_jacobian, multires_vjp
 from wamopt.deformation.deformer import _multires_plan
+from wamopt.io import write_text
 
 ROOT = Path(__file__).resolve().parents[1]
 TARGETS_MS = {1_000: 1.0, 10_000: 3.0, 100_000: 30.0}
@@ -225,9 +225,7 @@ def main() -> int:
         / ("bench_deformation_quick.txt" if args.quick else "bench_deformation.txt")
     )
     out.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.NamedTemporaryFile("w", dir=out.parent, delete=False, suffix=".tmp") as fh:
-        fh.write("\n".join(lines) + "\n")
-    os.replace(fh.name, out)
+    write_text(out, "\n".join(lines) + "\n")
     print(f"\nwritten to {out.relative_to(ROOT)}")
     return 0
 

@@ -35,12 +35,9 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from wamopt.deformation import multires_vjp  # noqa: E402
-from wamopt.io import write_text  # noqa: E402
-from wamopt.optimize import (  # noqa: E402
+from wamopt.deformation import multires_vjp
+from wamopt.io import write_text
+from wamopt.optimize import (
     ConstrainedOptions,
     DescentOptions,
     collision_free_start,
@@ -51,9 +48,10 @@ from wamopt.optimize import (  # noqa: E402
     motion_quality,
     warm_resolve,
 )
-from wamopt.robot import Sphere  # noqa: E402
-from wamopt.scenario import load_scenario, prepare, run_scenario, write_results  # noqa: E402
+from wamopt.robot import Sphere
+from wamopt.scenario import load_scenario, prepare, run_scenario, write_results
 
+ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "scenarios" / "wam4_ball.toml"
 TARGET_S = 2.0
 LIMITS = (1e-4, 5e-4, 1e-3, 1.5e-3, 2e-3)

@@ -15,7 +15,6 @@ with one, so this is an upper bound on what any null-space shaping of this path 
 
 from __future__ import annotations
 
-import sys
 import time
 from pathlib import Path
 
@@ -23,19 +22,17 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.optimize import Bounds, NonlinearConstraint, minimize
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from wamopt.io import write_text  # noqa: E402
-from wamopt.optimize import (  # noqa: E402
+from wamopt.io import write_text
+from wamopt.optimize import (
     ConstrainedOptions,
     constrained_solve,
     minimal_deviation_start,
 )
-from wamopt.robot import _kernels as K  # noqa: E402
-from wamopt.robot import velocity_operator  # noqa: E402
-from wamopt.scenario import load_scenario, prepare  # noqa: E402
+from wamopt.robot import _kernels as K
+from wamopt.robot import velocity_operator
+from wamopt.scenario import load_scenario, prepare
 
+ROOT = Path(__file__).resolve().parents[1]
 CASES = (("wam4_ball", 1e-4), ("wam4_ball", 2e-3), ("panda_ball", 0.04))
 
 

@@ -1,7 +1,7 @@
 """Benchmarks of the robot layer: IK path tracking, distance checks, sensitivities.
 
 Run: ``python3 benchmarks/bench_robot.py`` (from the repository root). Prints medians and
-writes the same text to ``results/bench_robot.txt`` (atomically: temp file + os.replace).
+writes the same text to ``results/bench_robot.txt`` (atomically, :func:`wamopt.io.write_text`).
 
 Targets: tracking n = 500 samples on the WAM4 in <= 20 ms; distance checks of a
 500-sample joint trajectory against one sphere in <= 10 ms.
@@ -12,27 +12,24 @@ from __future__ import annotations
 import os
 import platform
 import statistics
-import sys
-import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from wamopt.robot import collision  # noqa: E402
-from wamopt.robot.collision import CollisionChecker, Sphere  # noqa: E402
-from wamopt.robot.cost import joint_velocity_cost  # noqa: E402
-from wamopt.robot.ik import track_path  # noqa: E402
-from wamopt.robot.model import RobotModel  # noqa: E402
-from wamopt.robot.sensitivity import (  # noqa: E402
+from wamopt.io import write_text
+from wamopt.robot import collision
+from wamopt.robot.collision import CollisionChecker, Sphere
+from wamopt.robot.cost import joint_velocity_cost
+from wamopt.robot.ik import track_path
+from wamopt.robot.model import RobotModel
+from wamopt.robot.sensitivity import (
     joint_velocity_cost_path_gradient,
     path_sensitivity,
 )
 
+ROOT = Path(__file__).resolve().parents[1]
 TRACK_TARGET_MS = 20.0
 DIST_TARGET_MS = 10.0
 
@@ -169,19 +166,6 @@ def main() -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_atomic(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
 if __name__ == "__main__":
     text = main()
-    write_atomic(ROOT / "results" / "bench_robot.txt", text)
+    write_text(ROOT / "results" / "bench_robot.txt", text)
