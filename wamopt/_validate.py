@@ -236,11 +236,13 @@ def as_float(
     lo: float | None = None,
     hi: float | None = None,
     lo_open: bool = False,
+    hi_open: bool = False,
     finite: bool = False,
     unit: str = "",
     error: type[InputError] = InputError,
 ) -> float:
-    """A real number in ``[lo, hi]`` (``(lo, hi]`` with ``lo_open``), as a float.
+    """A real number in ``[lo, hi]`` (``lo``/``hi`` excluded with ``lo_open``/``hi_open``),
+    as a float.
 
     Bools, strings and NaN are rejected; ``±inf`` only if the range admits it and not with
     ``finite``. ``unit`` (``"m"``) is named in the message."""
@@ -248,8 +250,12 @@ def as_float(
         raise error(argument, "a number" + (f" [{unit}]" if unit else ""), value)
     x = float(value)
     below = lo is not None and (x <= lo if lo_open else x < lo)
-    if math.isnan(x) or below or (hi is not None and x > hi) or (finite and math.isinf(x)):
-        interval = f"{'(' if lo_open else '['}{_bound(lo, '-inf')}, {_bound(hi, 'inf')}]"
+    above = hi is not None and (x >= hi if hi_open else x > hi)
+    if math.isnan(x) or below or above or (finite and math.isinf(x)):
+        interval = (
+            f"{'(' if lo_open else '['}{_bound(lo, '-inf')}, {_bound(hi, 'inf')}"
+            f"{')' if hi_open else ']'}"
+        )
         what = "a finite number" if finite else "a number"
         raise error(argument, f"{what} in {interval}" + (f" [{unit}]" if unit else ""), value)
     return x

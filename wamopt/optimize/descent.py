@@ -37,10 +37,11 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
-from wamopt._validate import as_int
+from wamopt._validate import as_float, as_int
 from wamopt.optimize.problem import Evaluation, Problem
 from wamopt.registry import Registry
 
@@ -70,6 +71,18 @@ class DescentOptions:
     window: int = 10
 
     def __post_init__(self) -> None:
+        def number(name: str, **bounds: Any) -> None:
+            object.__setattr__(self, name, as_float(getattr(self, name), name, **bounds))
+
+        number("e_prime_limit", lo=0.0, unit="m^2")
+        as_int(self.max_iterations, "max_iterations", lo=0)
+        number("step", lo=0.0, lo_open=True, finite=True, unit="m")
+        number("max_move", lo=0.0, lo_open=True, finite=True, unit="m")
+        number("growth", lo=1.0, finite=True)
+        number("shrink", lo=0.0, hi=1.0, lo_open=True, hi_open=True)  # the line search ends
+        number("armijo", lo=0.0, hi=1.0, hi_open=True)
+        number("tolerance", lo=0.0, finite=True)
+        number("min_step", lo=0.0, finite=True, unit="m")
         DIRECTIONS.check(self.direction, "direction")
         as_int(self.memory, "memory", lo=1)
         as_int(self.window, "window", lo=1)

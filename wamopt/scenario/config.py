@@ -18,7 +18,7 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from wamopt._validate import (
     as_bool,
@@ -32,6 +32,10 @@ from wamopt._validate import (
 from wamopt.errors import InputError, UnknownNameError
 from wamopt.io import read_toml
 from wamopt.registry import Registry
+
+if TYPE_CHECKING:
+    from wamopt.deformation import MultiresOptions
+    from wamopt.robot import IKOptions
 
 try:  # Python >= 3.11
     import tomllib
@@ -139,6 +143,21 @@ class _Section:
     def _validate(self) -> None:
         """Cross-field checks of a section (override)."""
 
+    def _options(self, cls: type, prefix: str) -> Any:
+        """The options object ``cls`` built from this section's fields of the same names
+        (a field left unset, ``None``, takes the option's default); its errors name the
+        scenario key, ``prefix`` + the field."""
+        given = {f.name for f in dataclasses.fields(self)}  # type: ignore[arg-type]
+        kwargs = {
+            f.name: getattr(self, f.name)
+            for f in dataclasses.fields(cls)
+            if f.name in given and getattr(self, f.name) is not None
+        }
+        try:
+            return cls(**kwargs)
+        except InputError as exc:
+            raise exc.with_argument(prefix + exc.argument) from None
+
 
 @dataclass(frozen=True)
 class RobotConfig(_Section):
@@ -232,7 +251,9 @@ class DeformationConfig(_Section):
     weights: str = _opt("uniform", "choice", "fine Laplacian weights", choices="weights")
     downsample: str = _opt("sma", "choice", "downsampling method (§3.3)", choices="downsample")
     adaption: str = _opt("arap", "choice", "adaption variant (§3.4)", choices="adaption")
-    iterations: int = _opt(0, "int", "adaption iterations; 0 = the method's default", lo=0)
+    iterations: int | None = _opt(
+        None, "int", "adaption iterations; unset = the adaption's default", lo=1
+    )
     scaling: str = _opt("none", "choice", "scaling variant (Fig. 3)", choices="scaling")
     join: str = _opt(
         "c2",
@@ -241,6 +262,13 @@ class DeformationConfig(_Section):
         'Eqs. 14-18), "c2" one LTE solve with continuous curvature (smooth joint motion)',
         choices="join",
     )
+
+    def to_options(self) -> MultiresOptions:
+        """The section as :class:`wamopt.deformation.MultiresOptions` (same field names;
+        ``n_support`` is the number of support points the optimiser's plan starts from)."""
+        from wamopt.deformation import MultiresOptions
+
+        return self._options(MultiresOptions, "deformation.")
 
 
 @dataclass(frozen=True)
@@ -253,6 +281,12 @@ class IKConfig(_Section):
     max_step: float = _opt(0.5, "float", "largest joint step per iteration [rad]", lo=1e-4)
     restarts: int = _opt(32, "int", "random restarts for the first sample", lo=0, hi=10000)
     seed: int = _opt(0, "int", "seed of the restarts", lo=0)
+
+    def to_options(self) -> IKOptions:
+        """The section as :class:`wamopt.robot.IKOptions` (same field names)."""
+        from wamopt.robot import IKOptions
+
+        return self._options(IKOptions, "ik.")
 
 
 @dataclass(frozen=True)

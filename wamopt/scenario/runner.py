@@ -12,6 +12,7 @@ Everything is solved in the robot's base frame and reported in the world frame.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import time
 from collections.abc import Callable
@@ -110,7 +111,7 @@ class Setup:
 def prepare(cfg: ScenarioConfig) -> Setup:
     """Load the robot and the demonstrated path and build the :class:`~wamopt.optimize.Problem`."""
     from wamopt.optimize import Problem
-    from wamopt.robot import IKOptions, Sphere
+    from wamopt.robot import Sphere
 
     robot = load_robot(cfg)
     times, P_world = demonstrated_path(cfg)
@@ -144,25 +145,11 @@ def prepare(cfg: ScenarioConfig) -> Setup:
     obstacles_world = [(np.array(o.center), o.radius) for o in cfg.obstacles]
     spheres = [Sphere(tuple(to_base(c[None])[0]), r) for c, r in obstacles_world]
     q0 = cfg.robot.q0 if cfg.robot.q0 else None
-    ik = IKOptions(
-        tol=cfg.ik.tol,
-        max_iter=cfg.ik.max_iter,
-        damping=cfg.ik.damping,
-        max_step=cfg.ik.max_step,
-        restarts=cfg.ik.restarts,
-        seed=cfg.ik.seed,
-    )
-    d = cfg.deformation
-    deformation: dict[str, Any] = {
-        "omega": d.omega,
-        "weights": d.weights,
-        "downsample": d.downsample,
-        "adaption": d.adaption,
-        "scaling": d.scaling,
-        "join": d.join,
-    }
-    if d.iterations:
-        deformation["iterations"] = d.iterations
+    ik = cfg.ik.to_options()
+    d = cfg.deformation.to_options()
+    # Problem chooses the support points itself (n_support of them, the waypoints kept)
+    deformation = {f.name: getattr(d, f.name) for f in dataclasses.fields(d)}
+    del deformation["n_support"]
     o = cfg.optimizer
     problem = Problem(
         robot,
