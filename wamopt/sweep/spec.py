@@ -223,6 +223,81 @@ def _as_table(data: dict, key: str) -> dict:
     return value
 
 
+def _figures(data: dict) -> tuple[str, ...]:
+    figures = data.get("figures", [])
+    if not isinstance(figures, list):
+        raise _err("figures", "a list of figure names", figures)
+    return tuple(as_choice(f, f"figures[{i}]", FIGURES) for i, f in enumerate(figures))
+
+
+def _parameter_tables(data: dict) -> tuple[dict, dict, list[dict]]:
+    """``[fixed]``, ``[grid]`` (every value a non-empty list) and ``[[points]]``."""
+    fixed = _as_table(data, "fixed")
+    grid = _as_table(data, "grid")
+    for key, values in grid.items():
+        if not isinstance(values, list):
+            raise _err(f"grid.{key}", "a list of values", values)
+        if not values:
+            raise _err(f"grid.{key}", "a non-empty list of values", values, detail="empty grid")
+    listed = data.get("points", [])
+    if not isinstance(listed, list) or not all(isinstance(p, dict) for p in listed):
+        raise _err("points", "an array of tables [[points]]", listed)
+    if not grid and not listed and not fixed:
+        raise _err("grid", "a [grid] table or [[points]] tables", detail="empty sweep")
+    return fixed, grid, listed
+
+
+def _base(data: dict, kind: str, base_dir: Path) -> tuple[Path | None, dict | None]:
+    """The base scenario file (relative to ``base_dir``) and its decoded TOML; ``None``
+    for deformation sweeps, which have none."""
+    if kind != "scenario":
+        if "base" in data:
+            raise _err("base", "no base for kind = 'deformation' (the helix problem)", data["base"])
+        return None, None
+    if "base" not in data or not isinstance(data["base"], str):
+        raise _err("base", "a base scenario file (string)", data.get("base"), "missing")
+    base = Path(data["base"])
+    base = base if base.is_absolute() else (base_dir / base)
+    if not base.is_file():
+        raise _err(
+            "base",
+            "an existing scenario file (a relative base is resolved from the sweep file's folder)",
+            str(base),
+            detail="not found",
+        )
+    return base, read_toml(base, what="base", error=SweepFileError)
+
+
+def _expand(kind: str, fixed: dict, grid: dict, listed: list[dict], repeats: int) -> list[Point]:
+    """The points in their deterministic order: repeat outermost, then the ``[[points]]``
+    entries, then the grid with its first key varying slowest (deformation points
+    checked and completed with their defaults)."""
+    keys = list(grid)
+    combos = [dict(zip(keys, vals, strict=True)) for vals in itertools.product(*grid.values())]
+    points: list[Point] = []
+    for r in range(repeats):
+        for entry in listed or [{}]:
+            for combo in combos:
+                params = {**fixed, **entry, **combo}
+                if kind == "deformation":
+                    params = _check_deformation(params)
+                if repeats > 1:
+                    params["repeat"] = r
+                points.append(Point(len(points), kind, params))
+    return points
+
+
+def _check_scenario_points(points: list[Point], base: Path, base_data: dict) -> None:
+    """Build every distinct point's scenario once (repeats share one), so that a bad key
+    or value fails before anything runs."""
+    checked: set[str] = set()
+    for p in points:
+        key = json.dumps({k: v for k, v in p.params.items() if k != "repeat"}, sort_keys=True)
+        if key not in checked:
+            checked.add(key)
+            scenario_config(base_data, p.params, base.resolve().parent, base.stem)
+
+
 def parse_sweep(data: dict, *, name: str, base_dir: Path | None = None) -> SweepSpec:
     """Validate a (TOML-decoded) sweep and expand its points; ``name`` is the default name,
     ``base_dir`` resolves ``base``. Every point is checked here (scenario points by building
@@ -239,61 +314,12 @@ def parse_sweep(data: dict, *, name: str, base_dir: Path | None = None) -> Sweep
     if max_workers is not None:
         as_int(max_workers, "max_workers", lo=1, error=SweepFileError)
     store_paths = as_bool(data.get("store_paths", False), "store_paths", error=SweepFileError)
-    figures = data.get("figures", [])
-    if not isinstance(figures, list):
-        raise _err("figures", "a list of figure names", figures)
-    for i, f in enumerate(figures):
-        as_choice(f, f"figures[{i}]", FIGURES)
-    fixed = _as_table(data, "fixed")
-    grid = _as_table(data, "grid")
-    for key, values in grid.items():
-        if not isinstance(values, list):
-            raise _err(f"grid.{key}", "a list of values", values)
-        if not values:
-            raise _err(f"grid.{key}", "a non-empty list of values", values, detail="empty grid")
-    listed = data.get("points", [])
-    if not isinstance(listed, list) or not all(isinstance(p, dict) for p in listed):
-        raise _err("points", "an array of tables [[points]]", listed)
-    if not grid and not listed and not fixed:
-        raise _err("grid", "a [grid] table or [[points]] tables", detail="empty sweep")
-    base = base_data = None
-    if kind == "scenario":
-        if "base" not in data or not isinstance(data["base"], str):
-            raise _err("base", "a base scenario file (string)", data.get("base"), "missing")
-        base = Path(data["base"])
-        base = base if base.is_absolute() else (base_dir / base)
-        if not base.is_file():
-            raise _err(
-                "base",
-                "an existing scenario file (a relative base is resolved from the sweep "
-                "file's folder)",
-                str(base),
-                detail="not found",
-            )
-        base_data = read_toml(base, what="base", error=SweepFileError)
-    elif "base" in data:
-        raise _err("base", "no base for kind = 'deformation' (the helix problem)", data["base"])
-
-    keys = list(grid)
-    combos = [dict(zip(keys, vals, strict=True)) for vals in itertools.product(*grid.values())]
-    points: list[Point] = []
-    for r in range(repeats):
-        for entry in listed or [{}]:
-            for combo in combos:
-                params = {**fixed, **entry, **combo}
-                if kind == "deformation":
-                    params = _check_deformation(params)
-                if repeats > 1:
-                    params["repeat"] = r
-                points.append(Point(len(points), kind, params))
-    if kind == "scenario":
-        assert base is not None and base_data is not None
-        checked: set[str] = set()
-        for p in points:
-            key = json.dumps({k: v for k, v in p.params.items() if k != "repeat"}, sort_keys=True)
-            if key not in checked:  # repeats share a scenario
-                checked.add(key)
-                scenario_config(base_data, p.params, base.resolve().parent, base.stem)
+    figures = _figures(data)
+    fixed, grid, listed = _parameter_tables(data)
+    base, base_data = _base(data, kind, base_dir)
+    points = _expand(kind, fixed, grid, listed, repeats)
+    if base is not None and base_data is not None:
+        _check_scenario_points(points, base, base_data)
     varying = tuple(
         k
         for k in dict.fromkeys(key for p in points for key in p.params)
@@ -309,7 +335,7 @@ def parse_sweep(data: dict, *, name: str, base_dir: Path | None = None) -> Sweep
         base_data=base_data or {},
         repeats=repeats,
         store_paths=store_paths,
-        figures=tuple(figures),
+        figures=figures,
         max_workers=max_workers,
     )
 
