@@ -47,7 +47,10 @@ Local optima: the problem has several (measured on ``wam4_ball``: c_τ 20.0 and 
 where ∇E′ ≈ 0, SLSQP's first step cannot see the limit. So ``start_candidates`` SLSQP runs
 start from the start and from the start plus c_τ's Newton step shortened until
 E′ = min(ε, E′ of the full step)/2ᵏ (``k = 0, 1, …``); each is screened for
-``screen_iterations`` iterations and the best one is run to convergence. The result
+``screen_iterations`` iterations and the most promising one is run to convergence — ranked
+by its best feasible c_τ or, if smaller, c_τ at its last iterate inflated by that iterate's
+constraint violation (SLSQP's iterates become feasible only in the limit, so a short screen
+in the better basin often ends a hair outside it). The result
 depends on the start only through which basin it lies in, not on the descent's path
 (SLSQP converges to its KKT point).
 """
@@ -61,6 +64,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.optimize as so
+import scipy.sparse as sp
 
 from wamopt._blas import with_single_blas_thread
 from wamopt._validate import as_int
@@ -100,7 +104,7 @@ class ConstrainedOptions:
     plus c_τ's Newton step shortened until E′ = min(ε, E′ of the full step)/2ᵏ
     (:func:`_limit_step`; the problem has
     several local optima); with more than one, each runs ``screen_iterations`` SLSQP
-    iterations and the best continues to convergence; ``max_joint_acceleration`` [rad/s²]
+    iterations and the most promising (:func:`_screen_value`) continues to convergence; ``max_joint_acceleration`` [rad/s²]
     or ``None``: ``a_max``; ``acceleration_factor`` or ``None``: if no
     ``max_joint_acceleration``, ``a_max`` is this times the demonstration's peak ``|q̈|``
     (``None`` or 0 and no ``max_joint_acceleration``: no acceleration limit).
@@ -115,7 +119,7 @@ class ConstrainedOptions:
     start_weight: float = 1e-3
     start_tolerance: float = 1e-5
     start_candidates: int = 3
-    screen_iterations: int = 40
+    screen_iterations: int = 20
     max_joint_acceleration: float | None = None
     acceleration_factor: float | None = 1.5
 
@@ -159,6 +163,7 @@ class _Model:
         # q̈ = A Q: numpy.gradient twice, as peak_joint_acceleration measures it
         G = np.gradient(np.eye(problem.times.size), problem.times, axis=0)
         self.A = G @ G
+        self.A_sparse = sp.csr_array(self.A)  # pentadiagonal
         self.n_eval = 0
         self._cache: dict[bytes, _Point] = {}
         # ‖fk(q)‖ ≤ Σ‖p_j‖ + ‖p_e‖ (+ prismatic travel): beyond it the IK must fail, so a
@@ -389,8 +394,10 @@ class _Solve:
             rows.append(G / 0.01)
         if self.acc.size:
             i, j, sg = self.acc.T
-            # ∂q̈_ij/∂y = A_i · ∂Q_j/∂y
-            G = np.einsum("en,enk->ek", self.m.A[i], pt.dQ[:, j, :].transpose(1, 0, 2))
+            # ∂q̈_ij/∂y = A_i · ∂Q_j/∂y (A is banded: a sparse row times dQ)
+            n, dof, K = pt.dQ.shape
+            G = (self.m.A_sparse[i] @ pt.dQ.reshape(n, dof * K)).reshape(-1, dof, K)
+            G = G[np.arange(i.size), j]
             rows.append(-sg[:, None] * G / self.a_max)
         if self.tube.size:
             r = pt.ev.X[self.tube] - pb.P[self.tube]
@@ -622,6 +629,7 @@ def constrained_solve(
     limit = options.e_prime_limit * (1 - 1e-7)
     a_max = model.acceleration_limit(options)
     s, its, reason, history = None, 0, "", []
+    screens = []
     for y0 in starts:
         rows: list[dict] = []
         cand, n_it, why = _run(
@@ -629,20 +637,19 @@ def constrained_solve(
             a_max,
         )  # fmt: skip
         its += n_it
-        if cand.best is not None and (s is None or s.best is None or cand.best[0] < s.best[0]):
-            s, reason, history = cand, why, rows
-        elif s is None:
-            s = cand
-    if len(starts) > 1 and s.best is not None:
+        screens.append((_screen_value(cand), cand, why, rows))
+    if len(starts) == 1:
+        _, s, reason, history = screens[0]
+    else:
+        # finish the most promising screen from where it is most promising: its best
+        # feasible point or its last iterate (SLSQP's iterates are feasible only in the
+        # limit, so a short screen in the better basin often ends a hair outside)
+        value, s, _, history = min(screens, key=lambda t: t[0][0])
         cand, n_it, reason = _run(
-            model, "c_tau", s.best[1], H, options, limit, history, progress, a_max
+            model, "c_tau", value[1], H, options, limit, history, progress, a_max
         )
         its += n_it
-        if cand.best is not None and cand.best[0] <= s.best[0]:
-            s = cand
-    elif len(starts) > 1:  # no screen reached a feasible point (a start above a_max): go on
-        s, n_it, reason = _run(model, "c_tau", s.last, H, options, limit, history, progress, a_max)
-        its += n_it
+        s = min((c for _, c, _, _ in screens + [(None, cand, None, None)]), key=_best_value)
     if s.best is None and not _restart:
         _raise_acceleration(options, a_max)
     if s.best is None:  # an infeasible warm start SLSQP could not repair
@@ -653,6 +660,30 @@ def constrained_solve(
         return res
     ev = model.point(s.best[1]).ev
     return ConstrainedResult(ev, its, reason, history, model.n_eval)
+
+
+def _best_value(s: _Solve) -> float:
+    return s.best[0] if s.best is not None else math.inf
+
+
+def _screen_value(s: _Solve) -> tuple[float, np.ndarray]:
+    """How promising a screened SLSQP run is, and where to go on from: the smaller of its
+    best feasible c_τ and c_τ at its last iterate times ``1 + v``, ``v`` the iterate's
+    relative constraint violation (of ε, the margin in cm, ``a_max``, the tube)."""
+    pt = s.point(s.last)
+    best = (_best_value(s), s.best[1] if s.best is not None else s.last)
+    if not pt.ev.ok:
+        return best
+    v = max(pt.ev.e_prime / s.e_scale - 1.0, 0.0)
+    if pt.D.size:
+        v += max((s.req - float(pt.D.min())) / 0.01, 0.0)
+    if s.a_max is not None:
+        v += max(float(np.abs(pt.A).max()) / s.a_max - 1.0, 0.0)
+    if s.tube.size:
+        dev = np.linalg.norm(pt.ev.X[s.tube] - s.m.pb.P[s.tube], axis=1)
+        v += max(float(dev.max()) / s.o.max_deviation - 1.0, 0.0)
+    last = pt.ev.c_tau * (1.0 + v)
+    return best if best[0] <= last else (last, s.last)
 
 
 def _raise_acceleration(options: ConstrainedOptions, a_max: float | None) -> None:

@@ -353,11 +353,11 @@ class OptimizerConfig(_Section):
         hi=20,
     )
     screen_iterations: int = _opt(
-        40,
+        20,
         "int",
-        "constrained: SLSQP iterations per start candidate before the best one is finished "
-        "(40, measured: at E' <= 5e-4 on wam4_ball 20 picks the basin above the ball, c_tau "
-        "20.8, 40 the one in front, 13.9)",
+        "constrained: SLSQP iterations per start candidate before the most promising one is "
+        "finished (20, measured on wam4_ball's frontier: the same basins as 40 at every "
+        "limit; 10 misses the one in front of the ball at 3e-4 and 1e-3)",
         lo=1,
         hi=100000,
     )
