@@ -104,9 +104,10 @@ class ConstrainedOptions:
     plus c_τ's Newton step shortened until E′ = min(ε, E′ of the full step)/2ᵏ
     (:func:`_limit_step`; the problem has
     several local optima); with more than one, each runs ``screen_iterations`` SLSQP
-    iterations and the most promising (:func:`_screen_value`) continues to convergence; ``max_joint_acceleration`` [rad/s²]
-    or ``None``: ``a_max``; ``acceleration_factor`` or ``None``: if no
-    ``max_joint_acceleration``, ``a_max`` is this times the demonstration's peak ``|q̈|``
+    iterations and the most promising (:func:`_screen_value`) continues to convergence;
+    ``max_joint_acceleration`` [rad/s²] or ``None``: ``a_max``; ``acceleration_factor`` or
+    ``None``: if no ``max_joint_acceleration``, ``a_max`` is this times the demonstration's
+    peak ``|q̈|``
     (``None`` or 0 and no ``max_joint_acceleration``: no acceleration limit).
     """
 
@@ -649,7 +650,8 @@ def constrained_solve(
             model, "c_tau", value[1], H, options, limit, history, progress, a_max
         )
         its += n_it
-        s = min((c for _, c, _, _ in screens + [(None, cand, None, None)]), key=_best_value)
+        # the finish, or a screen's feasible point if the finish ended above it
+        s = min([cand, *(c for _, c, _, _ in screens)], key=_best_value)
     if s.best is None and not _restart:
         _raise_acceleration(options, a_max)
     if s.best is None:  # an infeasible warm start SLSQP could not repair
