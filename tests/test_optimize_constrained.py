@@ -268,3 +268,21 @@ def test_a_collision_free_demonstration_is_its_own_start_and_a_zero_limit_works(
     res = constrained_solve(far, start, ConstrainedOptions(e_prime_limit=0.0))
     _check_feasible(far, res.evaluation, 1e-20)  # only E′-invisible (rigid) motions
     assert res.evaluation.c_tau <= start.c_tau
+
+
+def test_a_short_screen_in_the_better_basin_is_finished():
+    """At ε = 3e-4 on ``wam4_ball`` the start candidate that detours in front of the ball
+    ends its screen a hair outside the limits. Ranked by its violation-inflated c_τ it is
+    the one finished, so the result lies in the same basin as at 5e-4 (c_τ ≈ 14), not in
+    the one above the ball (≈ 21) that ranking by strictly feasible points alone kept."""
+    from pathlib import Path
+
+    from wamopt.scenario import load_scenario, prepare
+
+    f = Path(__file__).resolve().parents[1] / "scenarios" / "wam4_ball.toml"
+    pb = prepare(load_scenario(f)).problem
+    o3, o5 = ConstrainedOptions(e_prime_limit=3e-4), ConstrainedOptions(e_prime_limit=5e-4)
+    st = minimal_deviation_start(pb, o3)
+    c3 = constrained_solve(pb, st, o3).evaluation.c_tau
+    c5 = constrained_solve(pb, st, o5).evaluation.c_tau
+    assert c5 <= c3 <= 1.05 * c5
