@@ -92,14 +92,14 @@ def test_an_unreachable_limit_names_its_key(problem, start):
 
 
 def test_c_tau_non_increasing_in_the_limit_with_a_binding_acceleration_limit(problem, start):
-    """0.55 rad/s² binds at the tighter E′ limits (their peaks end on it)."""
+    """0.5 rad/s² binds at the tighter E′ limits (their peaks end on it)."""
     costs, peaks = [], []
     for eps in (2e-4, 1e-3, 5e-3):
-        o = ConstrainedOptions(e_prime_limit=eps, max_joint_acceleration=0.55)
+        o = ConstrainedOptions(e_prime_limit=eps, max_joint_acceleration=0.5)
         ev = constrained_solve(problem, start, o).evaluation
         assert ev.e_prime <= eps and ev.min_distance > problem.required_distance
         peaks.append(peak_joint_acceleration(ev.tracking.q, problem.times))
         costs.append(ev.c_tau)
-    assert max(peaks) <= 0.55
-    assert peaks[0] > 0.55 * (1 - 1e-5)  # active
+    assert max(peaks) <= 0.5
+    assert peaks[0] > 0.5 * (1 - 1e-5)  # active
     assert costs[0] >= costs[1] >= costs[2]

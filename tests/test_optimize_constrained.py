@@ -17,6 +17,7 @@ from wamopt.optimize import (
     ConstrainedOptions,
     Problem,
     constrained_solve,
+    frontier,
     minimal_deviation_start,
     warm_resolve,
 )
@@ -286,3 +287,50 @@ def test_a_short_screen_in_the_better_basin_is_finished():
     c3 = constrained_solve(pb, st, o3).evaluation.c_tau
     c5 = constrained_solve(pb, st, o5).evaluation.c_tau
     assert c5 <= c3 <= 1.05 * c5
+
+
+def test_frontier_is_feasible_monotone_and_in_the_given_order(problem, start):
+    limits = [1e-3, 2e-4, 5e-3]
+    runs = frontier(problem, start, limits, ConstrainedOptions())
+    for eps, r in zip(limits, runs, strict=True):
+        _check_feasible(problem, r.evaluation, eps)
+    c = {eps: r.evaluation.c_tau for eps, r in zip(limits, runs, strict=True)}
+    assert c[2e-4] >= c[1e-3] >= c[5e-3]
+    assert c[5e-3] < start.c_tau
+
+
+def test_homotopy_pulls_back_onto_the_limit(problem, start):
+    free = constrained_solve(problem, start, ConstrainedOptions(e_prime_limit=np.inf))
+    e_free = free.evaluation.e_prime
+    for eps in (0.1 * e_free, 0.5 * e_free):
+        Y = C._homotopy(problem, start.Y, free.evaluation.Y, eps)
+        assert 0.999 * eps <= problem.e_prime(Y) <= eps
+        t = (Y - start.Y) / (free.evaluation.Y - start.Y + 1e-300)
+        moved = np.abs(free.evaluation.Y - start.Y) > 1e-9
+        assert np.ptp(t[moved]) < 1e-9  # on the segment from the start to the free optimum
+    Y = C._homotopy(problem, start.Y, free.evaluation.Y, 2.0 * e_free)
+    np.testing.assert_array_equal(Y, free.evaluation.Y)  # the limit holds there already
+
+
+def test_continuation_reaches_the_basin_in_front_of_the_ball_at_small_limits():
+    """At ε = 1e-4 on ``wam4_ball`` a descent from the minimal-deviation start ends above the
+    ball (c_τ 22.4); continuing from the free optimum down to ε keeps the detour in front of
+    it (c_τ within 10 % of the one at 5e-4)."""
+    from pathlib import Path
+
+    from wamopt.scenario import load_scenario, prepare
+
+    f = Path(__file__).resolve().parents[1] / "scenarios" / "wam4_ball.toml"
+    pb = prepare(load_scenario(f)).problem
+    st = minimal_deviation_start(pb)
+    c1 = constrained_solve(pb, st, ConstrainedOptions(e_prime_limit=1e-4)).evaluation.c_tau
+    c5 = constrained_solve(pb, st, ConstrainedOptions(e_prime_limit=5e-4)).evaluation.c_tau
+    assert c5 <= c1 <= 1.1 * c5
+
+
+@pytest.mark.parametrize("ratio", [1.0, 0.5, True, "4", float("inf")])
+def test_continuation_ratio_is_validated(ratio):
+    from wamopt.errors import InputError
+
+    with pytest.raises(InputError, match="continuation_ratio"):
+        ConstrainedOptions(continuation_ratio=ratio)

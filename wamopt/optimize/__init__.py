@@ -5,7 +5,8 @@ cost) with its analytic gradient. Methods by name (:data:`METHODS`): ``"paper"``
 :func:`collision_free_start` deforms the demonstrated path away from the obstacles and
 :func:`gradient_descent` minimises the cost until the E′ breaking criterion;
 ``"constrained"`` — :func:`minimal_deviation_start` and :func:`constrained_solve`
-(min c_τ s.t. E′ ≤ ε and the safety margin). :mod:`wamopt.optimize.quality`: motion-quality
+(min c_τ s.t. E′ ≤ ε and the safety margin; :func:`frontier` for many ε by continuation,
+:func:`warm_resolve` after the obstacles moved). :mod:`wamopt.optimize.quality`: motion-quality
 figures.
 This package may import :mod:`wamopt.deformation` and :mod:`wamopt.robot`, not vice versa.
 """
@@ -14,6 +15,7 @@ from wamopt.optimize.constrained import (
     ConstrainedOptions,
     ConstrainedResult,
     constrained_solve,
+    frontier,
     minimal_deviation_start,
     warm_resolve,
 )
@@ -44,6 +46,7 @@ __all__ = [
     "collision_free_start",
     "constrained_solve",
     "finite_difference_gradient",
+    "frontier",
     "gradient_descent",
     "jerk_integral",
     "max_deviation",

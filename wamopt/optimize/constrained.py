@@ -59,7 +59,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -69,7 +69,7 @@ import scipy.sparse as sp
 from wamopt._blas import with_single_blas_thread
 from wamopt._validate import as_int
 from wamopt.deformation import multires_jacobian_dense
-from wamopt.errors import InfeasibleError, RobotError, SolverError
+from wamopt.errors import InfeasibleError, InputError, RobotError, SolverError
 from wamopt.optimize.problem import Evaluation, Problem
 from wamopt.robot import path_sensitivity, velocity_operator
 
@@ -80,10 +80,15 @@ _ACC_ACTIVATION = 0.8
 #: accepts it.
 _E_ROUNDOFF = 1e-20
 
+#: The continuation's limits at most (from ε r⁵: with r = 4, three decades below the free
+#: optimum's E′).
+_MAX_RUNGS = 6
+
 __all__ = [
     "ConstrainedOptions",
     "ConstrainedResult",
     "constrained_solve",
+    "frontier",
     "minimal_deviation_start",
     "warm_resolve",
 ]
@@ -123,8 +128,12 @@ class ConstrainedOptions:
     screen_iterations: int = 20
     max_joint_acceleration: float | None = None
     acceleration_factor: float | None = 1.5
+    continuation_ratio: float = 4.0
 
     def __post_init__(self) -> None:
+        r = self.continuation_ratio
+        if isinstance(r, bool) or not isinstance(r, int | float) or not 1.0 < r < math.inf:
+            raise InputError("continuation_ratio", "a number > 1", r)
         as_int(self.max_iterations, "max_iterations", lo=1)
         as_int(self.active_set_rounds, "active_set_rounds", lo=1)
         as_int(self.start_candidates, "start_candidates", lo=1)
@@ -273,7 +282,9 @@ class _Solve:
         a_max: float | None = None,
     ) -> None:
         self.m, self.objective, self.o, self.limit = model, objective, options, limit
-        self.e_scale = max(limit, 1e-12)  # [m²]: the limit row in units of ε (ε = 0 allowed)
+        # the limit row, in units of ε (ε = 0 allowed); none for ε = ∞ (the free optimum)
+        self.e_row = objective == "c_tau" and math.isfinite(limit)
+        self.e_scale = max(limit, 1e-12) if self.e_row else 1.0  # [m²]
         self.req = model.pb.required_distance
         self.y_s = y_s
         # scale: the objective is 1 at the start (c_τ), or in units of 1e-4 m² (E′)
@@ -360,7 +371,7 @@ class _Solve:
         y = self.yz(z)
         pt = self.point(y)
         out = []
-        if self.objective == "c_tau":
+        if self.e_row:
             out.append([(self.limit - pt.ev.e_prime) / self.e_scale])
         if self.pairs.size:
             i, j = self.pairs.T
@@ -382,7 +393,7 @@ class _Solve:
         pt = self.point(y)
         pb = self.m.pb
         rows = []
-        if self.objective == "c_tau":
+        if self.e_row:
             _, gE = pb.e_prime_and_gradient(pt.ev.Y)
             rows.append(-gE[self.m.rows].ravel()[None, :] / self.e_scale)
         need = self.pairs.shape[0] + self.acc.shape[0] + self.tube.size
@@ -410,7 +421,7 @@ class _Solve:
 
     def n_cons(self) -> int:
         n = self.pairs.shape[0] + self.acc.shape[0] + self.tube.size
-        return int(self.objective == "c_tau") + n
+        return int(self.e_row) + n
 
     def activate(self, pt: _Point) -> bool:
         """Add the distance pairs and acceleration entries that are near-active at ``pt``;
@@ -599,6 +610,8 @@ def constrained_solve(
             f"optimizer.e_prime_limit = {options.e_prime_limit:g} is below the start's "
             f"E' = {start.e_prime:.4g} m^2",
         )
+    if options.start_candidates > 1 and 0.0 < options.e_prime_limit < math.inf:
+        return _continuation(problem, start, options, progress, _restart)
     model = _Model(problem, start.Y)
     y_s = model.y(start.Y)
     pt = model.point(y_s)
@@ -664,6 +677,106 @@ def constrained_solve(
     return ConstrainedResult(ev, its, reason, history, model.n_eval)
 
 
+def _free_optimum(
+    problem: Problem, start: Evaluation, options: ConstrainedOptions, _restart: bool = True
+) -> ConstrainedResult:
+    """The solve without an E′ limit (screened start candidates)."""
+    free_options = dataclasses.replace(options, e_prime_limit=math.inf)
+    return constrained_solve(problem, start, free_options, None, _restart=_restart)
+
+
+def _descend(
+    problem: Problem,
+    start: Evaluation,
+    previous: ConstrainedResult,
+    limits: Sequence[float],
+    options: ConstrainedOptions,
+    progress: Callable[[dict], None] | None = None,
+    _restart: bool = True,
+) -> list[ConstrainedResult]:
+    """Solve ``limits`` (decreasing) in turn, each from the previous solution pulled back to
+    it by :func:`_homotopy` (one start candidate); a limit the previous solution meets keeps
+    it. ``progress`` follows the last solve."""
+    out = []
+    one = dataclasses.replace(options, start_candidates=1)
+    for j, limit in enumerate(limits):
+        if previous.evaluation.e_prime <= limit:
+            out.append(dataclasses.replace(previous, iterations=0, evaluations=0))
+            continue
+        Y = _homotopy(problem, start.Y, previous.evaluation.Y, limit)
+        previous = constrained_solve(
+            problem, problem.evaluate(Y), dataclasses.replace(one, e_prime_limit=limit),
+            progress if j == len(limits) - 1 else None, _restart=_restart,
+        )  # fmt: skip
+        out.append(previous)
+    return out
+
+
+def _continuation(
+    problem: Problem,
+    start: Evaluation,
+    options: ConstrainedOptions,
+    progress: Callable[[dict], None] | None,
+    _restart: bool,
+) -> ConstrainedResult:
+    """The cold solve at a finite ε (module docstring, "Local optima"): the free optimum,
+    then the limits ``ε rᵏ, …, ε r, ε`` (``r = continuation_ratio``; from the largest below
+    the free optimum's E′, at most ``_MAX_RUNGS``) by :func:`_descend`."""
+    eps, ratio = options.e_prime_limit, options.continuation_ratio
+    free = _free_optimum(problem, start, options, _restart)
+    e_free = free.evaluation.e_prime
+    if e_free <= eps:  # the limit does not bind: the free optimum is the answer
+        return free
+    k = min(max(math.ceil(math.log(e_free / eps) / math.log(ratio)) - 1, 0), _MAX_RUNGS - 1)
+    rungs = [eps * ratio**j for j in range(k, -1, -1)]
+    runs = _descend(problem, start, free, rungs, options, progress, _restart)
+    last = runs[-1]
+    its = free.iterations + sum(r.iterations for r in runs)
+    evals = free.evaluations + sum(r.evaluations for r in runs)
+    return ConstrainedResult(last.evaluation, its, last.stop_reason, last.history, evals)
+
+
+@with_single_blas_thread  # small matrices: a second BLAS thread only waits
+def frontier(
+    problem: Problem,
+    start: Evaluation,
+    limits: Sequence[float],
+    options: ConstrainedOptions,
+) -> list[ConstrainedResult]:
+    """The trade-off of c_τ against E′ (the paper's Fig. 6) by continuation: the free
+    optimum once, then every limit of ``limits`` [m²] in decreasing order, each from the
+    previous solution (:func:`_descend`). Results in the order of ``limits``; the free
+    optimum's iterations and evaluations are counted in the largest limit's. ``options`` as for
+    :func:`constrained_solve` (its ``e_prime_limit`` is not used)."""
+    order = sorted(range(len(limits)), key=lambda i: -float(limits[i]))
+    free = _free_optimum(problem, start, options)
+    runs = _descend(problem, start, free, [float(limits[i]) for i in order], options)
+    runs[0].iterations += free.iterations  # the largest limit's solve includes it
+    runs[0].evaluations += free.evaluations
+    out: list[ConstrainedResult | None] = [None] * len(limits)
+    for i, r in zip(order, runs, strict=True):
+        out[i] = r
+    return out  # type: ignore[return-value]
+
+
+def _homotopy(problem: Problem, Y_start: np.ndarray, Y_free: np.ndarray, eps: float) -> np.ndarray:
+    """The support points ``Y_s + t (Y_free − Y_s)`` ``(m, 3)`` [m] with the largest
+    ``t ∈ [0, 1]`` at which E′ ≤ ε (bisection on the true E′): the free optimum pulled
+    back towards the minimal-deviation start until the limit holds — a start candidate in
+    the free optimum's basin, which a descent from ``Y_s`` may not reach when ε is small."""
+    if problem.e_prime(Y_free) <= eps:
+        return np.array(Y_free, dtype=np.float64)
+    dY = Y_free - Y_start
+    lo, hi = 0.0, 1.0
+    for _ in range(40):  # to 1e-12 of the segment
+        mid = 0.5 * (lo + hi)
+        if problem.e_prime(Y_start + mid * dY) <= eps:
+            lo = mid
+        else:
+            hi = mid
+    return Y_start + lo * dY
+
+
 def _best_value(s: _Solve) -> float:
     return s.best[0] if s.best is not None else math.inf
 
@@ -676,7 +789,7 @@ def _screen_value(s: _Solve) -> tuple[float, np.ndarray]:
     best = (_best_value(s), s.best[1] if s.best is not None else s.last)
     if not pt.ev.ok:
         return best
-    v = max(pt.ev.e_prime / s.e_scale - 1.0, 0.0)
+    v = max(pt.ev.e_prime / s.e_scale - 1.0, 0.0) if s.e_row else 0.0
     if pt.D.size:
         v += max((s.req - float(pt.D.min())) / 0.01, 0.0)
     if s.a_max is not None:

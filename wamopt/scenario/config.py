@@ -376,6 +376,14 @@ class OptimizerConfig(_Section):
         "0-2 % of c_tau); 0 = no limit",
         lo=0.0,
     )
+    continuation_ratio: float = _opt(
+        4.0,
+        "float",
+        "constrained: below the free optimum's E', the limits e_prime_limit * r^k solved in "
+        "turn, each from the previous solution (continuation)",
+        lo=1.000001,
+        hi=1e6,
+    )
     init_rounds: int = _opt(
         12, "int", "rounds of the collision-free initialisation (clearance grows)", lo=1, hi=1000
     )
