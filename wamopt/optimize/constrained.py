@@ -50,9 +50,15 @@ E′ = min(ε, E′ of the full step)/2ᵏ (``k = 0, 1, …``); each is screened
 ``screen_iterations`` iterations and the most promising one is run to convergence — ranked
 by its best feasible c_τ or, if smaller, c_τ at its last iterate inflated by that iterate's
 constraint violation (SLSQP's iterates become feasible only in the limit, so a short screen
-in the better basin often ends a hair outside it). The result
-depends on the start only through which basin it lies in, not on the descent's path
-(SLSQP converges to its KKT point).
+in the better basin often ends a hair outside it). That is the solve without an E′ limit
+(the free optimum). At a binding ε, a descent from the start finds the basin in front of the
+ball only for ε ≳ 3e-4 (c_τ 22.4 above it at 1e-4); so the cold solve continues from the
+free optimum: the limits ``ε rᵏ, …, ε r, ε`` (``r = continuation_ratio``) are solved in
+turn, each from the previous solution pulled back onto its limit along the segment towards
+the start (:func:`_homotopy`), and the basin is kept down to small ε (c_τ 14.5 at 1e-4).
+:func:`frontier` shares that descent across many limits. The result depends on the start
+only through which basin it lies in, not on the descent's path (SLSQP converges to its KKT
+point).
 """
 
 from __future__ import annotations
