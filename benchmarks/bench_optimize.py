@@ -16,9 +16,9 @@ the E′ frontier on ``wam4_ball`` at five
 limits — c_τ, E′, the motion-quality figures and the solve time (median of repeats, warm
 in process), next to a general-purpose peer's frontier interpolated at the same E′ — for
 the scenarios' curvature-continuous join (c2) and the paper's C1 join (with Scaling1, its
-smoother variant), the five-limit sweep by continuation (each limit warm-started
-from the previous solution), a warm re-solve after the ball moves 1 cm against a cold
-solve of the moved problem, and the paper's descent at the same limits.
+smoother variant), the five-limit sweep as one call of ``frontier`` (the free optimum once,
+then each limit from the previous solution), a warm re-solve after the ball moves 1 cm
+against a cold solve of the moved problem, and the paper's descent at the same limits.
 """
 
 from __future__ import annotations
@@ -46,6 +46,7 @@ from wamopt.optimize import (  # noqa: E402
     collision_free_start,
     constrained_solve,
     finite_difference_gradient,
+    frontier,
     gradient_descent,
     minimal_deviation_start,
     motion_quality,
@@ -232,19 +233,20 @@ def constrained_frontier() -> list[str]:
         )
 
         def sweep(pb=problem, start=start):
-            out, prev = [], start
-            for eps in LIMITS:
-                prev = constrained_solve(pb, prev, ConstrainedOptions(e_prime_limit=eps))
-                out.append(prev)
-                prev = prev.evaluation
-            return out
+            return frontier(pb, start, LIMITS, ConstrainedOptions())
 
         dt, runs = _median_time(sweep)
+        mono = all(
+            a.evaluation.c_tau >= b.evaluation.c_tau * (1 - 1e-6)
+            for a, b in itertools.pairwise(runs)
+        )
         lines.append(
-            f"  sweep by continuation (each limit from the previous solution): {dt:.3f} s "
-            "for five limits, c_tau "
+            f"  the five limits as one sweep (frontier(): the free optimum once, then each limit "
+            f"from the previous solution): {dt:.3f} s   target <= 1 s: "
+            + ("MET" if dt <= 1.0 else "MISSED")
+            + ", c_tau "
             + ", ".join(f"{r.evaluation.c_tau:.3f}" for r in runs)
-            + f" (iterations {', '.join(str(r.iterations) for r in runs)})"
+            + f" (iterations {', '.join(str(r.iterations) for r in runs)}; non-increasing: {mono})"
         )
 
         # warm re-solve after the ball moves 1 cm (along y), from the solution at 1e-3
