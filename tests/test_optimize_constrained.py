@@ -160,6 +160,11 @@ def test_warm_re_solve_after_the_ball_moves(problem, start):
     _check_feasible(moved, res.evaluation, 1e-3)
     cold = constrained_solve(moved, minimal_deviation_start(moved, o), o)
     assert res.evaluation.c_tau <= cold.evaluation.c_tau * (1 + 1e-3)
+    # the re-solve's looser default tolerance costs c_τ only in its last digits
+    tight = warm_resolve(moved, first, o, tolerance=None)
+    _check_feasible(moved, tight.evaluation, 1e-3)
+    assert tight.iterations >= res.iterations
+    assert abs(res.evaluation.c_tau - tight.evaluation.c_tau) <= 1e-5 * tight.evaluation.c_tau
 
 
 def test_closed_form_distance_gradients_are_exact(problem, start, rng):

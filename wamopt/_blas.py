@@ -35,11 +35,8 @@ def single_blas_thread() -> Iterator[None]:
     global _depth, _limit
     with _lock:
         if _depth == 0:
-            from threadpoolctl import ThreadpoolController
-
             _take_control()
-            # built here, not at import: it sees only the BLAS libraries already loaded
-            _limit = ThreadpoolController().limit(limits=1, user_api="blas")
+            _limit = _controller().limit(limits=1, user_api="blas")
         _depth += 1
     try:
         yield
@@ -51,6 +48,16 @@ def single_blas_thread() -> Iterator[None]:
                 _limit.restore_original_limits()
                 _limit = None
                 _take_control()
+
+
+@functools.cache
+def _controller() -> Any:
+    """threadpoolctl's view of the loaded BLAS libraries, built once (it reads the process's
+    library list, about 1 ms — a warm re-solve's budget is 30 ms) at the first block, not at
+    import: by then numpy's and scipy's BLAS are loaded; one loaded later is not limited."""
+    from threadpoolctl import ThreadpoolController
+
+    return ThreadpoolController()
 
 
 def _take_control() -> None:

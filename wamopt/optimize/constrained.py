@@ -176,10 +176,8 @@ class _Model:
         self.cols = (3 * self.rows[:, None] + np.arange(3)).ravel()
         self.base = np.array(Y_base, dtype=np.float64)
         self.D = velocity_operator(problem.times)
-        # q̈ = A Q: numpy.gradient twice, as peak_joint_acceleration measures it
-        G = np.gradient(np.eye(problem.times.size), problem.times, axis=0)
-        self.A = G @ G
-        self.A_sparse = sp.csr_array(self.A)  # pentadiagonal
+        self.A = problem.joint_acceleration_operator  # q̈ = A Q
+        self._A_sparse: sp.csr_array | None = None
         self.n_eval = 0
         self._cache: dict[bytes, _Point] = {}
         # ‖fk(q)‖ ≤ Σ‖p_j‖ + ‖p_e‖ (+ prismatic travel): beyond it the IK must fail, so a
@@ -242,6 +240,13 @@ class _Model:
         pt.dQ = sens.jvp(pt.dX)
         return True
 
+    @property
+    def A_sparse(self) -> sp.csr_array:
+        """``A`` as a sparse matrix (it is pentadiagonal), for its rows in Jacobians."""
+        if self._A_sparse is None:
+            self._A_sparse = sp.csr_array(self.A)
+        return self._A_sparse
+
     def c_tau_gradient(self, pt: _Point) -> np.ndarray:
         V = self.D @ pt.ev.tracking.q  # (n, dof)
         DdQ = self.D @ pt.dQ.reshape(V.shape[0], -1)
@@ -253,8 +258,7 @@ class _Model:
             return float(options.max_joint_acceleration)
         if not options.acceleration_factor:  # None or 0: off
             return None
-        demo = self.pb.track(self.pb.P)
-        peak = float(np.abs(self.A @ demo.q).max()) if demo.success else 0.0
+        peak = self.pb.demonstration_peak_acceleration
         # a demonstration at rest or untrackable gives no scale: no limit
         return options.acceleration_factor * peak if peak > 0.0 else None
 
@@ -268,6 +272,11 @@ def _out_of_reach(Y: np.ndarray, X: np.ndarray, e_prime: float) -> Evaluation:
     inf = math.inf
     return Evaluation(Y=Y, X=X, tracking=None, ok=False, c_tau=inf, penalty=0.0, value=inf,
                       min_distance=-inf, e_prime=e_prime)  # fmt: skip
+
+
+def _hair(ftol: float) -> float:
+    """How far inside a limit SLSQP aims, relative to it, for SLSQP's ``ftol``."""
+    return max(1e-7, 10.0 * ftol)
 
 
 def _pairs(pt: _Point, below: float) -> np.ndarray:
@@ -288,6 +297,9 @@ class _Solve:
         a_max: float | None = None,
     ) -> None:
         self.m, self.objective, self.o, self.limit = model, objective, options, limit
+        # SLSQP ends within about its ftol of the constraints: aim that far inside them
+        self.hair = _hair(options.slsqp_tolerance)  # relative (ε, a_max, the tube)
+        self.hair_m = max(1e-8, 0.01 * self.hair)  # [m] (the distance rows are in cm)
         # the limit row, in units of ε (ε = 0 allowed); none for ε = ∞ (the free optimum)
         self.e_row = objective == "c_tau" and math.isfinite(limit)
         self.e_scale = max(limit, 1e-12) if self.e_row else 1.0  # [m²]
@@ -382,15 +394,15 @@ class _Solve:
         if self.pairs.size:
             i, j = self.pairs.T
             d = pt.D[i, j] if pt.ev.ok else np.full(i.size, -1.0)
-            out.append((d - self.req - 1e-8) / 0.01)  # a hair inside: see feasible()
+            out.append((d - self.req - self.hair_m) / 0.01)  # a hair inside: see feasible()
         if self.acc.size:
             i, j, sg = self.acc.T
             a = sg * pt.A[i, j] if pt.ev.ok else np.full(i.size, 2.0 * self.a_max)
-            out.append((self.a_max * (1 - 1e-7) - a) / self.a_max)
+            out.append((self.a_max * (1 - self.hair) - a) / self.a_max)
         if self.tube.size:
             dmax = self.o.max_deviation
             r = pt.ev.X[self.tube] - self.m.pb.P[self.tube]
-            inner = dmax * (1 - 1e-7)  # a hair inside, as the E′ limit
+            inner = dmax * (1 - self.hair)  # a hair inside, as the E′ limit
             out.append((inner * inner - np.einsum("ij,ij->i", r, r)) / dmax**2)
         return np.concatenate(out) if out else np.zeros(0)
 
@@ -646,7 +658,7 @@ def constrained_solve(
         else options
     )
     # SLSQP aims a hair inside ε, so that its tolerated violation stays within the limit
-    limit = options.e_prime_limit * (1 - 1e-7)
+    limit = options.e_prime_limit * (1 - _hair(options.slsqp_tolerance))
     a_max = model.acceleration_limit(options)
     s, its, reason, history = None, 0, "", []
     screens = []
@@ -833,10 +845,20 @@ def warm_resolve(
     previous: Evaluation,
     options: ConstrainedOptions,
     progress: Callable[[dict], None] | None = None,
+    *,
+    tolerance: float | None = 1e-6,
 ) -> ConstrainedResult:
     """Re-optimise from a previous solution after the problem changed — typically
     ``problem = old.with_obstacles(moved_balls)`` — with one start (the previous solution
     lies in the basin to follow; :func:`constrained_solve` restores the margin if the
-    obstacles moved into the arm)."""
+    obstacles moved into the arm).
+
+    ``tolerance`` replaces ``options.slsqp_tolerance`` (``None``: keep it): online
+    replanning needs c_τ to about 1e-6, not its last digits — measured on ``wam4_ball``
+    after the ball moved 1 cm, 6 SLSQP iterations instead of 28, c_τ 3e-6 above the
+    1e-8-tolerance result.
+    """
     opts = dataclasses.replace(options, start_candidates=1)
+    if tolerance is not None:
+        opts = dataclasses.replace(opts, slsqp_tolerance=float(tolerance))
     return constrained_solve(problem, problem.evaluate(previous.Y), opts, progress)

@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -276,6 +277,23 @@ class Problem:
     def track(self, X: np.ndarray) -> TrackingResult:
         """IK of the path ``X`` from ``q0``."""
         return track_path(self.robot, X, self.times, q0=self.q0, options=self.ik_options)
+
+    @functools.cached_property
+    def joint_acceleration_operator(self) -> np.ndarray:
+        """``A``, ``array, shape (n, n)`` [1/s²], with ``q̈ = A Q``: ``numpy.gradient`` over
+        ``times`` applied twice, as :func:`~wamopt.optimize.quality.peak_joint_acceleration`
+        measures (pentadiagonal). Cached; :meth:`with_obstacles` keeps it."""
+        G = np.gradient(np.eye(self.times.size), self.times, axis=0)
+        return G @ G
+
+    @functools.cached_property
+    def demonstration_peak_acceleration(self) -> float:
+        """The largest ``|q̈|`` [rad/s²] of the IK of the demonstrated path (0 if it is not
+        trackable). Cached; :meth:`with_obstacles` keeps it."""
+        demo = self.track(self.P)
+        return (
+            float(np.abs(self.joint_acceleration_operator @ demo.q).max()) if demo.success else 0.0
+        )
 
     def arm_distances(self, Q: np.ndarray) -> np.ndarray:
         """Arm–ball signed distances ``(n, k)`` [m] (minimum over links) of a trajectory."""
