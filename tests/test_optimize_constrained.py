@@ -237,10 +237,11 @@ def test_method_registry_and_scenario_key_agree():
 
     from wamopt.errors import InputError, UnknownNameError
     from wamopt.optimize import METHODS
-    from wamopt.scenario.config import OptimizerConfig
+    from wamopt.scenario.config import OptimizerConfig, choices
 
-    kind = {f.name: f for f in dataclasses.fields(OptimizerConfig)}["method"].metadata["kind"]
-    assert set(kind.removeprefix("choice:").split("|")) == set(METHODS.names())
+    meta = {f.name: f for f in dataclasses.fields(OptimizerConfig)}["method"].metadata
+    assert meta["kind"] == "choice"
+    assert set(choices(meta)) == set(METHODS.names())
     with pytest.raises(UnknownNameError, match="'constrained', 'paper'"):
         METHODS.get("sqp")
     with pytest.raises(InputError, match="method"):
