@@ -17,6 +17,7 @@ from wamopt.optimize import (
     ConstrainedOptions,
     Problem,
     constrained_solve,
+    frontier,
     minimal_deviation_start,
     warm_resolve,
 )
@@ -159,6 +160,11 @@ def test_warm_re_solve_after_the_ball_moves(problem, start):
     _check_feasible(moved, res.evaluation, 1e-3)
     cold = constrained_solve(moved, minimal_deviation_start(moved, o), o)
     assert res.evaluation.c_tau <= cold.evaluation.c_tau * (1 + 1e-3)
+    # the re-solve's looser default tolerance costs c_τ only in its last digits
+    tight = warm_resolve(moved, first, o, tolerance=None)
+    _check_feasible(moved, tight.evaluation, 1e-3)
+    assert tight.iterations >= res.iterations
+    assert abs(res.evaluation.c_tau - tight.evaluation.c_tau) <= 1e-5 * tight.evaluation.c_tau
 
 
 def test_closed_form_distance_gradients_are_exact(problem, start, rng):
@@ -231,10 +237,11 @@ def test_method_registry_and_scenario_key_agree():
 
     from wamopt.errors import InputError, UnknownNameError
     from wamopt.optimize import METHODS
-    from wamopt.scenario.config import OptimizerConfig
+    from wamopt.scenario.config import OptimizerConfig, choices
 
-    kind = {f.name: f for f in dataclasses.fields(OptimizerConfig)}["method"].metadata["kind"]
-    assert set(kind.removeprefix("choice:").split("|")) == set(METHODS.names())
+    meta = {f.name: f for f in dataclasses.fields(OptimizerConfig)}["method"].metadata
+    assert meta["kind"] == "choice"
+    assert set(choices(meta)) == set(METHODS.names())
     with pytest.raises(UnknownNameError, match="'constrained', 'paper'"):
         METHODS.get("sqp")
     with pytest.raises(InputError, match="method"):
@@ -268,3 +275,68 @@ def test_a_collision_free_demonstration_is_its_own_start_and_a_zero_limit_works(
     res = constrained_solve(far, start, ConstrainedOptions(e_prime_limit=0.0))
     _check_feasible(far, res.evaluation, 1e-20)  # only E′-invisible (rigid) motions
     assert res.evaluation.c_tau <= start.c_tau
+
+
+def test_a_short_screen_in_the_better_basin_is_finished():
+    """At ε = 3e-4 on ``wam4_ball`` the start candidate that detours in front of the ball
+    ends its screen a hair outside the limits. Ranked by its violation-inflated c_τ it is
+    the one finished, so the result lies in the same basin as at 5e-4 (c_τ ≈ 14), not in
+    the one above the ball (≈ 21) that ranking by strictly feasible points alone kept."""
+    from pathlib import Path
+
+    from wamopt.scenario import load_scenario, prepare
+
+    f = Path(__file__).resolve().parents[1] / "scenarios" / "wam4_ball.toml"
+    pb = prepare(load_scenario(f)).problem
+    o3, o5 = ConstrainedOptions(e_prime_limit=3e-4), ConstrainedOptions(e_prime_limit=5e-4)
+    st = minimal_deviation_start(pb, o3)
+    c3 = constrained_solve(pb, st, o3).evaluation.c_tau
+    c5 = constrained_solve(pb, st, o5).evaluation.c_tau
+    assert c5 <= c3 <= 1.05 * c5
+
+
+def test_frontier_is_feasible_monotone_and_in_the_given_order(problem, start):
+    limits = [1e-3, 2e-4, 5e-3]
+    runs = frontier(problem, start, limits, ConstrainedOptions())
+    for eps, r in zip(limits, runs, strict=True):
+        _check_feasible(problem, r.evaluation, eps)
+    c = {eps: r.evaluation.c_tau for eps, r in zip(limits, runs, strict=True)}
+    assert c[2e-4] >= c[1e-3] >= c[5e-3]
+    assert c[5e-3] < start.c_tau
+
+
+def test_homotopy_pulls_back_onto_the_limit(problem, start):
+    free = constrained_solve(problem, start, ConstrainedOptions(e_prime_limit=np.inf))
+    e_free = free.evaluation.e_prime
+    for eps in (0.1 * e_free, 0.5 * e_free):
+        Y = C._homotopy(problem, start.Y, free.evaluation.Y, eps)
+        assert 0.999 * eps <= problem.e_prime(Y) <= eps
+        t = (Y - start.Y) / (free.evaluation.Y - start.Y + 1e-300)
+        moved = np.abs(free.evaluation.Y - start.Y) > 1e-9
+        assert np.ptp(t[moved]) < 1e-9  # on the segment from the start to the free optimum
+    Y = C._homotopy(problem, start.Y, free.evaluation.Y, 2.0 * e_free)
+    np.testing.assert_array_equal(Y, free.evaluation.Y)  # the limit holds there already
+
+
+def test_continuation_reaches_the_basin_in_front_of_the_ball_at_small_limits():
+    """At ε = 1e-4 on ``wam4_ball`` a descent from the minimal-deviation start ends above the
+    ball (c_τ 22.4); continuing from the free optimum down to ε keeps the detour in front of
+    it (c_τ within 10 % of the one at 5e-4)."""
+    from pathlib import Path
+
+    from wamopt.scenario import load_scenario, prepare
+
+    f = Path(__file__).resolve().parents[1] / "scenarios" / "wam4_ball.toml"
+    pb = prepare(load_scenario(f)).problem
+    st = minimal_deviation_start(pb)
+    c1 = constrained_solve(pb, st, ConstrainedOptions(e_prime_limit=1e-4)).evaluation.c_tau
+    c5 = constrained_solve(pb, st, ConstrainedOptions(e_prime_limit=5e-4)).evaluation.c_tau
+    assert c5 <= c1 <= 1.1 * c5
+
+
+@pytest.mark.parametrize("ratio", [1.0, 0.5, True, "4", float("inf")])
+def test_continuation_ratio_is_validated(ratio):
+    from wamopt.errors import InputError
+
+    with pytest.raises(InputError, match="continuation_ratio"):
+        ConstrainedOptions(continuation_ratio=ratio)
