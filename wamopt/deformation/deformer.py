@@ -49,13 +49,18 @@ __all__ = [
     "multires",
 ]
 
-#: Default adaption iterations per adaption variant. The Laplacian-coordinate iterations
-#: are a fixed-point iteration whose gain grows with the path's total turning between
-#: constraints: on the 3-turn helix benchmark E2 is lowest after one iteration and grows
-#: with every further one, so one is the measured best. ARAP's local/global rounds only
-#: ever lower its energy; warm-started from the coarse LTE solution, 10 rounds bring the
-#: full path's E2 to 0.1–0.6× that of fine ARAP with 10 iterations (n = 500 … 10⁴).
-DEFAULT_ITERATIONS = {"tangent": 1, "arun": 1, "arap": 10}
+#: Cap of the adaptive Table 1 iteration ("tangent"/"arun" with ``iterations=None``). The
+#: Laplacian-coordinate iteration is a fixed-point iteration whose fixed point can be worse
+#: than its first iterates on strongly turning paths (on the helix benchmarks the coarse E2
+#: falls for one to a few rounds, then grows for tens of rounds), so by default it runs
+#: while the coarse E2 (Eq. (8) on the support points) strictly decreases and keeps the
+#: last iterate that lowered it; the cap bounds the cost where it keeps decreasing slowly.
+ADAPTIVE_CAP = 20
+
+#: Default iterations of ``adaption="arap"``: ARAP's local/global rounds only ever lower its
+#: energy; warm-started from the coarse LTE solution, 10 rounds bring the full path's E2 to
+#: 0.1–0.6× that of fine ARAP with 10 iterations (n = 500 … 10⁴).
+ARAP_ITERATIONS = 10
 
 
 def auto_n_support(n: int, n_required: int) -> int:
@@ -106,8 +111,11 @@ class MultiresOptions:
     adaption : {"tangent", "arun", "arap"}
         Adaption variant (§3.4). Default "arap": it measures best (lowest E2).
     iterations : int or None
-        Adaption iterations (≥ 1); ``None`` = 1 for "tangent"/"arun", 10 for "arap"
-        (see ``DEFAULT_ITERATIONS``).
+        Adaption iterations. ``None`` (default): for "tangent"/"arun" iterate Table 1 while
+        the coarse E2 decreases, at most ``ADAPTIVE_CAP`` rounds, and keep the best iterate
+        (it never ends above the first iterate's coarse E2); for "arap" ``ARAP_ITERATIONS``
+        rounds. An integer ``u ≥ 1``: exactly ``u`` rounds (Table 1 as printed, which can
+        diverge on strongly turning paths).
     scaling : {"none", "reconstruction", "both"}
         Scaling variant (Fig. 3). Default "none": with ARAP adaption the coarse edges
         barely stretch, and Scaling1 measured a slightly higher E2 (2.38e-4 vs 2.34e-4 on
@@ -198,7 +206,11 @@ def _multires_plan(P: np.ndarray, idx: np.ndarray, opt: MultiresOptions) -> Mult
     else:
         m = as_int(opt.n_support, "n_support", lo=2, hi=n)
     S = support_indices(P, m, opt.downsample, idx)
-    iterations = opt.iterations or DEFAULT_ITERATIONS[opt.adaption]
+    adaptive = opt.iterations is None and opt.adaption != "arap"
+    if opt.iterations is not None:
+        iterations = opt.iterations
+    else:
+        iterations = ADAPTIVE_CAP if adaptive else ARAP_ITERATIONS
     return MultiresPlan(
         P,
         idx,
@@ -210,6 +222,7 @@ def _multires_plan(P: np.ndarray, idx: np.ndarray, opt: MultiresOptions) -> Mult
         omega=opt.omega,
         bands=laplacian_bands(P, opt.weights),
         join=opt.join,
+        adaptive=adaptive,
     )
 
 

@@ -69,7 +69,7 @@ from wamopt.deformation.arap import arap_kernel
 from wamopt.deformation.banded import SINGULAR, banded_lstsq
 from wamopt.deformation.geometry import arc_length, edge_lengths, tangents
 from wamopt.deformation.laplacian import apply_bands, bands_from_edge_weights
-from wamopt.deformation.rings import ring_rotations
+from wamopt.deformation.rings import ring_energy, ring_rotations
 from wamopt.deformation.rotations import (
     RANK1_TOL,
     log_rotation,
@@ -241,12 +241,14 @@ def adapt(
     cw,
     variant,
     iterations,
+    adaptive,
     scale_adaption,
     warm_start,
     Phat,
     Rhat,
     shat,
     That,
+    taken,
 ):
     """Trajectory adaption of §3.4 (Table 1) on the support points.
 
@@ -254,8 +256,15 @@ def adapt(
     ``wa`` for the coarse ARAP energy),
     Laplacian bands ``lo, di, up`` and coordinates ``delta_c`` (Eq. (9)), tangents ``Tc``,
     edge lengths ``ec`` and the constraints (hard: ``fixed``/``fixval``; soft: ``cidx``,
-    ``cval`` with weight ``cw``). Writes ``P̂``, ``R̂``, ``ŝ`` and ``T̂``. Returns 0 or
+    ``cval`` with weight ``cw``). Writes ``P̂``, ``R̂``, ``ŝ`` and ``T̂``, and into
+    ``taken`` (1,) the number of iterations whose result they are. Returns 0 or
     :data:`~wamopt.deformation.banded.SINGULAR`.
+
+    ``iterations`` is ``u`` for ARAP and for the two Laplacian-coordinate variants with
+    ``adaptive`` false (Table 1 as printed). With ``adaptive`` true it is a cap: the
+    iteration goes on while the coarse E2 (Eq. (8) between ``P'`` and ``P̂``, weights
+    ``wc``) strictly decreases, and the first iterate that does not lower it is discarded,
+    so the result is the iterate of least coarse E2 before the first increase.
     """
     m, d = Pc.shape
     cond = np.empty(m)
@@ -277,6 +286,7 @@ def adapt(
         )
         if rc != 0:
             return SINGULAR
+        taken[0] = iterations
         tangents(Phat, That)
         ring_rotations(Pc, Phat, wa, Rhat, cond)
         _fix_degenerate(Rhat, cond, Tc, That, origin)
@@ -284,10 +294,19 @@ def adapt(
         return 0
     delta_hat = delta_c.copy()
     ones = np.ones(m)
-    for _ in range(iterations):
-        rc = banded_lstsq(lo, di, up, delta_hat, ones, fixed, fixval, cidx, cval, cw, Phat)
+    trial = np.empty((m, d))
+    best = np.inf
+    for it in range(iterations):
+        rc = banded_lstsq(lo, di, up, delta_hat, ones, fixed, fixval, cidx, cval, cw, trial)
         if rc != 0:
             return rc
+        if adaptive:
+            e2 = ring_energy(Pc, trial, wc, False)
+            if not e2 < best:  # grew, stalled or not finite: keep the previous iterate
+                break
+            best = e2
+        Phat[:] = trial
+        taken[0] = it + 1
         tangents(Phat, That)
         _stretch(Phat, ec, shat)
         if variant == 0:
@@ -679,11 +698,19 @@ class MultiresPlan:
     adaption, scaling, weights, join : str
         Variant names (validated by the caller).
     iterations : int
-        Adaption iterations.
+        Adaption iterations: ARAP rounds, or ``u`` of Table 1 — its cap if ``adaptive``.
     omega : float
         Constraint weight (``inf`` = hard).
     bands : tuple of arrays
         The fine Laplacian bands for ``weights``.
+    adaptive : bool
+        "tangent"/"arun" only: stop the Table 1 iteration when the coarse E2 stops
+        decreasing (:func:`adapt`) instead of running ``iterations`` rounds.
+
+    Attributes
+    ----------
+    last_iterations : int
+        Iterations whose result the last :meth:`adapt` returned (0 before the first).
     """
 
     def __init__(
@@ -699,6 +726,7 @@ class MultiresPlan:
         omega: float,
         bands: tuple[np.ndarray, np.ndarray, np.ndarray],
         join: str = "c1",
+        adaptive: bool = False,
     ) -> None:
         self.P = P
         self.S = S
@@ -719,7 +747,9 @@ class MultiresPlan:
         # the original end speed however much the first and last segments stretch
         self.row_w = np.ones(n)
         self.row_w[0] = self.row_w[-1] = 0.0
+        self.adaptive = adaptive and self.variant != ADAPTIONS.get("arap")
         self.iterations = iterations
+        self.last_iterations = 0
         self.warm_start = True
         self.omega = omega
         self.uniform = weights == "uniform"
@@ -752,6 +782,10 @@ class MultiresPlan:
         self.fixed = np.zeros(m, dtype=np.bool_)
         if math.isinf(omega):
             self.fixed[self.cpos] = True
+        if self.adaptive and self.fixed.all():
+            # every iterate is the hard positions (the optimiser's setting, where the
+            # Jacobian takes P̂ = Y): the second would only confirm the first
+            self.iterations = 1
         self._out_shape = (n, d)
         self._weights: sp.csr_array | None = None
 
@@ -762,6 +796,7 @@ class MultiresPlan:
         Rhat = np.empty((m, d, d))
         shat = np.ones(m - 1)
         That = np.empty((m, d))
+        taken = np.zeros(1, dtype=np.int64)
         fixval = np.zeros((m, d))
         if math.isinf(self.omega):
             fixval[self.cpos] = pos
@@ -783,15 +818,18 @@ class MultiresPlan:
             cw,
             self.variant,
             self.iterations,
+            self.adaptive,
             self.scale_adapt,
             self.warm_start,
             Phat,
             Rhat,
             shat,
             That,
+            taken,
         )
         if rc != 0:
             raise SolverError("the support-point system is singular")
+        self.last_iterations = int(taken[0])
         _align_unit_edges(Rhat, Phat, self.P, self.S, np.empty(m, dtype=np.int64))
         return Phat, Rhat, shat, That
 

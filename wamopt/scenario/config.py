@@ -212,7 +212,12 @@ class DeformationConfig(_Section):
     weights: str = _opt("uniform", "choice:uniform|scale", "fine Laplacian weights")
     downsample: str = _opt("sma", "choice:every|sma|fft", "downsampling method (§3.3)")
     adaption: str = _opt("arap", "choice:tangent|arun|arap", "adaption variant (§3.4)")
-    iterations: int = _opt(0, "int", "adaption iterations; 0 = the method's default", lo=0)
+    iterations: int = _opt(
+        0,
+        "int",
+        "adaption iterations; 0 = the method's default (tangent/arun: while coarse E2 falls)",
+        lo=0,
+    )
     scaling: str = _opt("none", "choice:none|reconstruction|both", "scaling variant (Fig. 3)")
     join: str = _opt(
         "c2",
