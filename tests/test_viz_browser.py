@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from PIL import Image  # Pillow comes with matplotlib
 
-from wamopt.viz import SceneOptions, browser, view, write_static_html
+from wamopt.viz import SceneOptions, browser, load_result, view, write_static_html
 from wamopt.viz._testing import write_example_result
 from wamopt.viz.cli import main as view_main
 
@@ -41,7 +41,8 @@ def screenshot(url: str, out: Path, *, budget_ms: int = 5000, extra: tuple[str, 
 
 def color_counts(png: Path) -> dict[str, int]:
     """Pixels by colour class: ``robot`` (orange, hue 15–40°), ``obstacle`` (green, hue
-    90–160°), ``initial`` (blue, hue 210–250°, the translucent initial-motion robot)."""
+    90–160°), ``initial`` (blue, hue 210–250°, the translucent initial-motion robot),
+    ``waypoint`` (red, hue within 10° of 0°)."""
     rgb = np.asarray(Image.open(png).convert("RGB"), dtype=np.float64) / 255.0
     hsv = np.asarray(Image.open(png).convert("RGB").convert("HSV"), dtype=np.float64)
     hue = hsv[..., 0] * 360.0 / 255.0
@@ -52,6 +53,7 @@ def color_counts(png: Path) -> dict[str, int]:
         "robot": int(np.sum(colored & (sat > 0.5) & (hue >= 15) & (hue <= 40))),
         "obstacle": int(np.sum(colored & (hue >= 90) & (hue <= 160))),
         "initial": int(np.sum(colored & (hue >= 210) & (hue <= 250))),
+        "waypoint": int(np.sum(colored & (sat > 0.6) & ((hue <= 10) | (hue >= 350)))),
         "total": int(rgb.shape[0] * rgb.shape[1]),
     }
 
@@ -75,13 +77,43 @@ def visible(counts: dict) -> bool:
     return counts.get("robot", 0) >= MIN_ROBOT and counts.get("obstacle", 0) >= MIN_OBSTACLE
 
 
+#: The optimised robot alone: the page opens at t = 0, where both motions stand in the same
+#: pose and the translucent blue robot over the orange one leaves no orange pixels.
+ORANGE_ONLY = SceneOptions(motion="optimized")
+
+
+def robot_mask(png: Path) -> np.ndarray:
+    """Pixels of the optimised (orange) robot, ``bool array, shape (600, 800)``."""
+    hsv = np.asarray(Image.open(png).convert("HSV"), dtype=np.float64)
+    hue = hsv[..., 0] * 360 / 255
+    return (hsv[..., 1] > 128) & (hue >= 15) & (hue <= 40)
+
+
+#: Seek the player to ``t`` [s] (scrubbing moves a clip only once it has been started).
+SEEK = "a.play(); a.pause(); a.seek({t});"
+
+
+def with_player_call(page: Path, out: Path, js: str) -> Path:
+    """A copy of the static ``page`` that runs ``js`` on meshcat's animation player
+    (``a = viewer.animator``, whose ``play`` the Animations → play control calls) once
+    the page has loaded the clip."""
+    script = (
+        "<script>(function call() { const a = viewer.animator;"
+        " if (!a.actions.length) { setTimeout(call, 20); return; } " + js + " })();</script>"
+    )
+    out.write_text(page.read_text().replace("</body>", script + "</body>", 1))
+    return out
+
+
 @pytest.fixture(scope="module")
 def result_dir(tmp_path_factory) -> Path:
     return write_example_result(tmp_path_factory.mktemp("viz") / "wam4_example")
 
 
-def test_live_viewer_shows_robot_and_obstacle(result_dir, tmp_path):
-    session = view(result_dir)
+def test_live_viewer_shows_robot_and_obstacle_at_the_start(result_dir, tmp_path):
+    """The live page shows the robot at t = 0: its pixels are the static page's with the
+    clip sought to 0 s."""
+    session = view(result_dir, options=ORANGE_ONLY)
     proc = session.visualizer.window.server_proc
     try:
         assert session.url.startswith("http://127.0.0.1:")
@@ -95,10 +127,16 @@ def test_live_viewer_shows_robot_and_obstacle(result_dir, tmp_path):
     assert counts["obstacle"] >= MIN_OBSTACLE, counts
     # The server this session started is gone.
     assert proc.poll() is not None
+    page = write_static_html(result_dir, tmp_path / "static.html", ORANGE_ONLY)
+    start = with_player_call(page, tmp_path / "s0.html", SEEK.format(t=0.0))
+    screenshot(start.as_uri(), tmp_path / "s0.png", budget_ms=3000)
+    changed = int(np.sum(robot_mask(tmp_path / "live.png") ^ robot_mask(tmp_path / "s0.png")))
+    print(f"live vs the clip at t = 0: {changed} robot pixels differ")
+    assert changed <= 20
 
 
 def test_static_page_offline_shows_robot_and_obstacle(result_dir, tmp_path):
-    page = write_static_html(result_dir, tmp_path / "scene.html")
+    page = write_static_html(result_dir, tmp_path / "scene.html", ORANGE_ONLY)
     html = page.read_text()
     assert "<script src" not in html and "<link" not in html  # nothing fetched
     # No server is running now; block the network too, to prove the page is self-contained.
@@ -124,20 +162,58 @@ def test_static_page_initial_motion_switch(result_dir, tmp_path):
     assert counts["obstacle"] >= MIN_OBSTACLE, counts
 
 
-def test_animation_moves_the_robot(result_dir, tmp_path):
-    """Screenshots at two instants of the (autoplaying) animation differ in robot pixels."""
-    page = write_static_html(result_dir, tmp_path / "anim.html")
-    masks = []
-    for budget in (300, 2500):
-        out = tmp_path / f"anim_{budget}.png"
-        screenshot(page.as_uri(), out, budget_ms=budget)
-        rgb = np.asarray(Image.open(out).convert("HSV"), dtype=np.float64)
-        hue = rgb[..., 0] * 360 / 255
-        masks.append((rgb[..., 1] > 128) & (hue >= 15) & (hue <= 40))
-    assert masks[0].sum() >= MIN_ROBOT and masks[1].sum() >= MIN_ROBOT
-    changed = np.sum(masks[0] ^ masks[1])
-    print(f"animation: {changed} robot pixels changed")
-    assert changed > 200
+def test_page_opens_at_the_start_and_the_animation_plays(result_dir, tmp_path):
+    """The page stands still at the t = 0 pose: its robot pixels are those of the clip
+    sought to 0 s, not to the end, and do not change over 2 s of page time. Pressing play
+    (the player's ``play()``) moves the robot. (Only the orange robot is shown: at t = 0
+    both motions stand in the same pose, the translucent one over the orange one.)"""
+    page = write_static_html(result_dir, tmp_path / "anim.html", ORANGE_ONLY)
+    duration = float(load_result(result_dir).times[-1])
+    pages = {
+        "default": page,
+        "seek_start": with_player_call(page, tmp_path / "s0.html", SEEK.format(t=0.0)),
+        "seek_end": with_player_call(page, tmp_path / "s1.html", SEEK.format(t=duration)),
+        "play": with_player_call(page, tmp_path / "play.html", "a.play();"),
+    }
+    masks = {}
+    # (budgets of 1 s and more: a paused page with a 0.3 s budget never finished in
+    # headless Chromium; the example motion lasts 4 s)
+    for name, budget in [("default", 1000), ("default", 3000), ("seek_start", 3000),
+                         ("seek_end", 3000), ("play", 1000), ("play", 3000)]:  # fmt: skip
+        out = tmp_path / f"{name}_{budget}.png"
+        screenshot(pages[name].as_uri(), out, budget_ms=budget)
+        masks[name, budget] = robot_mask(out)
+        assert masks[name, budget].sum() >= MIN_ROBOT, (name, budget)
+
+    def changed(a, b):
+        return int(np.sum(masks[a] ^ masks[b]))
+
+    moved = {
+        "paused over 2 s": changed(("default", 1000), ("default", 3000)),
+        "default vs t = 0": changed(("default", 3000), ("seek_start", 3000)),
+        "default vs end": changed(("default", 3000), ("seek_end", 3000)),
+        "playing over 2 s": changed(("play", 1000), ("play", 3000)),
+    }
+    print(f"changed robot pixels: {moved}")
+    assert moved["paused over 2 s"] == 0
+    assert moved["default vs t = 0"] <= 20
+    assert moved["default vs end"] > 200
+    assert moved["playing over 2 s"] > 200
+
+
+def test_waypoints_show_at_the_start(result_dir, tmp_path):
+    """At t = 0 the tool stands on the start waypoint; the markers are drawn over the robot,
+    so the default page shows as much waypoint red as a pose mid-motion (measured with
+    depth-tested markers: a quarter of it)."""
+    counts = {}
+    for name, options in (("start", SceneOptions()), ("mid", SceneOptions(still_time=2.0))):
+        page = write_static_html(result_dir, tmp_path / f"{name}.html", options)
+        counts[name], _ = render_until(
+            page.as_uri(), tmp_path / f"{name}.png", lambda c: c.get("waypoint", 0) >= 200
+        )
+    print(f"waypoint pixels: start {counts['start']}, mid-motion {counts['mid']}")
+    assert counts["mid"]["waypoint"] >= 200, counts
+    assert counts["start"]["waypoint"] >= 0.8 * counts["mid"]["waypoint"], counts
 
 
 def test_cli_screenshot_of_a_still_pose(result_dir, tmp_path, capsys):
@@ -155,7 +231,7 @@ def test_cli_screenshot_of_a_still_pose(result_dir, tmp_path, capsys):
 def test_static_page_of_another_robot_panda(tmp_path):
     """Any robot: a Panda result (mesh geometry) renders with the robot and obstacle."""
     res = write_example_result(tmp_path / "panda", robot="panda", n=40)
-    page = write_static_html(res, tmp_path / "panda.html")
+    page = write_static_html(res, tmp_path / "panda.html", ORANGE_ONLY)
     counts, seconds = render_until(page.as_uri(), tmp_path / "panda.png", visible)
     print(f"panda: {counts} in {seconds:.1f} s")
     assert counts["robot"] >= MIN_ROBOT, counts

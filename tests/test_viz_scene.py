@@ -93,6 +93,10 @@ def test_every_element_is_its_own_named_node(result_dir):
         objects[f"/meshcat/{NODES['waypoints']}/waypoint_0"]["object"]["materials"][0]["color"]
     )
     assert len(colors) == 4
+    # Waypoint markers are drawn over the robot, whose tool stands on them at both ends.
+    wp = objects[f"/meshcat/{NODES['waypoints']}/waypoint_0"]["object"]["materials"][0]
+    assert wp["depthTest"] is False and wp["transparent"] is True
+    assert "depthTest" not in ob["materials"][0]
     # Both motions are shown by default (toggle them in meshcat's controls).
     props = _properties(window)
     assert props[(f"/meshcat/{NODES['robot_optimized']}", "visible")] is True
@@ -129,7 +133,7 @@ def test_motion_option_switches_the_visible_robot(result_dir):
 def test_animation_is_real_time_and_follows_the_optimised_path(result_dir):
     window, scene, data = record(result_dir)
     anims = [c for c in window.commands if c["type"] == "set_animation"]
-    assert len(anims) == 1 and anims[0]["options"]["play"] is True
+    assert len(anims) == 1 and anims[0]["options"]["play"] is False  # opens at t = 0
     clips = {a["path"]: a["clip"] for a in anims[0]["animations"]}
     tool = f"/meshcat/{NODES['robot_optimized']}/visuals/tool_0"
     clip = clips[tool]
@@ -150,6 +154,48 @@ def test_animation_is_real_time_and_follows_the_optimised_path(result_dir):
     np.testing.assert_allclose(
         np.array([k["value"] for k in ipos["keys"]]), data.path_initial[idx], atol=1e-5
     )
+
+
+def _tool_positions(window, robot):
+    """Static (pre-animation) position of ``robot``'s tool sphere (base = identity here)."""
+    T = window.of("set_transform")[f"/meshcat/{NODES[robot]}/visuals/tool_0"]["matrix"]
+    return np.reshape(T, (4, 4)).T[:3, 3]
+
+
+@pytest.mark.parametrize(
+    ("options", "play", "at"),
+    [
+        (SceneOptions(), False, 0.0),
+        (SceneOptions(autoplay=True), True, 0.0),
+        (SceneOptions(autoplay=True, still_time=2.0), False, 2.0),
+    ],
+)
+def test_the_scene_opens_at_the_start_unless_told(result_dir, options, play, at):
+    """Default: the clip is loaded paused and every robot stands at its first sample (the
+    pose the page shows until meshcat's play control starts the clip); ``autoplay`` plays
+    it; ``still_time`` poses at that time, paused."""
+    window, _, data = record(result_dir, options)
+    (anim,) = [c for c in window.commands if c["type"] == "set_animation"]
+    assert anim["options"]["play"] is play
+    k = int(np.argmin(np.abs(data.times - data.times[0] - at)))
+    np.testing.assert_allclose(
+        _tool_positions(window, "robot_optimized"), data.path_optimized[k], atol=1e-5
+    )
+    np.testing.assert_allclose(
+        _tool_positions(window, "robot_initial"), data.path_initial[k], atol=1e-5
+    )
+
+
+def test_cli_play_and_loop_reach_the_scene_options(monkeypatch, result_dir, tmp_path):
+    import wamopt.viz as viz
+
+    seen = []
+    monkeypatch.setattr(viz, "write_static_html", lambda d, f, o: seen.append(o) or Path(f))
+    out = str(tmp_path / "x.html")
+    assert view_main(["view", str(result_dir), "--html", out]) == 0
+    assert view_main(["view", str(result_dir), "--html", out, "--play", "--loop", "3"]) == 0
+    assert (seen[0].autoplay, seen[0].repetitions) == (False, 1)
+    assert (seen[1].autoplay, seen[1].repetitions) == (True, 3)
 
 
 def test_real_result_from_the_runner(tmp_path):

@@ -4,7 +4,7 @@ Typical use::
 
     from wamopt.viz import view, write_static_html
 
-    session = view("results/wam4_ball")          # starts a meshcat server, draws, animates
+    session = view("results/wam4_ball")          # starts a meshcat server, draws both motions
     print(session.url)                           # http://127.0.0.1:7000/static/
     session.show_motion("initial")               # compare with the demonstrated motion
     session.close()                              # stops the server this process started

@@ -33,9 +33,10 @@ def add_view_parser(subparsers: Any) -> argparse.ArgumentParser:
         description=(
             "Show a result directory written by `wamopt run` (or run a scenario .toml file "
             "first) in meshcat: the robot, the obstacles, the demonstrated and optimised "
-            "paths, support points and waypoints, with the optimised motion animated. "
-            "Each element is a scene node that meshcat's controls can show or hide; show "
-            "wamopt/robot_initial to compare with the initial motion."
+            "paths, support points and waypoints, and both motions (the optimised robot "
+            "orange, the initial one translucent blue). The page opens at the start of the "
+            "motion; meshcat's Animations > play control plays it (or pass --play). "
+            "Each element is a scene node that meshcat's controls can show or hide."
         ),
     )
     p.add_argument("source", metavar="RESULT_DIR_OR_SCENARIO", help="result directory or .toml")
@@ -81,7 +82,16 @@ def add_view_parser(subparsers: Any) -> argparse.ArgumentParser:
         help="draw the optimised robot in the URDF's own colours (default: orange)",
     )
     p.add_argument(
-        "--loop", type=int, default=1, metavar="N", help="play the animation N times (default: 1)"
+        "--play",
+        action="store_true",
+        help="start the animation when the page loads (default: paused at the start)",
+    )
+    p.add_argument(
+        "--loop",
+        type=int,
+        default=1,
+        metavar="N",
+        help="play the animation N times once started (default: 1)",
     )
     p.add_argument(
         "--serve-for",
@@ -143,6 +153,7 @@ def cmd_view(args: argparse.Namespace) -> int:
     options = SceneOptions(
         motion=args.motion,
         repetitions=args.loop,
+        autoplay=args.play,
         still_time=args.at,
         urdf_colors=args.urdf_colors,
     )

@@ -10,12 +10,15 @@ Scene tree (every entry a named node that meshcat's controls can show or hide)::
     /meshcat/wamopt/path_optimized      the optimised path (line)
     /meshcat/wamopt/path_start          the collision-free start path (line, hidden), if present
     /meshcat/wamopt/support_points      support samples of the multiresolution plan (points)
-    /meshcat/wamopt/waypoints/<i>       fixed waypoints (small spheres)
+    /meshcat/wamopt/waypoints/<i>       fixed waypoints (small spheres, drawn over the robot)
     /meshcat/wamopt/floor               a floor grid at z = 0 (0.1 m cells)
 
 The robots follow their joint trajectories in one meshcat animation clip whose key times are
 the result's sample times [s], so meshcat's animation player (play, pause, scrub, speed)
-replays the motion in real time. Comparing with the initial motion: show
+replays the motion in real time. The page opens at the start of the motion (t = 0: every
+robot at its first sample, the start waypoint in view) with the clip loaded but paused;
+meshcat's Animations → play control (or ``SceneOptions(autoplay=True)``) starts it.
+Comparing with the initial motion: show
 ``robot_initial`` (and hide ``robot_optimized``) in meshcat's controls, or build the scene
 with ``SceneOptions(motion="initial")`` / ``"both"``; both robots run on the same clock.
 
@@ -94,9 +97,13 @@ class SceneOptions:
         Maximum animation key rate [1/s]; samples closer in time than ``1/fps`` are thinned
         (meshcat interpolates between keys). Also meshcat's clip frame rate.
     autoplay : bool
-        Start the animation when the page loads.
+        Start the animation when the page loads. Default ``False``: the page opens at
+        t = 0 (the robots at the first sample) and the clip waits for meshcat's play
+        control; a clip that has played stops at its last frame, where the arm may hide the
+        end waypoint.
     repetitions : int
-        How often the animation plays (meshcat's player can replay it any time).
+        How often the animation plays once started (meshcat's player can replay it any
+        time).
     line_width : float
         Width [px] of paths drawn as lines (``path_radius = 0``; WebGL may clamp it to 1).
     path_radius : float
@@ -123,7 +130,7 @@ class SceneOptions:
     colors: Colors = field(default_factory=Colors)
     urdf_colors: bool = False
     fps: float = 30.0
-    autoplay: bool = True
+    autoplay: bool = False
     repetitions: int = 1
     line_width: float = 3.0
     path_radius: float = 0.004
@@ -170,7 +177,9 @@ def build_scene(
     robot: DisplayRobot,
     options: SceneOptions | None = None,
 ) -> Scene:
-    """Draw ``data`` into ``vis`` (replacing a previous wamopt scene) and start its animation.
+    """Draw ``data`` into ``vis`` (replacing a previous wamopt scene), the robots posed at the
+    first sample (at ``still_time`` if set), and load the animation (playing if
+    ``options.autoplay``).
 
     Parameters
     ----------
@@ -263,7 +272,7 @@ def build_scene(
         nodes["support_points"] = NODES["support_points"]
     for j, k in enumerate(data.waypoint_indices):
         node = vis[f"{NODES['waypoints']}/waypoint_{j}"]
-        node.set_object(g.Sphere(o.waypoint_radius), _mesh_material(c.waypoints))
+        node.set_object(g.Sphere(o.waypoint_radius), _mesh_material(c.waypoints, on_top=True))
         node.set_transform(tf.translation_matrix(data.path_optimized[k]))
     if data.waypoint_indices.size:
         nodes["waypoints"] = NODES["waypoints"]
@@ -279,6 +288,8 @@ def build_scene(
                 frame[name].set_transform(T)
                 robot_points.append(T[:3, 3])
     if keys.size > 1:
+        # meshcat's player resets a clip it loads without playing it, which leaves the
+        # robots at the static poses set above (the first sample, or the still time)
         vis.set_animation(anim, play=o.autoplay and o.still_time is None, repetitions=o.repetitions)
 
     R = np.asarray(robot_points).reshape(-1, 3) @ data.base[:3, :3].T + data.base[:3, 3]
@@ -410,7 +421,14 @@ def _hex(color: RGBA) -> int:
     return (r << 16) | (gr << 8) | b
 
 
-def _mesh_material(color: RGBA) -> Any:
+def _mesh_material(color: RGBA, *, on_top: bool = False) -> Any:
+    """A shaded material; ``on_top`` draws it over everything (no depth test, in the
+    transparent pass after the opaque robot) — for the waypoint markers, which the robot's
+    tool covers at the two ends of the motion."""
+    if on_top:
+        return g.MeshLambertMaterial(
+            color=_hex(color), opacity=float(color[3]), transparent=True, depthTest=False
+        )
     return g.MeshLambertMaterial(
         color=_hex(color), opacity=float(color[3]), transparent=bool(color[3] < 1.0)
     )

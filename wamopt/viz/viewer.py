@@ -95,7 +95,8 @@ class ViewerSession:
     def show(
         self, source: str | os.PathLike[str] | ResultData, options: SceneOptions | None = None
     ) -> Scene:
-        """Draw a result (directory, ``result.json`` or :class:`ResultData`) and animate it."""
+        """Draw a result (directory, ``result.json`` or :class:`ResultData`), posed at its
+        start, with its animation loaded (:func:`~wamopt.viz.scene.build_scene`)."""
         data = source if isinstance(source, ResultData) else load_result(source)
         self.scene = build_scene(self._vis, data, display_robot(data), options)
         self.result = data
