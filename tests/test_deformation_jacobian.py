@@ -134,6 +134,25 @@ def test_jacobian_is_rotation_equivariant(join, rng):
     np.testing.assert_allclose(Jq, np.einsum("ab,ibkc,dc->iakd", Q, J, Q), atol=1e-10)
 
 
+@pytest.mark.parametrize("adaption", ["tangent", "arun"])
+def test_jacobian_for_any_adaption_iteration_count(adaption, rng):
+    """The adaptive default (one round when every support point is fixed) and fixed counts
+    give the same path and Jacobian, and it matches central differences of the default."""
+    P = _helix()
+    S = downsample(P, 16, method="sma")
+    Y = P[S] + rng.normal(scale=0.02, size=(S.size, 3))
+    opts = dict(n_support=S.size, adaption=adaption, scaling="both")
+    d = Deformer(P, S, **opts)
+    assert d.plan.adaptive
+    J = multires_jacobian(d.plan, Y).toarray()
+    assert d.plan.last_iterations == 0  # the Jacobian runs no adaption of its own
+    assert _rel(J, _fd_jacobian(d, Y)) < 1e-6
+    assert d.plan.last_iterations == 1
+    fixed = Deformer(P, S, iterations=4, **opts)
+    np.testing.assert_array_equal(fixed.deform(Y), d.deform(Y))
+    np.testing.assert_array_equal(multires_jacobian(fixed.plan, Y).toarray(), J)
+
+
 @settings(max_examples=15, deadline=None)
 @given(
     seed=st.integers(0, 2**32 - 1),

@@ -1,7 +1,9 @@
 """The exact Jacobian of the multiresolution deformation w.r.t. the support points.
 
 In the optimiser's setting (§4.2) every support point is a hard constraint, so the
-adaption returns ``P̂ = Y`` and the deformed path is
+adaption returns ``P̂ = Y`` — every Table 1 iterate is ``Y``, whatever the iteration count
+(fixed ``u`` or the adaptive default, which then takes one round), so there is no count to
+differentiate through — and the deformed path is
 
     X(Y) = reconstruct(Y, R̂(Y), ŝ(Y), T̂(Y))        (§3.5, Eqs. (14)–(18)).
 

@@ -18,6 +18,10 @@ Adaption variants (``adaption=``):
   rotating each ``δ'_k`` by the minimal rotation between ``t'_k`` and ``t̂_k``;
 * ``"arun"`` — the journal's variant: the same iteration, but each rotation is Arun's fit of
   the support point's 1-ring (fixes the twist a tangent cannot see, journal §3.2);
+
+  both run ``u`` rounds as printed, or (``adaptive``) as long as the coarse E2 of Eq. (8)
+  strictly decreases — the iteration's fixed point can be worse than its first iterates on
+  strongly turning paths, so the adaptive count keeps the last iterate that lowered it;
 * ``"arap"`` — ARAP on the support points (local Arun fits / global solve). Laplacian
   coordinates do not control edge lengths, so the two LTE iterations settle with
   compressed coarse edges; ARAP keeps them, at a cost that is independent of ``n``.
