@@ -47,25 +47,35 @@ Local optima: the problem has several (measured on ``wam4_ball``: c_τ 20.0 and 
 where ∇E′ ≈ 0, SLSQP's first step cannot see the limit. So ``start_candidates`` SLSQP runs
 start from the start and from the start plus c_τ's Newton step shortened until
 E′ = min(ε, E′ of the full step)/2ᵏ (``k = 0, 1, …``); each is screened for
-``screen_iterations`` iterations and the best one is run to convergence. The result
-depends on the start only through which basin it lies in, not on the descent's path
-(SLSQP converges to its KKT point).
+``screen_iterations`` iterations and the most promising one is run to convergence — ranked
+by its best feasible c_τ or, if smaller, c_τ at its last iterate inflated by that iterate's
+constraint violation (SLSQP's iterates become feasible only in the limit, so a short screen
+in the better basin often ends a hair outside it). That is the solve without an E′ limit
+(the free optimum). At a binding ε, a descent from the start finds the basin in front of the
+ball only for ε ≳ 3e-4 (c_τ 22.4 above it at 1e-4); so the cold solve continues from the
+free optimum: the limits ``ε rᵏ, …, ε r, ε`` (``r = continuation_ratio``) are solved in
+turn, each from the previous solution pulled back onto its limit along the segment towards
+the start (:func:`_homotopy`), and the basin is kept down to small ε (c_τ 14.5 at 1e-4).
+:func:`frontier` shares that descent across many limits. The result depends on the start
+only through which basin it lies in, not on the descent's path (SLSQP converges to its KKT
+point).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.optimize as so
+import scipy.sparse as sp
 
 from wamopt._blas import with_single_blas_thread
 from wamopt._validate import as_int
 from wamopt.deformation import multires_jacobian_dense
-from wamopt.errors import InfeasibleError, RobotError, SolverError
+from wamopt.errors import InfeasibleError, InputError, RobotError, SolverError
 from wamopt.optimize.problem import Evaluation, Problem
 from wamopt.robot import path_sensitivity, velocity_operator
 
@@ -76,10 +86,15 @@ _ACC_ACTIVATION = 0.8
 #: accepts it.
 _E_ROUNDOFF = 1e-20
 
+#: The continuation's limits at most (from ε r⁵: with r = 4, three decades below the free
+#: optimum's E′).
+_MAX_RUNGS = 6
+
 __all__ = [
     "ConstrainedOptions",
     "ConstrainedResult",
     "constrained_solve",
+    "frontier",
     "minimal_deviation_start",
     "warm_resolve",
 ]
@@ -100,9 +115,10 @@ class ConstrainedOptions:
     plus c_τ's Newton step shortened until E′ = min(ε, E′ of the full step)/2ᵏ
     (:func:`_limit_step`; the problem has
     several local optima); with more than one, each runs ``screen_iterations`` SLSQP
-    iterations and the best continues to convergence; ``max_joint_acceleration`` [rad/s²]
-    or ``None``: ``a_max``; ``acceleration_factor`` or ``None``: if no
-    ``max_joint_acceleration``, ``a_max`` is this times the demonstration's peak ``|q̈|``
+    iterations and the most promising (:func:`_screen_value`) continues to convergence;
+    ``max_joint_acceleration`` [rad/s²] or ``None``: ``a_max``; ``acceleration_factor`` or
+    ``None``: if no ``max_joint_acceleration``, ``a_max`` is this times the demonstration's
+    peak ``|q̈|``
     (``None`` or 0 and no ``max_joint_acceleration``: no acceleration limit).
     """
 
@@ -115,11 +131,15 @@ class ConstrainedOptions:
     start_weight: float = 1e-3
     start_tolerance: float = 1e-5
     start_candidates: int = 3
-    screen_iterations: int = 40
+    screen_iterations: int = 20
     max_joint_acceleration: float | None = None
     acceleration_factor: float | None = 1.5
+    continuation_ratio: float = 4.0
 
     def __post_init__(self) -> None:
+        r = self.continuation_ratio
+        if isinstance(r, bool) or not isinstance(r, int | float) or not 1.0 < r < math.inf:
+            raise InputError("continuation_ratio", "a number > 1", r)
         as_int(self.max_iterations, "max_iterations", lo=1)
         as_int(self.active_set_rounds, "active_set_rounds", lo=1)
         as_int(self.start_candidates, "start_candidates", lo=1)
@@ -156,9 +176,8 @@ class _Model:
         self.cols = (3 * self.rows[:, None] + np.arange(3)).ravel()
         self.base = np.array(Y_base, dtype=np.float64)
         self.D = velocity_operator(problem.times)
-        # q̈ = A Q: numpy.gradient twice, as peak_joint_acceleration measures it
-        G = np.gradient(np.eye(problem.times.size), problem.times, axis=0)
-        self.A = G @ G
+        self.A = problem.joint_acceleration_operator  # q̈ = A Q
+        self._A_sparse: sp.csr_array | None = None
         self.n_eval = 0
         self._cache: dict[bytes, _Point] = {}
         # ‖fk(q)‖ ≤ Σ‖p_j‖ + ‖p_e‖ (+ prismatic travel): beyond it the IK must fail, so a
@@ -221,6 +240,13 @@ class _Model:
         pt.dQ = sens.jvp(pt.dX)
         return True
 
+    @property
+    def A_sparse(self) -> sp.csr_array:
+        """``A`` as a sparse matrix (it is pentadiagonal), for its rows in Jacobians."""
+        if self._A_sparse is None:
+            self._A_sparse = sp.csr_array(self.A)
+        return self._A_sparse
+
     def c_tau_gradient(self, pt: _Point) -> np.ndarray:
         V = self.D @ pt.ev.tracking.q  # (n, dof)
         DdQ = self.D @ pt.dQ.reshape(V.shape[0], -1)
@@ -232,8 +258,7 @@ class _Model:
             return float(options.max_joint_acceleration)
         if not options.acceleration_factor:  # None or 0: off
             return None
-        demo = self.pb.track(self.pb.P)
-        peak = float(np.abs(self.A @ demo.q).max()) if demo.success else 0.0
+        peak = self.pb.demonstration_peak_acceleration
         # a demonstration at rest or untrackable gives no scale: no limit
         return options.acceleration_factor * peak if peak > 0.0 else None
 
@@ -247,6 +272,11 @@ def _out_of_reach(Y: np.ndarray, X: np.ndarray, e_prime: float) -> Evaluation:
     inf = math.inf
     return Evaluation(Y=Y, X=X, tracking=None, ok=False, c_tau=inf, penalty=0.0, value=inf,
                       min_distance=-inf, e_prime=e_prime)  # fmt: skip
+
+
+def _hair(ftol: float) -> float:
+    """How far inside a limit SLSQP aims, relative to it, for SLSQP's ``ftol``."""
+    return max(1e-7, 10.0 * ftol)
 
 
 def _pairs(pt: _Point, below: float) -> np.ndarray:
@@ -267,7 +297,12 @@ class _Solve:
         a_max: float | None = None,
     ) -> None:
         self.m, self.objective, self.o, self.limit = model, objective, options, limit
-        self.e_scale = max(limit, 1e-12)  # [m²]: the limit row in units of ε (ε = 0 allowed)
+        # SLSQP ends within about its ftol of the constraints: aim that far inside them
+        self.hair = _hair(options.slsqp_tolerance)  # relative (ε, a_max, the tube)
+        self.hair_m = max(1e-8, 0.01 * self.hair)  # [m] (the distance rows are in cm)
+        # the limit row, in units of ε (ε = 0 allowed); none for ε = ∞ (the free optimum)
+        self.e_row = objective == "c_tau" and math.isfinite(limit)
+        self.e_scale = max(limit, 1e-12) if self.e_row else 1.0  # [m²]
         self.req = model.pb.required_distance
         self.y_s = y_s
         # scale: the objective is 1 at the start (c_τ), or in units of 1e-4 m² (E′)
@@ -354,20 +389,20 @@ class _Solve:
         y = self.yz(z)
         pt = self.point(y)
         out = []
-        if self.objective == "c_tau":
+        if self.e_row:
             out.append([(self.limit - pt.ev.e_prime) / self.e_scale])
         if self.pairs.size:
             i, j = self.pairs.T
             d = pt.D[i, j] if pt.ev.ok else np.full(i.size, -1.0)
-            out.append((d - self.req - 1e-8) / 0.01)  # a hair inside: see feasible()
+            out.append((d - self.req - self.hair_m) / 0.01)  # a hair inside: see feasible()
         if self.acc.size:
             i, j, sg = self.acc.T
             a = sg * pt.A[i, j] if pt.ev.ok else np.full(i.size, 2.0 * self.a_max)
-            out.append((self.a_max * (1 - 1e-7) - a) / self.a_max)
+            out.append((self.a_max * (1 - self.hair) - a) / self.a_max)
         if self.tube.size:
             dmax = self.o.max_deviation
             r = pt.ev.X[self.tube] - self.m.pb.P[self.tube]
-            inner = dmax * (1 - 1e-7)  # a hair inside, as the E′ limit
+            inner = dmax * (1 - self.hair)  # a hair inside, as the E′ limit
             out.append((inner * inner - np.einsum("ij,ij->i", r, r)) / dmax**2)
         return np.concatenate(out) if out else np.zeros(0)
 
@@ -376,7 +411,7 @@ class _Solve:
         pt = self.point(y)
         pb = self.m.pb
         rows = []
-        if self.objective == "c_tau":
+        if self.e_row:
             _, gE = pb.e_prime_and_gradient(pt.ev.Y)
             rows.append(-gE[self.m.rows].ravel()[None, :] / self.e_scale)
         need = self.pairs.shape[0] + self.acc.shape[0] + self.tube.size
@@ -389,8 +424,10 @@ class _Solve:
             rows.append(G / 0.01)
         if self.acc.size:
             i, j, sg = self.acc.T
-            # ∂q̈_ij/∂y = A_i · ∂Q_j/∂y
-            G = np.einsum("en,enk->ek", self.m.A[i], pt.dQ[:, j, :].transpose(1, 0, 2))
+            # ∂q̈_ij/∂y = A_i · ∂Q_j/∂y (A is banded: a sparse row times dQ)
+            n, dof, K = pt.dQ.shape
+            G = (self.m.A_sparse[i] @ pt.dQ.reshape(n, dof * K)).reshape(-1, dof, K)
+            G = G[np.arange(i.size), j]
             rows.append(-sg[:, None] * G / self.a_max)
         if self.tube.size:
             r = pt.ev.X[self.tube] - pb.P[self.tube]
@@ -402,7 +439,7 @@ class _Solve:
 
     def n_cons(self) -> int:
         n = self.pairs.shape[0] + self.acc.shape[0] + self.tube.size
-        return int(self.objective == "c_tau") + n
+        return int(self.e_row) + n
 
     def activate(self, pt: _Point) -> bool:
         """Add the distance pairs and acceleration entries that are near-active at ``pt``;
@@ -591,6 +628,8 @@ def constrained_solve(
             f"optimizer.e_prime_limit = {options.e_prime_limit:g} is below the start's "
             f"E' = {start.e_prime:.4g} m^2",
         )
+    if options.start_candidates > 1 and 0.0 < options.e_prime_limit < math.inf:
+        return _continuation(problem, start, options, progress, _restart)
     model = _Model(problem, start.Y)
     y_s = model.y(start.Y)
     pt = model.point(y_s)
@@ -619,9 +658,10 @@ def constrained_solve(
         else options
     )
     # SLSQP aims a hair inside ε, so that its tolerated violation stays within the limit
-    limit = options.e_prime_limit * (1 - 1e-7)
+    limit = options.e_prime_limit * (1 - _hair(options.slsqp_tolerance))
     a_max = model.acceleration_limit(options)
     s, its, reason, history = None, 0, "", []
+    screens = []
     for y0 in starts:
         rows: list[dict] = []
         cand, n_it, why = _run(
@@ -629,20 +669,20 @@ def constrained_solve(
             a_max,
         )  # fmt: skip
         its += n_it
-        if cand.best is not None and (s is None or s.best is None or cand.best[0] < s.best[0]):
-            s, reason, history = cand, why, rows
-        elif s is None:
-            s = cand
-    if len(starts) > 1 and s.best is not None:
+        screens.append((_screen_value(cand), cand, why, rows))
+    if len(starts) == 1:
+        _, s, reason, history = screens[0]
+    else:
+        # finish the most promising screen from where it is most promising: its best
+        # feasible point or its last iterate (SLSQP's iterates are feasible only in the
+        # limit, so a short screen in the better basin often ends a hair outside)
+        value, s, _, history = min(screens, key=lambda t: t[0][0])
         cand, n_it, reason = _run(
-            model, "c_tau", s.best[1], H, options, limit, history, progress, a_max
+            model, "c_tau", value[1], H, options, limit, history, progress, a_max
         )
         its += n_it
-        if cand.best is not None and cand.best[0] <= s.best[0]:
-            s = cand
-    elif len(starts) > 1:  # no screen reached a feasible point (a start above a_max): go on
-        s, n_it, reason = _run(model, "c_tau", s.last, H, options, limit, history, progress, a_max)
-        its += n_it
+        # the finish, or a screen's feasible point if the finish ended above it
+        s = min([cand, *(c for _, c, _, _ in screens)], key=_best_value)
     if s.best is None and not _restart:
         _raise_acceleration(options, a_max)
     if s.best is None:  # an infeasible warm start SLSQP could not repair
@@ -653,6 +693,130 @@ def constrained_solve(
         return res
     ev = model.point(s.best[1]).ev
     return ConstrainedResult(ev, its, reason, history, model.n_eval)
+
+
+def _free_optimum(
+    problem: Problem, start: Evaluation, options: ConstrainedOptions, _restart: bool = True
+) -> ConstrainedResult:
+    """The solve without an E′ limit (screened start candidates)."""
+    free_options = dataclasses.replace(options, e_prime_limit=math.inf)
+    return constrained_solve(problem, start, free_options, None, _restart=_restart)
+
+
+def _descend(
+    problem: Problem,
+    start: Evaluation,
+    previous: ConstrainedResult,
+    limits: Sequence[float],
+    options: ConstrainedOptions,
+    progress: Callable[[dict], None] | None = None,
+    _restart: bool = True,
+) -> list[ConstrainedResult]:
+    """Solve ``limits`` (decreasing) in turn, each from the previous solution pulled back to
+    it by :func:`_homotopy` (one start candidate); a limit the previous solution meets keeps
+    it. ``progress`` follows the last solve."""
+    out = []
+    one = dataclasses.replace(options, start_candidates=1)
+    for j, limit in enumerate(limits):
+        if previous.evaluation.e_prime <= limit:
+            out.append(dataclasses.replace(previous, iterations=0, evaluations=0))
+            continue
+        Y = _homotopy(problem, start.Y, previous.evaluation.Y, limit)
+        previous = constrained_solve(
+            problem, problem.evaluate(Y), dataclasses.replace(one, e_prime_limit=limit),
+            progress if j == len(limits) - 1 else None, _restart=_restart,
+        )  # fmt: skip
+        out.append(previous)
+    return out
+
+
+def _continuation(
+    problem: Problem,
+    start: Evaluation,
+    options: ConstrainedOptions,
+    progress: Callable[[dict], None] | None,
+    _restart: bool,
+) -> ConstrainedResult:
+    """The cold solve at a finite ε (module docstring, "Local optima"): the free optimum,
+    then the limits ``ε rᵏ, …, ε r, ε`` (``r = continuation_ratio``; from the largest below
+    the free optimum's E′, at most ``_MAX_RUNGS``) by :func:`_descend`."""
+    eps, ratio = options.e_prime_limit, options.continuation_ratio
+    free = _free_optimum(problem, start, options, _restart)
+    e_free = free.evaluation.e_prime
+    if e_free <= eps:  # the limit does not bind: the free optimum is the answer
+        return free
+    k = min(max(math.ceil(math.log(e_free / eps) / math.log(ratio)) - 1, 0), _MAX_RUNGS - 1)
+    rungs = [eps * ratio**j for j in range(k, -1, -1)]
+    runs = _descend(problem, start, free, rungs, options, progress, _restart)
+    last = runs[-1]
+    its = free.iterations + sum(r.iterations for r in runs)
+    evals = free.evaluations + sum(r.evaluations for r in runs)
+    return ConstrainedResult(last.evaluation, its, last.stop_reason, last.history, evals)
+
+
+@with_single_blas_thread  # small matrices: a second BLAS thread only waits
+def frontier(
+    problem: Problem,
+    start: Evaluation,
+    limits: Sequence[float],
+    options: ConstrainedOptions,
+) -> list[ConstrainedResult]:
+    """The trade-off of c_τ against E′ (the paper's Fig. 6) by continuation: the free
+    optimum once, then every limit of ``limits`` [m²] in decreasing order, each from the
+    previous solution (:func:`_descend`). Results in the order of ``limits``; the free
+    optimum's iterations and evaluations are counted in the largest limit's. ``options`` as for
+    :func:`constrained_solve` (its ``e_prime_limit`` is not used)."""
+    order = sorted(range(len(limits)), key=lambda i: -float(limits[i]))
+    free = _free_optimum(problem, start, options)
+    runs = _descend(problem, start, free, [float(limits[i]) for i in order], options)
+    runs[0].iterations += free.iterations  # the largest limit's solve includes it
+    runs[0].evaluations += free.evaluations
+    out: list[ConstrainedResult | None] = [None] * len(limits)
+    for i, r in zip(order, runs, strict=True):
+        out[i] = r
+    return out  # type: ignore[return-value]
+
+
+def _homotopy(problem: Problem, Y_start: np.ndarray, Y_free: np.ndarray, eps: float) -> np.ndarray:
+    """The support points ``Y_s + t (Y_free − Y_s)`` ``(m, 3)`` [m] with the largest
+    ``t ∈ [0, 1]`` at which E′ ≤ ε (bisection on the true E′): the free optimum pulled
+    back towards the minimal-deviation start until the limit holds — a start candidate in
+    the free optimum's basin, which a descent from ``Y_s`` may not reach when ε is small."""
+    if problem.e_prime(Y_free) <= eps:
+        return np.array(Y_free, dtype=np.float64)
+    dY = Y_free - Y_start
+    lo, hi = 0.0, 1.0
+    for _ in range(40):  # to 1e-12 of the segment
+        mid = 0.5 * (lo + hi)
+        if problem.e_prime(Y_start + mid * dY) <= eps:
+            lo = mid
+        else:
+            hi = mid
+    return Y_start + lo * dY
+
+
+def _best_value(s: _Solve) -> float:
+    return s.best[0] if s.best is not None else math.inf
+
+
+def _screen_value(s: _Solve) -> tuple[float, np.ndarray]:
+    """How promising a screened SLSQP run is, and where to go on from: the smaller of its
+    best feasible c_τ and c_τ at its last iterate times ``1 + v``, ``v`` the iterate's
+    relative constraint violation (of ε, the margin in cm, ``a_max``, the tube)."""
+    pt = s.point(s.last)
+    best = (_best_value(s), s.best[1] if s.best is not None else s.last)
+    if not pt.ev.ok:
+        return best
+    v = max(pt.ev.e_prime / s.e_scale - 1.0, 0.0) if s.e_row else 0.0
+    if pt.D.size:
+        v += max((s.req - float(pt.D.min())) / 0.01, 0.0)
+    if s.a_max is not None:
+        v += max(float(np.abs(pt.A).max()) / s.a_max - 1.0, 0.0)
+    if s.tube.size:
+        dev = np.linalg.norm(pt.ev.X[s.tube] - s.m.pb.P[s.tube], axis=1)
+        v += max(float(dev.max()) / s.o.max_deviation - 1.0, 0.0)
+    last = pt.ev.c_tau * (1.0 + v)
+    return best if best[0] <= last else (last, s.last)
 
 
 def _raise_acceleration(options: ConstrainedOptions, a_max: float | None) -> None:
@@ -681,10 +845,20 @@ def warm_resolve(
     previous: Evaluation,
     options: ConstrainedOptions,
     progress: Callable[[dict], None] | None = None,
+    *,
+    tolerance: float | None = 1e-6,
 ) -> ConstrainedResult:
     """Re-optimise from a previous solution after the problem changed — typically
     ``problem = old.with_obstacles(moved_balls)`` — with one start (the previous solution
     lies in the basin to follow; :func:`constrained_solve` restores the margin if the
-    obstacles moved into the arm)."""
+    obstacles moved into the arm).
+
+    ``tolerance`` replaces ``options.slsqp_tolerance`` (``None``: keep it): online
+    replanning needs c_τ to about 1e-6, not its last digits — measured on ``wam4_ball``
+    after the ball moved 1 cm, 6 SLSQP iterations instead of 28, c_τ 3e-6 above the
+    1e-8-tolerance result.
+    """
     opts = dataclasses.replace(options, start_candidates=1)
+    if tolerance is not None:
+        opts = dataclasses.replace(opts, slsqp_tolerance=float(tolerance))
     return constrained_solve(problem, problem.evaluate(previous.Y), opts, progress)

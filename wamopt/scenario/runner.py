@@ -12,13 +12,14 @@ Everything is solved in the robot's base frame and reported in the world frame.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
-from typing import IO, Any, TextIO
+from typing import IO, TYPE_CHECKING, Any, TextIO
 
 import numpy as np
 
@@ -31,6 +32,10 @@ from wamopt.scenario.config import ScenarioConfig
 from wamopt.scenario.path import demonstrated_path
 from wamopt.so3 import rpy_matrix
 
+if TYPE_CHECKING:  # types only: the runner loads the optimiser and the robot layer lazily
+    from wamopt.optimize import Problem
+    from wamopt.robot import IKOptions, RobotModel
+
 __all__ = ["ScenarioRun", "Setup", "format_summary", "prepare", "run_scenario", "write_results"]
 
 #: Layout version of ``result.json`` (readers check it).
@@ -42,7 +47,7 @@ RESULT_FORMAT = "wamopt-result/1"
 _ROBOT_KEYS = {"urdf_path": "robot.urdf", "ee_frame": "robot.ee_frame"}
 
 
-def load_robot(cfg: ScenarioConfig):
+def load_robot(cfg: ScenarioConfig) -> RobotModel:
     """The scenario's :class:`~wamopt.robot.RobotModel`; errors name the ``robot.*`` key."""
     from wamopt.robot import EXAMPLE_ROBOTS, RobotModel
 
@@ -91,14 +96,14 @@ class ScenarioRun:
 class Setup:
     """A scenario turned into solver objects (robot base frame) plus the world-frame data."""
 
-    robot: Any
-    problem: Any
+    robot: RobotModel
+    problem: Problem
     times: np.ndarray
     P_world: np.ndarray
     waypoints: list  # (label, sample, world position)
     obstacles_world: list  # (centre, radius)
     spheres: list
-    ik: Any
+    ik: IKOptions
     to_base: Callable[[np.ndarray], np.ndarray]
     to_world: Callable[[np.ndarray], np.ndarray]
 
@@ -106,7 +111,7 @@ class Setup:
 def prepare(cfg: ScenarioConfig) -> Setup:
     """Load the robot and the demonstrated path and build the :class:`~wamopt.optimize.Problem`."""
     from wamopt.optimize import Problem
-    from wamopt.robot import IKOptions, Sphere
+    from wamopt.robot import Sphere
 
     robot = load_robot(cfg)
     times, P_world = demonstrated_path(cfg)
@@ -140,25 +145,11 @@ def prepare(cfg: ScenarioConfig) -> Setup:
     obstacles_world = [(np.array(o.center), o.radius) for o in cfg.obstacles]
     spheres = [Sphere(tuple(to_base(c[None])[0]), r) for c, r in obstacles_world]
     q0 = cfg.robot.q0 if cfg.robot.q0 else None
-    ik = IKOptions(
-        tol=cfg.ik.tol,
-        max_iter=cfg.ik.max_iter,
-        damping=cfg.ik.damping,
-        max_step=cfg.ik.max_step,
-        restarts=cfg.ik.restarts,
-        seed=cfg.ik.seed,
-    )
-    d = cfg.deformation
-    deformation: dict[str, Any] = {
-        "omega": d.omega,
-        "weights": d.weights,
-        "downsample": d.downsample,
-        "adaption": d.adaption,
-        "scaling": d.scaling,
-        "join": d.join,
-    }
-    if d.iterations:
-        deformation["iterations"] = d.iterations
+    ik = cfg.ik.to_options()
+    d = cfg.deformation.to_options()
+    # Problem chooses the support points itself (n_support of them, the waypoints kept)
+    deformation = {f.name: getattr(d, f.name) for f in dataclasses.fields(d)}
+    del deformation["n_support"]
     o = cfg.optimizer
     problem = Problem(
         robot,
