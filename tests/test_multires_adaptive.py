@@ -121,6 +121,25 @@ def test_adaptive_tangent_halves_lte_on_the_lifted_helix(lifted_helix):
 
 
 @pytest.mark.parametrize("adaption", LAPLACIAN_ADAPTIONS)
+@pytest.mark.parametrize("scaling", ["none", "reconstruction"])
+def test_adaptive_default_improves_on_one_round_with_a_fine_coarse_level(
+    lifted_helix, adaption, scaling
+):
+    """With 100 support points one round leaves E2 at 0.75× LTE's or worse; the default's
+    second round lowers it by a quarter or more (Arun with Scaling1: below half LTE's)."""
+    P, idx, pos = lifted_helix
+    opts = dict(adaption=adaption, scaling=scaling, n_support=100)
+    e_1 = _e2(P, multires(P, idx, pos, iterations=1, **opts))
+    d = Deformer(P, idx, **opts)
+    e_default = _e2(P, d.deform(pos))
+    assert d.plan.last_iterations > 1
+    assert e_default <= 0.75 * e_1
+    if adaption == "arun" and scaling == "reconstruction":
+        # one round misses half of LTE's E2, the default meets it
+        assert e_1 > 0.5 * _e2(P, lte(P, idx, pos, omega=1e3)) >= e_default
+
+
+@pytest.mark.parametrize("adaption", LAPLACIAN_ADAPTIONS)
 @pytest.mark.parametrize("scaling", ["none", "both"])
 def test_adaptive_default_does_not_diverge_where_table1_does(lifted_helix, adaption, scaling):
     """Fixed ``u`` diverges (E2 grows several-fold by u = 10); the default's coarse E2 is at
