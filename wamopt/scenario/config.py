@@ -252,7 +252,11 @@ class DeformationConfig(_Section):
     downsample: str = _opt("sma", "choice", "downsampling method (§3.3)", choices="downsample")
     adaption: str = _opt("arap", "choice", "adaption variant (§3.4)", choices="adaption")
     iterations: int | None = _opt(
-        None, "int", "adaption iterations; unset = the adaption's default", lo=1
+        None,
+        "int",
+        "adaption iterations; unset = the adaption's default (tangent/arun: while the "
+        "coarse E2 falls)",
+        lo=1,
     )
     scaling: str = _opt("none", "choice", "scaling variant (Fig. 3)", choices="scaling")
     join: str = _opt(
