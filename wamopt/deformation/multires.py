@@ -307,11 +307,14 @@ def adapt(
         if rc != 0:
             return rc
         if adaptive:
-            e2 = ring_energy(Pc, trial, wc, False)
+            # a bool, not the literal False: the specialisation Python calls too
+            e2 = ring_energy(Pc, trial, wc, np.bool_(False))
             if not e2 < best:  # grew, stalled or not finite: keep the previous iterate
                 break
             best = e2
-        Phat[:] = trial
+        for k in range(m):  # element loops: a slice assignment compiles numba's shape checks
+            for c in range(d):
+                Phat[k, c] = trial[k, c]
         taken[0] = it + 1
         tangents(Phat, That)
         _stretch(Phat, ec, shat)
