@@ -81,18 +81,19 @@ def test_cli_compile_settings_reach_numba_and_leave_a_users_own_alone():
 
 
 def test_background_kernels_have_the_argument_types_of_a_run(tmp_path):
-    """The second process compiles exactly the specialisations a run uses (else the run
-    compiles them again): the default method and join, on the small scenario."""
+    """The second process, and this one while it waits, compile exactly the specialisations
+    a run uses (else the run compiles them again): the default method and join, on the
+    small scenario."""
     import importlib
 
     from tests._scenarios import SMALL_WORLD
-    from wamopt.jit import BACKGROUND_KERNELS, kernel_signature
+    from wamopt.jit import BACKGROUND_KERNELS, WHILE_WAITING_KERNELS, kernel_signature
     from wamopt.scenario import load_scenario, run_scenario
 
     f = tmp_path / "small.toml"
     f.write_text(SMALL_WORLD)
     run_scenario(load_scenario(f, []))
-    for module, name, codes in BACKGROUND_KERNELS:
+    for module, name, codes in (*BACKGROUND_KERNELS, *WHILE_WAITING_KERNELS):
         kernel = getattr(importlib.import_module(module), name)
         assert kernel_signature(codes) in kernel.signatures, name
 

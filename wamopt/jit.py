@@ -12,9 +12,10 @@ silent.
 :func:`use_cli_compile_settings` makes those compiles cheaper in wamopt's own processes.
 On a machine with a second core, a first run also compiles in parallel: a monitor made with
 ``background=True`` starts, at the first compile it sees, a second process that compiles
-:data:`BACKGROUND_KERNELS` (the kernels a run needs last) into numba's cache while this
+:data:`BACKGROUND_KERNELS` (kernels a run needs late) into numba's cache while this
 process compiles the others; :func:`await_background` (called before those kernels' first
-use) waits for it, so that the kernels load from the cache instead of compiling twice.
+use) waits for it, so that the kernels load from the cache instead of compiling twice;
+meanwhile this process compiles :data:`WHILE_WAITING_KERNELS`, which a run needs after.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from types import TracebackType
 from typing import TextIO
@@ -31,6 +33,7 @@ from typing import TextIO
 __all__ = [
     "BACKGROUND_KERNELS",
     "CLI_NUMBA_SETTINGS",
+    "WHILE_WAITING_KERNELS",
     "CompileMonitor",
     "await_background",
     "kernel_signature",
@@ -38,16 +41,32 @@ __all__ = [
 ]
 
 #: Kernels compiled by the second process of a first run, in this order: (module, name,
-#: argument types) with the types a run passes, each code a C-contiguous array of float64
-#: (F), int64 (I) or bool (B) and its dimensions, or a bool scalar (b). The Jacobian of the
-#: deformation and the path sensitivity are needed last and are about 40 % of the compile.
+#: argument types) with the types a run passes, each code an array of float64 (F), int64 (I)
+#: or bool (B) with its dimensions, C-contiguous or, with a trailing A, of any layout, or a
+#: scalar bool (b), int64 (i) or float64 (f). The c2 join's
+#: Jacobian of the deformation, needed late in a run, takes about as long to compile (with
+#: the kernels it calls) as everything a run needs before it.
 BACKGROUND_KERNELS = (
-    ("wamopt.robot.sensitivity", "_sensitivity_kernel", "F2 F1 B2 b F3 F2 F2 I1 I1 F2 F1 F3 F3"),
     (
         "wamopt.deformation.jacobian",
         "_c2_kernel",
         "F2 I1 F2 F1 F2 F2 F1 F2 F1 b b b F1 F1 F1 F1 B1 F2",
     ),
+)
+
+#: Kernels this process compiles while it waits for the second one (as long as that runs):
+#: the ones a run needs after the Jacobian (types as in :data:`BACKGROUND_KERNELS`).
+WHILE_WAITING_KERNELS = (
+    ("wamopt.robot.sensitivity", "_jvp_kernel", "F3 F3 F3 F3"),
+    (
+        "wamopt.robot.collision",
+        "_distance_gradient_kernel",
+        "F2 F3 F2 F2 I1 I1 F2 F1 I1 F3 F2 I1 F2 F2 F1 I2 F1 F2 B1",
+    ),
+    ("wamopt.deformation.rings", "ring_energy", "F2 F2 F1 b"),
+    ("wamopt.robot.collision", "_candidate_pairs_kernel", "F4 F3 F2A F2A F1 I1 i F2 F1 f B3"),
+    ("wamopt.robot.collision", "_geometry_poses_kernel", "F2 F3 F2 F2 I1 I1 F2 F1 I1 F3 F2 F4 F3"),
+    ("wamopt.robot.collision", "_quaternion_kernel", "F3 F2"),
 )
 
 _background: subprocess.Popen | None = None  # the second process, while it may run
@@ -58,10 +77,24 @@ def kernel_signature(codes: str) -> tuple:
     from numba import types
 
     dtype = {"F": types.float64, "I": types.int64, "B": types.boolean}
+    scalar = {"b": types.boolean, "i": types.int64, "f": types.float64}
     return tuple(
-        types.boolean if c == "b" else types.Array(dtype[c[0]], int(c[1:]), "C")
+        scalar[c]
+        if c in scalar
+        else types.Array(dtype[c[0]], int(c[1:].rstrip("A")), "A" if c.endswith("A") else "C")
         for c in codes.split()
     )
+
+
+def _compile(kernels: Sequence[tuple[str, str, str]] | Sequence[str]) -> Iterator[None]:
+    """Compile (or load from numba's cache) the kernels ``(module, name, codes)`` or
+    ``"module:name:codes"``, one by one: a generator, to stop between two."""
+    import importlib
+
+    for spec in kernels:
+        module, name, codes = spec.split(":") if isinstance(spec, str) else spec
+        getattr(importlib.import_module(module), name).compile(kernel_signature(codes))
+        yield
 
 
 def _start_background() -> None:
@@ -103,7 +136,14 @@ def await_background(timeout: float = 600.0) -> None:
         return
     if proc.poll() is None:
         from numba.core import event
+        from numba.core.errors import NumbaError
 
+        try:  # useful work while the other one runs; a test pins these types to a run's
+            for _ in _compile(WHILE_WAITING_KERNELS):
+                if proc.poll() is not None:
+                    break
+        except NumbaError:  # an optimisation only: the run compiles what it needs itself
+            pass
         with event.trigger_event("numba:compile", data={"dispatcher": None}):
             try:
                 proc.wait(timeout)
@@ -116,11 +156,8 @@ def _compile_background_kernels(specs: list[str]) -> None:
     """The second process: compile the kernels ``module:name:codes`` (entries of
     :data:`BACKGROUND_KERNELS`) into numba's cache. Not niced: the first process waits for
     it at the end of its own compiles."""
-    import importlib
-
-    for spec in specs:
-        module, name, codes = spec.split(":")
-        getattr(importlib.import_module(module), name).compile(kernel_signature(codes))
+    for _ in _compile(specs):
+        pass
 
 
 #: numba settings of the command line (environment variables, so that spawned sweep workers

@@ -40,7 +40,6 @@ import numpy as np
 from numba import njit
 
 from wamopt.errors import RobotError, ShapeError, SolverError
-from wamopt.jit import await_background
 from wamopt.robot import _kernels as K
 from wamopt.robot.cost import joint_velocity_cost_and_gradient
 from wamopt.robot.ik import TrackingResult
@@ -302,7 +301,6 @@ def path_sensitivity(
     n, dof = Q.shape
     A = np.empty((n, dof, 3))
     B = np.empty((n, dof, dof))
-    await_background()  # a first run may compile this kernel in a second process
     rc = _sensitivity_kernel(
         np.ascontiguousarray(Q), np.ascontiguousarray(result.q_start),
         np.ascontiguousarray(result.at_limit), curvature, *robot.chain.args, A, B,
