@@ -111,13 +111,26 @@ def test_adaptive_default_stops_where_the_coarse_e2_stops_falling(
 
 
 def test_adaptive_tangent_halves_lte_on_the_lifted_helix(lifted_helix):
-    """The paper's variant at its default iteration count, with Scaling1: E2 ≤ 0.5× plain
-    LTE's (ω = 1e3)."""
+    """The paper's variant at its defaults (the adaptive iteration count, and Scaling1,
+    the default scaling of the Laplacian-coordinate adaptions): E2 ≤ 0.5× plain LTE's
+    (ω = 1e3)."""
     P, idx, pos = lifted_helix
     e_lte = _e2(P, lte(P, idx, pos, omega=1e3))
-    X = multires(P, idx, pos, adaption="tangent", scaling="reconstruction")
+    X = multires(P, idx, pos, adaption="tangent")
+    np.testing.assert_array_equal(
+        X, multires(P, idx, pos, adaption="tangent", scaling="reconstruction")
+    )
     assert np.abs(X[idx] - pos).max() < 1e-9
     assert _e2(P, X) <= 0.5 * e_lte
+
+
+@pytest.mark.parametrize(("adaption", "scaling"), [("arap", "none"), ("tangent", "reconstruction"),
+                                                  ("arun", "reconstruction")])  # fmt: skip
+def test_the_default_scaling_is_the_adaptions_measured_best(adaption, scaling):
+    from wamopt.deformation.deformer import MultiresOptions
+
+    assert MultiresOptions(adaption=adaption).scaling == scaling
+    assert MultiresOptions(adaption=adaption, scaling="none").scaling == "none"
 
 
 @pytest.mark.parametrize("adaption", LAPLACIAN_ADAPTIONS)

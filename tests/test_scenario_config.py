@@ -174,7 +174,12 @@ def test_options_listing_names_the_allowed_values_of_every_choice():
         for f in dataclasses.fields(cls):
             if f.metadata.get("kind") != "choice":
                 continue
-            line = next(t for t in blocks[f"[{section}]"] if t.startswith(f"{f.name} = "))
+            # an unset key (default None) is listed commented out: "# name = ..."
+            line = next(
+                t
+                for t in blocks[f"[{section}]"]
+                if t.startswith((f"{f.name} = ", f"# {f.name} = "))
+            )
             listed = ", ".join(f'"{c}"' for c in choices(f.metadata))
             assert line.endswith("one of " + listed), (section, line)
             checked.append(f"{section}.{f.name}")

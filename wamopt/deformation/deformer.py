@@ -117,10 +117,13 @@ class MultiresOptions:
         that lowered it (never above the first iterate's coarse E2); for "arap"
         ``ARAP_ITERATIONS`` rounds. An integer ``u ≥ 1``: exactly ``u`` rounds (Table 1 as
         printed, which can diverge on strongly turning paths).
-    scaling : {"none", "reconstruction", "both"}
-        Scaling variant (Fig. 3). Default "none": with ARAP adaption the coarse edges
-        barely stretch, and Scaling1 measured a slightly higher E2 (2.38e-4 vs 2.34e-4 on
-        the helix benchmark) and a 0.4 % sharper turn at support points.
+    scaling : {"none", "reconstruction", "both"} or None
+        Scaling variant (Fig. 3). ``None`` (default): the measured best for the adaption —
+        "none" for "arap" (ARAP keeps the coarse edges' lengths, and Scaling1 measured a
+        slightly higher E2, 2.38e-4 vs 2.34e-4 on the helix benchmark, and a 0.4 % sharper
+        turn at support points); "reconstruction" (Scaling1) for "tangent" and "arun", whose
+        coarse edges stretch (on a 2-turn helix whose far half is rotated by 60° and lifted
+        0.3 m, the tangent adaption's E2 is 0.49× plain LTE's with it, 0.66× without).
     omega : float
         Constraint weight, ``inf`` (default) = hard constraints.
     weights : {"uniform", "scale"}
@@ -138,7 +141,7 @@ class MultiresOptions:
     downsample: str = "sma"
     adaption: str = "arap"
     iterations: int | None = None
-    scaling: str = "none"
+    scaling: str | None = None
     omega: float = math.inf
     weights: str = "uniform"
     join: str = "c1"
@@ -150,6 +153,9 @@ class MultiresOptions:
         ADAPTIONS.check(self.adaption, "adaption")
         if self.iterations is not None:
             as_int(self.iterations, "iterations", lo=1)
+        if self.scaling is None:
+            default = "none" if self.adaption == "arap" else "reconstruction"
+            object.__setattr__(self, "scaling", default)
         SCALINGS.check(self.scaling, "scaling")
         object.__setattr__(self, "omega", as_positive(self.omega, "omega", allow_inf=True))
         WEIGHTS.check(self.weights, "weights")

@@ -258,7 +258,13 @@ class DeformationConfig(_Section):
         "coarse E2 falls)",
         lo=1,
     )
-    scaling: str = _opt("none", "choice", "scaling variant (Fig. 3)", choices="scaling")
+    scaling: str | None = _opt(
+        None,
+        "choice",
+        "scaling variant (Fig. 3); unset = the adaption's measured best (none for arap, "
+        "reconstruction for tangent and arun)",
+        choices="scaling",
+    )
     join: str = _opt(
         "c2",
         "choice",
