@@ -87,13 +87,14 @@ def test_background_kernels_have_the_argument_types_of_a_run(tmp_path):
     import importlib
 
     from tests._scenarios import SMALL_WORLD
-    from wamopt.jit import BACKGROUND_KERNELS, WHILE_WAITING_KERNELS, kernel_signature
+    from wamopt.jit import kernel_signature
     from wamopt.scenario import load_scenario, run_scenario
+    from wamopt.scenario.runner import FIRST_RUN_BACKGROUND, FIRST_RUN_WHILE_WAITING
 
     f = tmp_path / "small.toml"
     f.write_text(SMALL_WORLD)
     run_scenario(load_scenario(f, []))
-    for module, name, codes in (*BACKGROUND_KERNELS, *WHILE_WAITING_KERNELS):
+    for module, name, codes in (*FIRST_RUN_BACKGROUND, *FIRST_RUN_WHILE_WAITING):
         kernel = getattr(importlib.import_module(module), name)
         assert kernel_signature(codes) in kernel.signatures, name
 
@@ -106,13 +107,9 @@ def test_a_monitor_with_background_compiles_in_a_second_process(tmp_path, monkey
     from wamopt import jit
 
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))  # the second process's cache
-    monkeypatch.setattr(
-        jit,
-        "BACKGROUND_KERNELS",
-        (("wamopt.deformation.geometry", "edge_lengths", "F2"),),
-    )
     kernel = _kernel_pair()
-    with CompileMonitor(background=True) as mon:
+    small = (("wamopt.deformation.geometry", "edge_lengths", "F2"),)
+    with CompileMonitor(background=small) as mon:
         kernel(np.arange(3.0))  # a compile: the second process starts
         proc = jit._background
         assert proc is not None
@@ -128,10 +125,11 @@ def test_a_second_process_still_running_ends_with_the_monitor(tmp_path, monkeypa
     import numpy as np
 
     from wamopt import jit
+    from wamopt.scenario.runner import FIRST_RUN_BACKGROUND
 
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
     kernel = _kernel_pair()
-    with CompileMonitor(background=True):
+    with CompileMonitor(background=FIRST_RUN_BACKGROUND):  # minutes of work: not waited for
         kernel(np.arange(3.0))
         proc = jit._background
     assert proc.poll() is not None and jit._background is None  # not left running

@@ -11,11 +11,11 @@ silent.
 
 :func:`use_cli_compile_settings` makes those compiles cheaper in wamopt's own processes.
 On a machine with a second core, a first run also compiles in parallel: a monitor made with
-``background=True`` starts, at the first compile it sees, a second process that compiles
-:data:`BACKGROUND_KERNELS` (kernels a run needs late) into numba's cache while this
+``background`` kernels starts, at the first compile it sees, a second process that compiles
+them (kernels a run needs late) into numba's cache while this
 process compiles the others; :func:`await_background` (called before those kernels' first
 use) waits for it, so that the kernels load from the cache instead of compiling twice;
-meanwhile this process compiles :data:`WHILE_WAITING_KERNELS`, which a run needs after.
+meanwhile this process compiles the monitor's ``while_waiting`` kernels, needed after.
 """
 
 from __future__ import annotations
@@ -31,49 +31,25 @@ from types import TracebackType
 from typing import TextIO
 
 __all__ = [
-    "BACKGROUND_KERNELS",
     "CLI_NUMBA_SETTINGS",
-    "WHILE_WAITING_KERNELS",
     "CompileMonitor",
+    "KernelSpec",
     "await_background",
     "kernel_signature",
     "use_cli_compile_settings",
 ]
 
-#: Kernels compiled by the second process of a first run, in this order: (module, name,
-#: argument types) with the types a run passes, each code an array of float64 (F), int64 (I)
-#: or bool (B) with its dimensions, C-contiguous or, with a trailing A, of any layout, or a
-#: scalar bool (b), int64 (i) or float64 (f). The c2 join's
-#: Jacobian of the deformation, needed late in a run, takes about as long to compile (with
-#: the kernels it calls) as everything a run needs before it.
-BACKGROUND_KERNELS = (
-    (
-        "wamopt.deformation.jacobian",
-        "_c2_kernel",
-        "F2 I1 F2 F1 F2 F2 F1 F2 F1 b b b F1 F1 F1 F1 B1 F2",
-    ),
-)
-
-#: Kernels this process compiles while it waits for the second one (as long as that runs):
-#: the ones a run needs after the Jacobian (types as in :data:`BACKGROUND_KERNELS`).
-WHILE_WAITING_KERNELS = (
-    ("wamopt.robot.sensitivity", "_jvp_kernel", "F3 F3 F3 F3"),
-    (
-        "wamopt.robot.collision",
-        "_distance_gradient_kernel",
-        "F2 F3 F2 F2 I1 I1 F2 F1 I1 F3 F2 I1 F2 F2 F1 I2 F1 F2 B1",
-    ),
-    ("wamopt.deformation.rings", "ring_energy", "F2 F2 F1 b"),
-    ("wamopt.robot.collision", "_candidate_pairs_kernel", "F4 F3 F2A F2A F1 I1 i F2 F1 f B3"),
-    ("wamopt.robot.collision", "_geometry_poses_kernel", "F2 F3 F2 F2 I1 I1 F2 F1 I1 F3 F2 F4 F3"),
-    ("wamopt.robot.collision", "_quaternion_kernel", "F3 F2"),
-)
+#: A kernel to compile: (module, name, argument types), each code an array of float64 (F),
+#: int64 (I) or bool (B) with its dimensions, C-contiguous or, with a trailing A, of any
+#: layout, or a scalar bool (b), int64 (i) or float64 (f) — the types the caller passes.
+KernelSpec = tuple[str, str, str]
 
 _background: subprocess.Popen | None = None  # the second process, while it may run
+_while_waiting: Sequence[KernelSpec] = ()  # this process's work while it waits for it
 
 
 def kernel_signature(codes: str) -> tuple:
-    """numba argument types from the codes of :data:`BACKGROUND_KERNELS`."""
+    """numba argument types from the codes of a :data:`KernelSpec`."""
     from numba import types
 
     dtype = {"F": types.float64, "I": types.int64, "B": types.boolean}
@@ -86,7 +62,7 @@ def kernel_signature(codes: str) -> tuple:
     )
 
 
-def _compile(kernels: Sequence[tuple[str, str, str]] | Sequence[str]) -> Iterator[None]:
+def _compile(kernels: Sequence[KernelSpec] | Sequence[str]) -> Iterator[None]:
     """Compile (or load from numba's cache) the kernels ``(module, name, codes)`` or
     ``"module:name:codes"``, one by one: a generator, to stop between two."""
     import importlib
@@ -97,17 +73,18 @@ def _compile(kernels: Sequence[tuple[str, str, str]] | Sequence[str]) -> Iterato
         yield
 
 
-def _start_background() -> None:
-    """Start the second process (once); it runs this module as a script."""
-    global _background
+def _start_background(kernels: Sequence[KernelSpec], while_waiting: Sequence[KernelSpec]) -> None:
+    """Start the second process (once) on ``kernels``; it runs this module as a script."""
+    global _background, _while_waiting
     if _background is not None:
         return
+    _while_waiting = while_waiting
     root = str(Path(__file__).resolve().parents[1])  # this source tree: the same cache
     path = os.environ.get("PYTHONPATH")
     env = {**os.environ, "PYTHONPATH": root + (os.pathsep + path if path else "")}
     try:
         _background = subprocess.Popen(
-            [sys.executable, "-m", "wamopt.jit", *(":".join(k) for k in BACKGROUND_KERNELS)],
+            [sys.executable, "-m", "wamopt.jit", *(":".join(k) for k in kernels)],
             stdin=subprocess.DEVNULL,
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
@@ -127,10 +104,11 @@ def _stop_background() -> None:
 
 
 def await_background(timeout: float = 600.0) -> None:
-    """Wait until the second process (if any) has compiled :data:`BACKGROUND_KERNELS`; the
-    wait counts as compile time of a :class:`CompileMonitor`. Without one running, returns
-    at once. After ``timeout`` seconds [s], or if it failed, this process compiles them."""
-    global _background
+    """Wait until the second process (if any) has compiled its kernels, compiling the
+    monitor's ``while_waiting`` kernels meanwhile; the wait counts as compile time of the
+    :class:`CompileMonitor`. Without one running, returns at once. After ``timeout``
+    seconds [s], or if it failed, this process compiles them itself when it needs them."""
+    global _background, _while_waiting
     proc = _background
     if proc is None:
         return
@@ -139,7 +117,7 @@ def await_background(timeout: float = 600.0) -> None:
         from numba.core.errors import NumbaError
 
         try:  # useful work while the other one runs; a test pins these types to a run's
-            for _ in _compile(WHILE_WAITING_KERNELS):
+            for _ in _compile(_while_waiting):
                 if proc.poll() is not None:
                     break
         except NumbaError:  # an optimisation only: the run compiles what it needs itself
@@ -150,12 +128,12 @@ def await_background(timeout: float = 600.0) -> None:
             except subprocess.TimeoutExpired:
                 _stop_background()
     _background = None
+    _while_waiting = ()
 
 
 def _compile_background_kernels(specs: list[str]) -> None:
-    """The second process: compile the kernels ``module:name:codes`` (entries of
-    :data:`BACKGROUND_KERNELS`) into numba's cache. Not niced: the first process waits for
-    it at the end of its own compiles."""
+    """The second process: compile the kernels ``module:name:codes`` into numba's cache.
+    Not niced: the first process waits for it at the end of its own compiles."""
     for _ in _compile(specs):
         pass
 
@@ -196,10 +174,11 @@ class CompileMonitor:
         Where to write progress (e.g. ``sys.stderr``); ``None`` measures silently.
     interval : float
         Longest time between two progress lines while compiling [s].
-    background : bool
-        At the first compile, start the second process that compiles
-        :data:`BACKGROUND_KERNELS` (module docstring); it is ended, if still running, when
-        the block ends.
+    background : sequence of KernelSpec
+        At the first compile, start a second process that compiles these kernels (module
+        docstring); it is ended, if still running, when the block ends. Empty: none.
+    while_waiting : sequence of KernelSpec
+        The kernels this process compiles while :func:`await_background` waits for it.
 
     Attributes
     ----------
@@ -210,11 +189,17 @@ class CompileMonitor:
     """
 
     def __init__(
-        self, stream: TextIO | None = None, *, interval: float = 0.4, background: bool = False
+        self,
+        stream: TextIO | None = None,
+        *,
+        interval: float = 0.4,
+        background: Sequence[KernelSpec] = (),
+        while_waiting: Sequence[KernelSpec] = (),
     ) -> None:
         self.stream = stream
         self.interval = interval
-        self.background = background
+        self.background = tuple(background)
+        self.while_waiting = tuple(while_waiting)
         self.seconds = 0.0
         self.kernels = 0
         self._depth = 0
@@ -238,7 +223,7 @@ class CompileMonitor:
                     self._first = now
                     self._say("compiling numba kernels (first run only, cached afterwards) ...")
                     if self.background:
-                        _start_background()
+                        _start_background(self.background, self.while_waiting)
             self._depth += 1
             name, own = _kernel(ev)
             if own:

@@ -25,7 +25,7 @@ import numpy as np
 
 from wamopt.errors import InfeasibleError, InputError
 from wamopt.io import write_csv_to, write_json_to
-from wamopt.jit import CompileMonitor
+from wamopt.jit import CompileMonitor, KernelSpec
 from wamopt.outputs import RUN, open_result_dir
 from wamopt.plotting import equal_aspect_3d, plot_sphere, sphere_box
 from wamopt.scenario.config import ScenarioConfig
@@ -171,6 +171,31 @@ def prepare(cfg: ScenarioConfig) -> Setup:
                  to_world)  # fmt: skip
 
 
+#: Kernels a first run compiles in a second process (:class:`wamopt.jit.CompileMonitor`),
+#: with the argument types a run passes: the c2 join's Jacobian of the deformation, needed
+#: late, takes about as long to compile (with the kernels it calls) as everything before it.
+FIRST_RUN_BACKGROUND: tuple[KernelSpec, ...] = (
+    (
+        "wamopt.deformation.jacobian",
+        "_c2_kernel",
+        "F2 I1 F2 F1 F2 F2 F1 F2 F1 b b b F1 F1 F1 F1 B1 F2",
+    ),
+)
+#: Kernels the run compiles while it waits for that process: the ones it needs after it.
+FIRST_RUN_WHILE_WAITING: tuple[KernelSpec, ...] = (
+    ("wamopt.robot.sensitivity", "_jvp_kernel", "F3 F3 F3 F3"),
+    (
+        "wamopt.robot.collision",
+        "_distance_gradient_kernel",
+        "F2 F3 F2 F2 I1 I1 F2 F1 I1 F3 F2 I1 F2 F2 F1 I2 F1 F2 B1",
+    ),
+    ("wamopt.deformation.rings", "ring_energy", "F2 F2 F1 b"),
+    ("wamopt.robot.collision", "_candidate_pairs_kernel", "F4 F3 F2A F2A F1 I1 i F2 F1 f B3"),
+    ("wamopt.robot.collision", "_geometry_poses_kernel", "F2 F3 F2 F2 I1 I1 F2 F1 I1 F3 F2 F4 F3"),
+    ("wamopt.robot.collision", "_quaternion_kernel", "F3 F2"),
+)
+
+
 def run_scenario(
     cfg: ScenarioConfig,
     progress: Callable[[dict], None] | None = None,
@@ -192,7 +217,10 @@ def run_scenario(
         Unreachable waypoint, obstacle covering a fixed waypoint, no collision-free path,
         E′ limit below the collision-free start, or a failed final check (exit status 1).
     """
-    with CompileMonitor(compile_stream, background=background_compile) as jit:
+    background = FIRST_RUN_BACKGROUND if background_compile else ()
+    with CompileMonitor(
+        compile_stream, background=background, while_waiting=FIRST_RUN_WHILE_WAITING
+    ) as jit:
         run = _solve(cfg, progress)
     run.result["timing"]["compile_s"] = jit.seconds
     return run
