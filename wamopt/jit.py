@@ -10,12 +10,12 @@ stream, at least once a second while a compile is running, so that a first run i
 silent.
 
 :func:`use_cli_compile_settings` makes those compiles cheaper in wamopt's own processes.
-On a machine with a second core, a first run also compiles in parallel: a monitor made with
-``background`` kernels starts, at the first compile it sees, a second process that compiles
-them (kernels a run needs late) into numba's cache while this
-process compiles the others; :func:`await_background` (called before those kernels' first
-use) waits for it, so that the kernels load from the cache instead of compiling twice;
-meanwhile this process compiles the monitor's ``while_waiting`` kernels, needed after.
+On a machine with a second core, a first run also compiles in parallel: at the first
+compile it sees, a monitor given ``background`` kernels (ones a run needs late) starts a
+second process that compiles them into numba's cache while this process compiles the
+others; :func:`await_background` (called before those kernels' first use) waits for it, so
+that they load from the cache instead of compiling twice, and meanwhile compiles the
+monitor's ``while_waiting`` kernels (ones needed after).
 """
 
 from __future__ import annotations
