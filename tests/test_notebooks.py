@@ -26,6 +26,7 @@ def test_the_issue_notebooks_exist():
         "01_laplacian_trajectory_editing.ipynb",
         "02_multiresolution.ipynb",
         "03_wam4_obstacle_optimisation.ipynb",
+        "04_constrained_optimiser.ipynb",
     } <= names
 
 

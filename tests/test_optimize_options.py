@@ -66,8 +66,14 @@ def test_deformation_section_converts_and_unset_means_default():
     opts = cfg.deformation.to_options()
     assert isinstance(opts, MultiresOptions)
     for f in dataclasses.fields(cfg.deformation):
-        assert getattr(opts, f.name) == getattr(cfg.deformation, f.name), f.name
+        given = getattr(cfg.deformation, f.name)
+        if given is None:  # unset: the option's own default (for scaling, the adaption's)
+            default = getattr(MultiresOptions(adaption=opts.adaption), f.name)
+            assert getattr(opts, f.name) == default, f.name
+        else:
+            assert getattr(opts, f.name) == given, f.name
     assert cfg.deformation.iterations is None and opts.iterations is None  # the default
+    assert cfg.deformation.scaling is None and opts.scaling == "reconstruction"  # arun's
     three = parse_scenario({"deformation": {"iterations": 3}}, name="x").deformation
     assert three.to_options().iterations == 3
     with pytest.raises(InputError) as info:
