@@ -37,7 +37,6 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -309,59 +308,9 @@ class Problem:
                                strict=True):  # fmt: skip
                 out[t] = pair
             return out
-        import fcl
-        import pinocchio as pin
-
         if self._fcl is None:
-            fc = CollisionChecker(self.robot, self.obstacles, backend="fcl")
-            gm = self.robot.collision_model
-            joints = [
-                gm.geometryObjects[gm.getGeometryId(g)].parentJoint for g in fc.geometry_names
-            ]
-            balls = [
-                fcl.CollisionObject(
-                    fcl.Sphere(o.radius), fcl.Transform(np.eye(3), np.array(o.center))
-                )
-                for o in self.obstacles
-            ]
-            # separated: FCL's closed-form sphere–primitive query, exact nearest points;
-            # in contact (it returns −1) GJK/EPA's, accurate to ~1e-5 m only
-            requests = (
-                fcl.DistanceRequest(enable_nearest_points=True),
-                fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True),
-            )
-            self._fcl = (fc, joints, balls, self.robot.model.createData(), requests)
-        fc, joints, balls, data, (plain, signed) = self._fcl
-        model = self.robot.model
-        world = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        out = []
-        for i, j in pairs:
-            best = None
-            for obj, jid in zip(fc.fcl_link_objects(Q[i]), joints, strict=True):
-                res = fcl.DistanceResult()  # fresh: a reused result keeps the smaller distance
-                d = fcl.distance(obj, balls[j], plain if exact else signed, res)
-                if exact and d < 0.0:
-                    res = fcl.DistanceResult()
-                    d = fcl.distance(obj, balls[j], signed, res)
-                if best is None or d < best[0]:
-                    best = (d, res, jid)
-            d, res, jid = best
-            p = np.asarray(res.nearest_points[0], dtype=np.float64)
-            u = p - self.centers[j]
-            nu = math.sqrt(float(u @ u))
-            if nu < 1e-9:  # the centre lies on the link's surface
-                u = p - np.asarray(res.nearest_points[1], dtype=np.float64)
-                nu = math.sqrt(float(u @ u))
-            u = u / max(nu, 1e-12)
-            pin.computeJointJacobians(model, data, Q[i])
-            J = pin.getJointJacobian(model, data, jid, world)
-            r = p - data.oMi[jid].translation
-            # uᵀ v(p) with v(p) = v_o + ω × r: uᵀ v_o + ωᵀ (r × u) (np.cross costs ~50 µs)
-            ru = np.array(
-                [r[1] * u[2] - r[2] * u[1], r[2] * u[0] - r[0] * u[2], r[0] * u[1] - r[1] * u[0]]
-            )
-            out.append((float(d), J[:3].T @ u + J[3:].T @ ru))
-        return out
+            self._fcl = CollisionChecker(self.robot, self.obstacles, backend="fcl")
+        return self._fcl.witness_gradients(Q, pairs, exact=exact)
 
     def arm_penalty_gradient(self, Q: np.ndarray, D: np.ndarray) -> np.ndarray:
         """``∂ψ/∂Q (n, dof)``."""

@@ -1,5 +1,6 @@
 """Robot layer: URDF arm models, path tracking by damped IK, joint-velocity cost (Eq. 19),
-python-fcl sphere-obstacle checks, and path sensitivities for the optimiser.
+arm–obstacle signed distances (spheres, boxes, capsules, cylinders,
+convex meshes), and path sensitivities for the optimiser.
 
 Typical use::
 
@@ -15,7 +16,7 @@ Typical use::
 This package does not import :mod:`wamopt.deformation` or meshcat.
 """
 
-from wamopt.robot.collision import CollisionChecker, DistanceReport, Sphere
+from wamopt.robot.collision import CollisionChecker, DistanceReport
 from wamopt.robot.cost import (
     joint_velocities,
     joint_velocity_cost,
@@ -25,6 +26,7 @@ from wamopt.robot.cost import (
 )
 from wamopt.robot.ik import IKOptions, TrackingFailure, TrackingResult, track_path
 from wamopt.robot.model import EXAMPLE_ROBOTS, WAM4_URDF, RobotModel, example_robot_data_dir
+from wamopt.robot.obstacles import SHAPES, Box, Capsule, Cylinder, Mesh, Obstacle, Sphere
 from wamopt.robot.sensitivity import (
     PathSensitivity,
     joint_velocity_cost_path_gradient,
@@ -33,10 +35,16 @@ from wamopt.robot.sensitivity import (
 
 __all__ = [
     "EXAMPLE_ROBOTS",
+    "SHAPES",
     "WAM4_URDF",
+    "Box",
+    "Capsule",
     "CollisionChecker",
+    "Cylinder",
     "DistanceReport",
     "IKOptions",
+    "Mesh",
+    "Obstacle",
     "PathSensitivity",
     "RobotModel",
     "Sphere",

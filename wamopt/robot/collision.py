@@ -37,15 +37,24 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+import coal
 import fcl
 import numpy as np
 import pinocchio as pin
 from numba import njit
 
-from wamopt._validate import as_positive, as_vector
+from wamopt._validate import as_vector
 from wamopt.errors import InputError, RobotError, UnknownNameError
 from wamopt.robot import _kernels as K
 from wamopt.robot.model import RobotModel
+from wamopt.robot.obstacles import (
+    Obstacle,
+    Sphere,
+    coal_convex,
+    coal_distance,
+    coal_geometry,
+    coal_requests,
+)
 
 __all__ = ["CollisionChecker", "DistanceReport", "Sphere"]
 
@@ -73,19 +82,6 @@ _NO_RESULT = fcl.DistanceResult(-math.inf)
 _BOUND_SLACK = 1e-9  # [m]: pruning by bounds keeps pairs within this of the bound, for rounding
 
 
-@dataclass(frozen=True)
-class Sphere:
-    """A spherical obstacle: ``center`` (3,) [m] in the world frame, ``radius`` [m] > 0."""
-
-    center: tuple[float, float, float]
-    radius: float
-
-    def __post_init__(self) -> None:
-        c = as_vector(self.center, "center", 3)
-        object.__setattr__(self, "center", (float(c[0]), float(c[1]), float(c[2])))
-        object.__setattr__(self, "radius", as_positive(self.radius, "radius"))
-
-
 @dataclass(frozen=True, eq=False)
 class DistanceReport:
     """Distances between the arm and each obstacle along a joint trajectory.
@@ -102,14 +98,14 @@ class DistanceReport:
         ``"fcl"`` backend, links proved farther than the closest one (by bounding capsules,
         or by the broad phase) are not queried and are ``inf``.
     link_names : tuple of str
-    obstacles : tuple of Sphere
+    obstacles : tuple of Obstacle
     """
 
     distance: np.ndarray
     closest_link: np.ndarray
     link_distance: np.ndarray
     link_names: tuple[str, ...]
-    obstacles: tuple[Sphere, ...]
+    obstacles: tuple[Obstacle, ...]
 
     @property
     def min_distance(self) -> np.ndarray:
@@ -140,6 +136,7 @@ class _Geometry:
     kind: int  # _SPHERE / _CYLINDER / _CAPSULE / _BOX, or -1 (mesh/other)
     params: tuple[float, float, float]
     fcl_geometry: Any
+    coal_geometry: Any  # the same body for coal (meshes: the convex hull)
     # bounding capsule in the geometry's own frame: a segment (end points a, b) lying inside
     # the body and a radius about it that encloses the body [m]
     bounding_segment: tuple[tuple[float, float, float], tuple[float, float, float]]
@@ -180,13 +177,21 @@ class CollisionChecker:
             raise UnknownNameError("backend", backend, _BACKENDS)
         obs = tuple(obstacles)
         for j, o in enumerate(obs):
-            if not isinstance(o, Sphere):
-                raise InputError("obstacles", "Sphere objects", type(o).__name__, index=j)
+            if not isinstance(o, Obstacle):
+                raise InputError(
+                    "obstacles", "Sphere, Box, Capsule, Cylinder or Mesh objects",
+                    type(o).__name__, index=j,
+                )  # fmt: skip
         self._robot = robot
         self._obstacles = obs
+        self._spheres = np.array([isinstance(o, Sphere) for o in obs], dtype=np.bool_)
         self._geoms, self._link_names = _extract_geometry(robot, links)
-        closed_ok = all(g.kind >= 0 for g in self._geoms) and all(
-            g.joint == 0 or g.joint in robot.chain.joint_ids for g in self._geoms
+        if backend == "closed_form" and not self._spheres.all():
+            raise InputError("backend", "'fcl' or 'auto' for obstacles other than spheres", backend)
+        closed_ok = (
+            all(g.kind >= 0 for g in self._geoms)
+            and all(g.joint == 0 or g.joint in robot.chain.joint_ids for g in self._geoms)
+            and bool(self._spheres.all())
         )
         if backend == "closed_form" and not closed_ok:
             raise RobotError(
@@ -197,7 +202,9 @@ class CollisionChecker:
         if self._backend == "auto":
             self._backend = "fcl"
         self._centers = np.array([o.center for o in obs], dtype=np.float64).reshape(-1, 3)
-        self._radii = np.array([o.radius for o in obs], dtype=np.float64)
+        # for balls both are the radius: the bounds below are then those of the ball code
+        self._radii = np.array([o.inner_radius for o in obs], dtype=np.float64)
+        self._radii_out = np.array([o.outer_radius for o in obs], dtype=np.float64)
         self._link_of = np.array([g.link for g in self._geoms], dtype=np.int64)
         self._gdata = pin.GeometryData(robot.collision_model)
         self._pdata = robot.model.createData()
@@ -215,7 +222,7 @@ class CollisionChecker:
         return self._backend
 
     @property
-    def obstacles(self) -> tuple[Sphere, ...]:
+    def obstacles(self) -> tuple[Obstacle, ...]:
         return self._obstacles
 
     @property
@@ -308,6 +315,93 @@ class CollisionChecker:
             )  # fmt: skip
         return dist, grad, exact
 
+    def witness_gradients(
+        self, Q: Any, pairs: Any, *, exact: bool = False
+    ) -> list[tuple[float, np.ndarray]]:
+        """Signed distances and joint gradients from nearest (witness) points, any shape.
+
+        For sample–obstacle pair ``(i, j)``: ``d`` the minimum over the link geometries and
+        ``∂d/∂q = uᵀ J_p(q_i)`` with ``p`` the closest geometry's witness point, ``J_p`` its
+        point Jacobian (Pinocchio) and ``u`` the unit normal along which moving ``p`` grows
+        the distance — exact wherever the nearest points are unique, since a rigid motion
+        changes the distance of two convex bodies by the normal velocity of the witness
+        point (also in penetration, for the depth). Balls: python-fcl, ``u`` from the centre
+        to ``p``; ``exact=False`` takes FCL's GJK signed-distance query (~1e-5 m),
+        ``exact=True`` its closed-form sphere–primitive one (GJK/EPA only in contact). Other
+        shapes: coal (``exact`` is irrelevant), ``u`` = −coal's normal.
+
+        Parameters
+        ----------
+        Q : array_like, shape (n, dof)
+        pairs : array_like, shape (P, 2), int
+            ``(sample, obstacle)``.
+
+        Returns
+        -------
+        list of (float, array shape (dof,))
+            ``(d [m], ∂d/∂q [m/rad])`` per pair.
+        """
+        Q = self._robot.check_trajectory(np.asarray(Q, dtype=np.float64), "q")
+        pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+        if not hasattr(self, "_witness"):
+            # separated: FCL's closed-form sphere–primitive query, exact nearest points;
+            # in contact (it returns −1) GJK/EPA's, accurate to ~1e-5 m only
+            requests = (
+                fcl.DistanceRequest(enable_nearest_points=True),
+                fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True),
+            )
+            balls = [
+                fcl.CollisionObject(
+                    fcl.Sphere(o.radius), fcl.Transform(np.eye(3), np.array(o.center))
+                )
+                if isinstance(o, Sphere)
+                else None
+                for o in self._obstacles
+            ]
+            if not hasattr(self, "_coal_obstacles"):
+                self._setup_fcl()
+            self._witness = (balls, self._robot.model.createData(), requests)
+        balls, data, (plain, signed) = self._witness
+        model = self._robot.model
+        world = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        out = []
+        for i, j in pairs:
+            best = None
+            if balls[j] is not None:
+                for obj, g in zip(self.fcl_link_objects(Q[i]), self._geoms, strict=True):
+                    res = fcl.DistanceResult()  # fresh: a reused one keeps the smaller distance
+                    d = fcl.distance(obj, balls[j], plain if exact else signed, res)
+                    if exact and d < 0.0:
+                        res = fcl.DistanceResult()
+                        d = fcl.distance(obj, balls[j], signed, res)
+                    if best is None or d < best[0]:
+                        best = (d, res, g.joint)
+                d, res, jid = best
+                p = np.asarray(res.nearest_points[0], dtype=np.float64)
+                u = p - self._centers[j]
+                nu = math.sqrt(float(u @ u))
+                if nu < 1e-9:  # the centre lies on the link's surface
+                    u = p - np.asarray(res.nearest_points[1], dtype=np.float64)
+                    nu = math.sqrt(float(u @ u))
+                u = u / max(nu, 1e-12)
+            else:
+                for k, T in enumerate(self._geometry_poses(Q[i])):
+                    d, res = self._coal_pair(k, T[:3, :3], T[:3, 3], j)
+                    if best is None or d < best[0]:
+                        best = (d, res, self._geoms[k].joint)
+                d, res, jid = best
+                p = np.array(res.getNearestPoint1(), dtype=np.float64)
+                u = -np.array(res.normal, dtype=np.float64)
+            pin.computeJointJacobians(model, data, Q[i])
+            J = pin.getJointJacobian(model, data, jid, world)
+            r = p - data.oMi[jid].translation
+            # uᵀ v(p) with v(p) = v_o + ω × r: uᵀ v_o + ωᵀ (r × u) (np.cross costs ~50 µs)
+            ru = np.array(
+                [r[1] * u[2] - r[2] * u[1], r[2] * u[0] - r[0] * u[2], r[0] * u[1] - r[1] * u[0]]
+            )
+            out.append((float(d), J[:3].T @ u + J[3:].T @ ru))
+        return out
+
     def fcl_link_objects(self, q: Any) -> list[fcl.CollisionObject]:
         """python-fcl objects of the arm's collision geometry placed at configuration ``q``
         (fresh objects; meshes as convex hulls) — for inspection and custom queries."""
@@ -326,10 +420,21 @@ class CollisionChecker:
         self._manager = fcl.DynamicAABBTreeCollisionManager()
         self._manager.registerObjects(self._objects)
         self._manager.setup()
+        # balls: python-fcl's closed-form sphere–primitive queries; every other shape: coal
+        # (the maintained FCL fork, which Pinocchio brings): python-fcl 0.7 cannot set
+        # GJK's tolerance, and its box–capsule/cylinder distances were measured up to
+        # 3e-4 m too large (see obstacles.COAL_GJK_TOLERANCE)
         self._obstacle_objects = [
             fcl.CollisionObject(fcl.Sphere(o.radius), fcl.Transform(np.array(o.center)))
+            if isinstance(o, Sphere)
+            else None
             for o in self._obstacles
         ]
+        self._coal_obstacles = [
+            (coal_geometry(o), coal.Transform3s(o.rotation, np.array(o.center)))
+            for o in self._obstacles
+        ]
+        self._coal_requests = coal_requests()
         # Requests (measured with python-fcl 0.7): the plain distance query uses FCL's
         # closed-form sphere–primitive specialisations, exact for separated pairs, but returns
         # -1 on contact. For pairs in contact, the penetration depth of a sphere–primitive pair
@@ -397,7 +502,8 @@ class CollisionChecker:
         per_geom = np.full((n, G, m), np.inf)
         if m > 0:
             Rw, pw = self._fcl_poses(Q)
-            if _BROAD_PHASE_MIN_PAIRS is not None and G * m >= _BROAD_PHASE_MIN_PAIRS:
+            broad = _BROAD_PHASE_MIN_PAIRS is not None and G * m >= _BROAD_PHASE_MIN_PAIRS
+            if broad and self._spheres.all():
                 self._fcl_broad_phase(Rw, pw, per_geom)
             else:
                 self._fcl_direct(Rw, pw, per_geom)
@@ -411,19 +517,22 @@ class CollisionChecker:
 
         Each geometry has a bounding capsule: a segment lying inside the body and a radius
         ``ρ`` about it enclosing the body. With ``e`` the distance from the obstacle's centre
-        to the segment and ``r`` the obstacle's radius, ``lower = e − ρ − r <= d <= upper =
-        e − r`` (``d``: the signed distance; the upper bound is the distance to a point inside
-        the body). A link is skipped (distance ``inf``) when the smallest lower bound of its
-        geometries exceeds the smallest upper bound over all links, i.e. when it is provably
-        farther than the closest link; inside a queried link, a geometry is skipped when it is
-        provably farther than another geometry of that link. So every queried link gets its
+        to the segment and ``r_in``/``r_out`` the radii of balls about that centre inside
+        and around the obstacle (both the radius for a ball), ``lower = e − ρ − r_out <= d
+        <= upper = e − r_in`` (``d``: the signed distance; the upper bound is the distance
+        of a point inside the body to a ball inside the obstacle). A link is skipped (distance
+        ``inf``) when the smallest lower bound of its geometries exceeds the smallest upper
+        bound over all links, i.e. when it is provably farther than the closest link; inside
+        a queried link, a geometry is skipped when it is provably farther than another
+        geometry of that link. So every queried link gets its
         exact minimum and the closest link is always queried.
         """
         n, G, m = pw.shape[0], pw.shape[1], len(self._obstacles)
         need = np.empty((n, G, m), dtype=np.bool_)
         _candidate_pairs_kernel(
             Rw, pw, self._bc_a, self._bc_b, self._bc_radius, self._link_of,
-            len(self._link_names), self._centers, self._radii, _BOUND_SLACK, need,
+            len(self._link_names), self._centers, self._radii, self._radii_out, _BOUND_SLACK,
+            need,
         )  # fmt: skip
         return need
 
@@ -454,9 +563,21 @@ class CollisionChecker:
                 else:
                     obj.setQuatRotation(quat[i * G + k])
                     obj.setTranslation(pw[i, k])
+            if obstacles[j] is None:  # not a ball: coal (see _setup_fcl)
+                append(self._coal_pair(k, Rw[i, k], pw[i, k], j)[0])
+                continue
             d = distance(obj, obstacles[j], request, no_result)
             append(d if d > 0.0 else contact(k, obj, obstacles[j]))
         per_geom[I, K_, J] = out
+
+    def _coal_pair(
+        self, k: int, R: np.ndarray, p: np.ndarray, j: int
+    ) -> tuple[float, coal.DistanceResult]:
+        """coal's signed distance (GJK; EPA in contact) between link geometry ``k`` at pose
+        ``(R, p)`` and obstacle ``j``, and its result (nearest points, normal)."""
+        geom, T = self._coal_obstacles[j]
+        link = self._geoms[k].coal_geometry
+        return coal_distance(link, coal.Transform3s(R, p), geom, T, self._coal_requests)
 
     def _fcl_broad_phase(self, Rw: np.ndarray, pw: np.ndarray, per_geom: np.ndarray) -> None:
         """The arm's objects in FCL's dynamic AABB tree, each obstacle queried against it
@@ -543,7 +664,7 @@ def _extract_geometry(
         link = model.frames[o.parentFrame].name
         if link not in all_links:
             continue
-        kind, params, fg, segment, radius = _convert(o)
+        kind, params, fg, cg, segment, radius = _convert(o)
         geoms.append(
             _Geometry(
                 name=o.name,
@@ -553,6 +674,7 @@ def _extract_geometry(
                 kind=kind,
                 params=params,
                 fcl_geometry=fg,
+                coal_geometry=cg,
                 bounding_segment=segment,
                 bounding_radius=radius,
             )
@@ -560,20 +682,20 @@ def _extract_geometry(
     return geoms, tuple(all_links)
 
 
-def _convert(obj: Any) -> tuple[int, tuple[float, float, float], Any, Any, float]:
-    """(closed-form kind, parameters, python-fcl geometry, bounding-capsule segment and
-    radius in the geometry's frame) of a Pinocchio/coal geometry."""
+def _convert(obj: Any) -> tuple[int, tuple[float, float, float], Any, Any, Any, float]:
+    """(closed-form kind, parameters, python-fcl geometry, coal geometry, bounding-capsule
+    segment and radius in the geometry's frame) of a Pinocchio/coal geometry."""
     g = obj.geometry
     t = type(g).__name__
     if t == "Sphere":
         r = float(g.radius)
-        return _SPHERE, (r, 0.0, 0.0), fcl.Sphere(r), ((0.0, 0.0, 0.0),) * 2, r
+        return _SPHERE, (r, 0.0, 0.0), fcl.Sphere(r), g, ((0.0, 0.0, 0.0),) * 2, r
     if t in ("Cylinder", "Capsule"):
         r, h = float(g.radius), float(g.halfLength)
         segment = ((0.0, 0.0, -h), (0.0, 0.0, h))  # the axis; radius r encloses both shapes
         if t == "Cylinder":
-            return _CYLINDER, (r, h, 0.0), fcl.Cylinder(r, 2 * h), segment, r
-        return _CAPSULE, (r, h, 0.0), fcl.Capsule(r, 2 * h), segment, r
+            return _CYLINDER, (r, h, 0.0), fcl.Cylinder(r, 2 * h), g, segment, r
+        return _CAPSULE, (r, h, 0.0), fcl.Capsule(r, 2 * h), g, segment, r
     if t == "Box":
         half = [float(v) for v in g.halfSide]
         box = fcl.Box(*(2 * v for v in half))
@@ -583,7 +705,7 @@ def _convert(obj: Any) -> tuple[int, tuple[float, float, float], Any, Any, float
         b = [0.0, 0.0, 0.0]
         b[axis] = -half[axis]
         radius = math.hypot(*(v for i, v in enumerate(half) if i != axis))
-        return _BOX, tuple(half), box, (tuple(a), tuple(b)), radius
+        return _BOX, tuple(half), box, g, (tuple(a), tuple(b)), radius
     if hasattr(g, "vertices") and hasattr(g, "num_vertices"):
         from scipy.spatial import ConvexHull
 
@@ -594,7 +716,8 @@ def _convert(obj: Any) -> tuple[int, tuple[float, float, float], Any, Any, float
         hv = v[hull.vertices]
         c = tuple(float(x) for x in hv.mean(axis=0))  # a point inside the convex hull
         radius = float(np.linalg.norm(hv - c, axis=1).max()) * (1 + 1e-12) + 1e-12
-        return -1, (0.0, 0.0, 0.0), fcl.Convex(hv, len(faces), faces.ravel()), (c, c), radius
+        fg = fcl.Convex(hv, len(faces), faces.ravel())
+        return -1, (0.0, 0.0, 0.0), fg, coal_convex(hv), (c, c), radius
     raise RobotError(f"collision geometry {obj.name!r} has unsupported type {t}")
 
 
@@ -810,7 +933,7 @@ def _quaternion_kernel(R, out):
 
 @njit(cache=True)
 def _candidate_pairs_kernel(
-    Rw, pw, seg_a, seg_b, radius, link_of, n_links, centers, radii, slack, need
+    Rw, pw, seg_a, seg_b, radius, link_of, n_links, centers, radii, radii_out, slack, need
 ):
     """``need (n, G, m)``: pairs not proven farther than the closest link (or than another
     geometry of the same link) by bounding capsules; see ``CollisionChecker._candidate_pairs``.
@@ -851,7 +974,7 @@ def _candidate_pairs_kernel(
                 d1 = ac1 - t * ab[g, 1]
                 d2 = ac2 - t * ab[g, 2]
                 upper[g] = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - radii[j]
-                lower[g] = upper[g] - radius[g]
+                lower[g] = upper[g] - radius[g] - (radii_out[j] - radii[j])
                 best = min(best, upper[g])
                 link = link_of[g]
                 link_lo[link] = min(link_lo[link], lower[g])

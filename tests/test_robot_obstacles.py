@@ -1,0 +1,286 @@
+"""Obstacle shapes: point and arm signed distances and their gradients vs independent
+closed forms and central finite differences."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from wamopt.errors import InputError
+from wamopt.robot import Box, Capsule, CollisionChecker, Cylinder, Mesh, RobotModel, Sphere
+from wamopt.robot.obstacles import SHAPES
+
+
+def rpy(r, p, y):
+    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
+    Rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
+    Ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+    Rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
+    return Rz @ Ry @ Rx
+
+
+# --- independent point formulas (local frame, nearest points by clamping) --------------------
+
+
+def point_box(x, half):
+    near = np.clip(x, -half, half)
+    if np.any(np.abs(x) > half):
+        return float(np.linalg.norm(x - near))
+    return -float(np.min(half - np.abs(x)))
+
+
+def point_capsule(x, r, length):
+    z = min(max(x[2], -length / 2), length / 2)
+    return float(np.linalg.norm(x - np.array([0.0, 0.0, z]))) - r
+
+
+def point_cylinder(x, r, length):
+    rho = np.hypot(x[0], x[1])
+    if rho <= r and abs(x[2]) <= length / 2:
+        return -min(r - rho, length / 2 - abs(x[2]))
+    near_rho = min(rho, r)
+    near_z = np.clip(x[2], -length / 2, length / 2)
+    return float(np.hypot(rho - near_rho, x[2] - near_z))
+
+
+def write_box_obj(path, half):
+    corners = [(sx * half[0], sy * half[1], sz * half[2])
+               for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]  # fmt: skip
+    faces = [(1, 2, 4), (1, 4, 3), (5, 7, 8), (5, 8, 6), (1, 5, 6), (1, 6, 2),
+             (3, 4, 8), (3, 8, 7), (1, 3, 7), (1, 7, 5), (2, 6, 8), (2, 8, 4)]  # fmt: skip
+    lines = [f"v {a} {b} {c}" for a, b, c in corners] + [f"f {a} {b} {c}" for a, b, c in faces]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+POSE = {"center": (0.3, -0.1, 0.4), "rpy": (0.3, -0.7, 1.1)}
+
+
+def shapes(tmp_path):
+    half = np.array([0.1, 0.15, 0.05])
+    mesh = Mesh(str(write_box_obj(tmp_path / "box.obj", half)), **POSE)
+    return [
+        (Box(tuple(2 * half), **POSE), lambda x: point_box(x, half)),
+        (Capsule(0.06, 0.3, **POSE), lambda x: point_capsule(x, 0.06, 0.3)),
+        (Cylinder(0.08, 0.25, **POSE), lambda x: point_cylinder(x, 0.08, 0.25)),
+        (mesh, lambda x: point_box(x, half)),
+    ]
+
+
+def test_point_signed_distance_and_gradient(tmp_path):
+    rng = np.random.default_rng(150)
+    R, c = rpy(*POSE["rpy"]), np.array(POSE["center"])
+    for ob, ref in shapes(tmp_path):
+        X = c + rng.normal(0.0, 0.15, (300, 3))
+        expected = np.array([ref((x - c) @ R) for x in X])
+        d = ob.signed_distance(X)
+        assert (expected < 0).sum() > 20 and (expected > 0).sum() > 20  # both sides tested
+        # assimp reads mesh vertices as float32: ~1e-8 m
+        tol = 2e-8 if ob.shape == "mesh" else 1e-12
+        np.testing.assert_allclose(d, expected, atol=tol, err_msg=ob.shape)
+        _, V, N = ob.core_distance(X)
+        G = V / N[:, None]
+        h = 1e-6
+        for a in range(3):
+            step = np.zeros(3)
+            step[a] = h
+            fd = (ob.signed_distance(X + step) - ob.signed_distance(X - step)) / (2 * h)
+            # away from the medial axis and edges (where the gradient jumps) the two agree
+            smooth = np.abs(fd - G[:, a]) < 1e-3
+            assert smooth.mean() > 0.9, ob.shape
+            np.testing.assert_allclose(G[smooth, a], fd[smooth], atol=1e-6)
+
+
+def test_sphere_keeps_its_formula():
+    s = Sphere((0.1, 0.2, 0.3), 0.05)
+    X = np.array([[0.4, 0.2, 0.3], [0.1, 0.2, 0.3]])
+    e, V, _ = s.core_distance(X)
+    np.testing.assert_array_equal(e, np.linalg.norm(X - s.center, axis=1))
+    np.testing.assert_array_equal(V, X - np.array(s.center))
+    assert s.parameters() == {"center": [0.1, 0.2, 0.3], "radius": 0.05}
+
+
+def test_transformed_pose_round_trip():
+    rng = np.random.default_rng(151)
+    R, p = rpy(0.4, -0.2, 2.0), np.array([0.1, -0.3, 0.2])
+    for ob in (Box((0.2, 0.3, 0.1), **POSE), Cylinder(0.05, 0.2, **POSE), Sphere((1, 2, 3), 0.2)):
+        moved = ob.transformed(R, p)
+        X = rng.normal(0.0, 0.5, (50, 3))
+        # the same points in the other frame have the same distances
+        np.testing.assert_allclose(moved.signed_distance((X - p) @ R), ob.signed_distance(X),
+                                   atol=1e-12)  # fmt: skip
+
+
+# --- arm–obstacle distances ----------------------------------------------------------------
+
+PRIMS_URDF = """<robot name="prims">
+  <link name="base"/>
+  <link name="l1">
+    <collision><origin xyz="0.1 0 0.2" rpy="0.3 0 0"/><geometry><box size="0.1 0.2 0.3"/>
+    </geometry></collision>
+  </link>
+  <link name="l2">
+    <collision><origin xyz="0 0 0.1"/><geometry><sphere radius="0.07"/></geometry></collision>
+  </link>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/>
+    <origin xyz="0 0 0.1"/><axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="1" velocity="1"/>
+  </joint>
+  <joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/>
+    <origin xyz="0 0 0.4" rpy="0.2 0 0"/><axis xyz="1 0 0"/>
+    <limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+  <link name="ee"/>
+  <joint name="jee" type="fixed"><parent link="l2"/><child link="ee"/>
+    <origin xyz="0 0 0.1"/></joint>
+</robot>"""
+
+
+@pytest.fixture(scope="module")
+def prims(tmp_path_factory):
+    path = tmp_path_factory.mktemp("prims") / "prims.urdf"
+    path.write_text(PRIMS_URDF)
+    return RobotModel(path, "ee")
+
+
+def pose(robot, link, q, xyz, r=(0.0, 0.0, 0.0)):
+    local = np.eye(4)
+    local[:3, :3] = rpy(*r)
+    local[:3, 3] = xyz
+    return robot.frame_pose(link, q) @ local
+
+
+def test_sphere_link_to_box_obstacle_closed_form(prims):
+    """Sphere (link l2) against a turned box: the centre's box distance minus the radius, in
+    penetration too."""
+    rng = np.random.default_rng(152)
+    box = Box((0.3, 0.2, 0.16), center=(0.05, 0.1, 0.55), rpy=(0.2, 0.4, -0.3))
+    checker = CollisionChecker(prims, [box], links=["l2"])
+    assert checker.backend == "fcl"
+    R, c = box.rotation, np.array(box.center)
+    signs = set()
+    for _ in range(80):
+        q = rng.uniform(-1.5, 1.5, 2)
+        x = pose(prims, "l2", q, (0, 0, 0.1))[:3, 3]
+        expected = point_box((x - c) @ R, box.half) - 0.07
+        got = checker.distances(q).distance[0, 0]
+        signs.add(bool(expected < 0))
+        assert got == pytest.approx(expected, abs=1e-7 if expected > 0 else 2e-6)
+    assert signs == {True, False}  # separated and penetrating cases both occurred
+
+
+def test_capsule_obstacle_to_box_link_face(prims):
+    """A capsule hovering over the box link's +z face, its axis within the face: the distance
+    is the lower end's height above the face minus the radius."""
+    rng = np.random.default_rng(153)
+    half = np.array([0.05, 0.1, 0.15])
+    for _ in range(40):
+        q = rng.uniform(-2, 2, 2)
+        T = pose(prims, "l1", q, (0.1, 0, 0.2), (0.3, 0, 0))
+        # end points in the box frame above the face, inside its footprint
+        a = np.append(rng.uniform(-0.8, 0.8, 2) * half[:2], half[2] + rng.uniform(0.08, 0.2))
+        b = np.append(rng.uniform(-0.8, 0.8, 2) * half[:2], half[2] + rng.uniform(0.08, 0.2))
+        r = 0.03
+        mid, axis = (a + b) / 2, b - a
+        length = float(np.linalg.norm(axis))
+        z = axis / length
+        # rpy that turns the local z axis onto `axis` (in the box frame, then the world)
+        Rl = _frame_with_z(z)
+        Rw = T[:3, :3] @ Rl
+        cap = Capsule(r, length, center=tuple(T[:3, :3] @ mid + T[:3, 3]), rpy=_rpy(Rw))
+        expected = min(a[2], b[2]) - half[2] - r
+        got = CollisionChecker(prims, [cap], links=["l1"]).distances(q).distance[0, 0]
+        assert got == pytest.approx(expected, abs=1e-8)
+
+
+def _frame_with_z(z):
+    t = np.array([1.0, 0, 0]) if abs(z[0]) < 0.9 else np.array([0, 1.0, 0])
+    x = np.cross(t, z)
+    x /= np.linalg.norm(x)
+    return np.column_stack([x, np.cross(z, x), z])
+
+
+def _rpy(R):
+    p = np.arcsin(-R[2, 0])
+    return (np.arctan2(R[2, 1], R[2, 2]), p, np.arctan2(R[1, 0], R[0, 0]))
+
+
+def test_backend_choice(prims, tmp_path):
+    wam = RobotModel.wam4()
+    assert CollisionChecker(wam, [Sphere((0.5, 0, 0.5), 0.1)]).backend == "closed_form"
+    assert CollisionChecker(wam, [Sphere((0.5, 0, 0.5), 0.1), Box((1, 1, 1))]).backend == "fcl"
+    with pytest.raises(InputError, match="backend"):
+        CollisionChecker(wam, [Box((1, 1, 1))], backend="closed_form")
+
+
+def _fd_distance(checker, q, j, h=1e-5):
+    g = np.zeros(q.size)
+    for a in range(q.size):
+        qp, qm = q.copy(), q.copy()
+        qp[a] += h
+        qm[a] -= h
+        dp = checker.distances(qp).distance[0, j]
+        dm = checker.distances(qm).distance[0, j]
+        g[a] = (dp - dm) / (2 * h)
+    return g
+
+
+def test_arm_distance_gradients_match_finite_differences(tmp_path):
+    """WAM4 cylinders against every shape: the witness-point gradient vs central finite
+    differences of the distance, separated and penetrating."""
+    wam = RobotModel.wam4()
+    rng = np.random.default_rng(154)
+    half = np.array([0.06, 0.05, 0.04])
+    obstacles = [
+        Box((0.12, 0.1, 0.08), rpy=(0.2, 0.1, 0.5)),
+        Capsule(0.04, 0.15, rpy=(0.5, 0.2, 0.0)),
+        Cylinder(0.05, 0.12, rpy=(0.1, 0.7, 0.0)),
+        Mesh(str(write_box_obj(tmp_path / "m.obj", half)), rpy=(0.3, 0.3, 0.3)),
+    ]
+    checked = {"sep": 0, "pen": 0}
+    pen_err = []
+    for _ in range(30):
+        q = rng.uniform(wam.lower, wam.upper) * 0.8
+        T = wam.frame_pose("wam_link4", q)
+        # obstacles near the forearm's axis (its cylinder runs along local -y)
+        centre = T[:3, :3] @ np.array([-0.045, -rng.uniform(0.05, 0.3), 0.0]) + T[:3, 3]
+        centre = centre + rng.normal(0.0, 0.1, 3)
+        obs = [type(o)(**{**o.__dict__, "center": tuple(centre)}) if not isinstance(o, Mesh)
+               else Mesh(o.path, center=tuple(centre), rpy=o.rpy) for o in obstacles]  # fmt: skip
+        checker = CollisionChecker(wam, obs, backend="fcl")
+        grads = checker.witness_gradients(q[None], [(0, j) for j in range(len(obs))])
+        D = checker.distances(q).distance[0]
+        for j, (d, g) in enumerate(grads):
+            assert d == pytest.approx(D[j], abs=1e-9)
+            fd = _fd_distance(checker, q, j)
+            if d > 0:  # GJK's witness points: exact to its tolerance
+                np.testing.assert_allclose(g, fd, atol=1e-5, err_msg=f"{obs[j].shape} d={d}")
+                checked["sep"] += 1
+            else:
+                # EPA's normal on curved bodies is less accurate (and the deepest points of
+                # two nearly coaxial cylinders barely unique): most agree closely, and every
+                # gradient still points out of the obstacle
+                pen_err.append(float(np.abs(g - fd).max()))
+                assert g @ fd > 0.5 * (fd @ fd), (obs[j].shape, d)
+                checked["pen"] += 1
+    assert checked["sep"] > 30 and checked["pen"] > 10
+    assert np.median(pen_err) < 1e-4
+
+
+def test_mesh_errors(tmp_path):
+    with pytest.raises(InputError, match=r"path.*existing"):
+        Mesh(str(tmp_path / "missing.stl"))
+    bad = tmp_path / "bad.stl"
+    bad.write_text("this is not a mesh")
+    with pytest.raises(InputError, match="path"):
+        Mesh(str(bad))
+    flat = tmp_path / "flat.obj"
+    flat.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 1 2 3\nf 2 4 3\n")
+    with pytest.raises(InputError, match="3-D convex hull"):
+        Mesh(str(flat))
+    with pytest.raises(InputError, match="size"):
+        Box((0.1, 0.0, 0.1))
+    with pytest.raises(InputError, match="length"):
+        Capsule(0.1, -1.0)
+
+
+def test_shape_registry():
+    assert set(SHAPES.names()) == {"sphere", "box", "capsule", "cylinder", "mesh"}
