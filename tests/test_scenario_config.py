@@ -125,7 +125,8 @@ def test_describe_is_a_toml_file_of_the_defaults():
         assert key in text
     data = tomllib.loads(text)
     obstacles = data.pop("obstacles")
-    assert obstacles == [{"radius": 0.05}]  # the centre has no default
+    # the centre has no default; the other shapes' keys are comments
+    assert obstacles == [{"shape": "sphere", "rpy": [0.0, 0.0, 0.0], "radius": 0.05}]
     assert data["waypoints"].pop("via") == [{"time": 0.0}]  # an example via table
     assert parse_scenario(data, name="x") == parse_scenario({}, name="x")
 

@@ -1,13 +1,17 @@
-"""Collision-free initialisation: deform the demonstrated path away from the balls.
+"""Collision-free initialisation: deform the demonstrated path away from the obstacles.
 
 The journal follow-up's repulsive constraints (Auton. Robots 2016, §3.3) push every path
-sample ``x_i`` within the influence radius ``ρ_j = r_j + margin + clearance`` of a ball
-``j`` outwards, ``v_i = Σ_j max(0, ρ_j − ‖d_ij‖) d_ij/‖d_ij‖`` with ``d_ij = x_i − c_j``.
+sample ``x_i`` within the influence distance ``ρ_j = offset_j + margin + clearance`` of an
+obstacle's core ``j`` outwards, ``v_i = Σ_j max(0, ρ_j − e_ij) ∇e_ij`` with ``e_ij`` the
+distance of ``x_i`` to the core (a ball's centre, ``∇e_ij = d_ij/‖d_ij‖`` with ``d_ij =
+x_i − c_j``; a capsule's axis; a box's, cylinder's or convex mesh's own signed distance,
+whose gradient is the outward normal at the nearest surface point:
+:meth:`wamopt.optimize.Problem.core_distances`).
 Here the support points are the only handles, so the displacement field is projected onto
 them: ``δY = argmin ‖W_F δY_F − v‖² + ε‖δY_F‖²`` (``W`` the linear support-point map of the
 reconstruction, ``F`` the free support points), and the path is re-deformed. This repeats
 until no sample is inside any influence ball. Where another link (not the tool) still comes
-too close to a ball, :func:`arm_repulsion_field` moves the tool so that, through the IK
+too close to an obstacle, :func:`arm_repulsion_field` moves the tool so that, through the IK
 sensitivity, the closest link point leaves the ball. If the arm
 still comes within the margin, the clearance grows by half its initial value and the rounds
 go on (the first round uses the initial clearance). Waypoints never move.
@@ -27,18 +31,22 @@ __all__ = ["arm_repulsion_field", "collision_free_start", "repulsion_field"]
 def repulsion_field(problem: Problem, X: np.ndarray, rho: np.ndarray) -> np.ndarray:
     """The repulsive displacement ``v (n, 3)`` [m] of the path samples (module docstring).
 
-    A sample at a ball's centre is pushed perpendicular to the path (world z × tangent, or
-    x × tangent), so the field is defined everywhere.
+    A sample on a ball's centre or a capsule's axis is pushed perpendicular to the path
+    (world z × tangent, or x × tangent), so the field is defined everywhere.
     """
-    D = X[:, None, :] - problem.centers[None, :, :]
-    d = np.linalg.norm(D, axis=2)
+    if problem.balls_only:  # the ball formula, as before other shapes existed
+        D = X[:, None, :] - problem.centers[None, :, :]
+        d = np.linalg.norm(D, axis=2)
+        N = d
+    else:
+        d, D, N = problem.core_distances(X)
     tangent = np.gradient(X, axis=0)
     side = np.cross([0.0, 0.0, 1.0], tangent)
     bad = np.linalg.norm(side, axis=1) < 1e-9
     side[bad] = np.cross([1.0, 0.0, 0.0], tangent[bad])
     side /= np.maximum(np.linalg.norm(side, axis=1, keepdims=True), 1e-300)
-    tiny = d < 1e-9
-    U = np.where(tiny[:, :, None], side[:, None, :], D / np.maximum(d, 1e-300)[:, :, None])
+    tiny = (d < 1e-9) & (problem.offsets > 0.0)[None, :]  # on a point or segment core
+    U = np.where(tiny[:, :, None], side[:, None, :], D / np.maximum(N, 1e-300)[:, :, None])
     push = np.maximum(rho[None, :] - d, 0.0)
     return np.einsum("nk,nkc->nc", push, U)
 
@@ -46,9 +54,9 @@ def repulsion_field(problem: Problem, X: np.ndarray, rho: np.ndarray) -> np.ndar
 def arm_repulsion_field(
     problem: Problem, tracking: TrackingResult, target: float
 ) -> np.ndarray | None:
-    """Tool displacements ``v (n, 3)`` [m] that move the arm out of the balls.
+    """Tool displacements ``v (n, 3)`` [m] that move the arm out of the obstacles.
 
-    For each sample ``i`` and ball ``j`` with arm distance ``d_ij < target``: with the
+    For each sample ``i`` and obstacle ``j`` with arm distance ``d_ij < target``: with the
     distance gradient ``∂d_ij/∂q`` (:meth:`Problem.distance_gradients`) and the IK sensitivity
     ``A_i = ∂q_i/∂x_i`` (:func:`wamopt.robot.path_sensitivity`), the distance changes by
     ``γᵀ dx`` with ``γ = A_iᵀ ∂d_ij/∂q``, so ``dx = (target − d_ij) γ/‖γ‖²`` (the smallest
@@ -119,7 +127,7 @@ def collision_free_start(
             return ev, r
         if r == rounds:
             break
-        rho = problem.radii + problem.margin + clearance
+        rho = problem.offsets + problem.margin + clearance
         X = ev.X
         for _ in range(inner):
             v = repulsion_field(problem, X, rho)
@@ -127,7 +135,7 @@ def collision_free_start(
                 break
             Y[problem.free] += np.linalg.solve(chol.T, np.linalg.solve(chol, Wf.T @ v))
             X = problem.path(Y)
-        # the tool is clear; push the samples where another link still hits a ball
+        # the tool is clear; push the samples where another link still hits an obstacle
         target = problem.required_distance + 0.1 * clearance
         for _ in range(inner):
             tr = problem.track(X)

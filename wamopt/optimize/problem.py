@@ -10,10 +10,13 @@ Lower level, for given ``Y``:
    a hard constraint, so ``P̂ = Y`` and ``X`` is the reconstruction (§3.5);
 2. ``Q = track(X)``: damped IK (:func:`wamopt.robot.track_path`);
 3. ``f(Y) = c_τ(Q) + φ(X) + ψ(Q)``: the joint-velocity cost of Eq. (19) plus two
-   collision penalties that keep the gradient from driving the arm into a ball: the tool's
-   ``φ(X) = κ Σ_i Σ_j max(0, ρ_j − ‖x_i − c_j‖)²`` with ``ρ_j = r_j + margin + clearance``,
-   and the whole arm's ``ψ(Q) = κ Σ_i Σ_j max(0, margin + arm_clearance − d_ij(q_i))²`` with
-   ``d_ij`` the arm–ball signed distance. Safety itself (distance > margin at every sample)
+   collision penalties that keep the gradient from driving the arm into an obstacle: the
+   tool's ``φ(X) = κ Σ_i Σ_j max(0, ρ_j − e_j(x_i))²`` with ``e_j`` the distance to obstacle
+   ``j``'s core (a ball's centre ``‖x_i − c_j‖``, a capsule's axis, else the body's signed
+   distance: :meth:`wamopt.robot.Obstacle.core_distance`) and ``ρ_j = offset_j + margin +
+   clearance`` (``offset_j`` the ball's or capsule's radius, else 0), and the whole arm's
+   ``ψ(Q) = κ Σ_i Σ_j max(0, margin + arm_clearance − d_ij(q_i))²`` with ``d_ij`` the
+   arm–obstacle signed distance. Safety itself (distance > margin at every sample)
    is enforced by the line search, see :mod:`wamopt.optimize.descent`.
 
 Deviation: ``E′(Y) = E2(P', Y)`` — Eq. (8) on the downsampled trajectory.
@@ -21,10 +24,11 @@ Deviation: ``E′(Y) = E2(P', Y)`` — Eq. (8) on the downsampled trajectory.
 Gradient (analytic, no finite differences): ``∂f/∂X = Sᵀ (∂c_τ/∂Q + ∂ψ/∂Q) + ∂φ/∂X``
 where the tracking sensitivity ``S = ∂Q/∂X`` (implicit function theorem on the IK's KKT
 system, :func:`wamopt.robot.path_sensitivity`, exact) is applied by an adjoint recursion;
-``∂d_ij/∂q = uᵀ J_p(q)`` with ``p`` the closest link point (python-fcl nearest points),
-``u`` the unit vector from the ball's centre to ``p`` and ``J_p`` the link's point Jacobian
-(exact where the closest point is unique: a rigid motion changes a convex body's distance
-to a sphere by the normal velocity of its closest point). Then ``∂f/∂Y = Jᵀ ∂f/∂X`` with
+``∂d_ij/∂q = uᵀ J_p(q)`` with ``p`` the closest link point (nearest points of python-fcl
+for balls, of coal otherwise), ``u`` the unit normal at it (from a ball's centre to ``p``)
+and ``J_p`` the link's point Jacobian (exact where the closest points are unique: a rigid
+motion changes the distance of two convex bodies by the normal velocity of the closest
+point; :meth:`wamopt.robot.CollisionChecker.witness_gradients`). Then ``∂f/∂Y = Jᵀ ∂f/∂X`` with
 ``J = ∂X/∂Y`` the exact Jacobian of the deformation (:mod:`wamopt.deformation.jacobian`,
 applied without forming it by ``multires_vjp``): the linear map ``W`` of the
 reconstruction for frozen rotations (:meth:`MultiresPlan.support_weights`) plus how the
@@ -50,6 +54,7 @@ from wamopt.errors import InputError, RobotError, SolverError
 from wamopt.robot import (
     CollisionChecker,
     IKOptions,
+    Obstacle,
     RobotModel,
     Sphere,
     TrackingResult,
@@ -118,10 +123,10 @@ class Problem:
         Fixed samples (start, via points, end).
     waypoint_positions : array_like, shape (k, 3)
         Where they must be [m] (may differ from ``P``: retargeting).
-    obstacles : sequence of Sphere
-        Balls in the robot's base frame.
+    obstacles : sequence of Obstacle
+        Spheres, boxes, capsules, cylinders, convex meshes in the robot's base frame.
     margin : float
-        Safety margin [m]: every arm–ball distance must exceed it.
+        Safety margin [m]: every arm–obstacle distance must exceed it.
     n_support : int
         Number of support points ``m`` (waypoints always are support points).
     deformation : dict, optional
@@ -148,7 +153,7 @@ class Problem:
         P: Any,
         waypoint_indices: Sequence[int],
         waypoint_positions: Any,
-        obstacles: Sequence[Sphere] = (),
+        obstacles: Sequence[Obstacle] = (),
         *,
         margin: float = 0.02,
         n_support: int = 20,
@@ -192,25 +197,44 @@ class Problem:
         self.free = ~self.fixed
         self.Y0 = self.Pc.copy()
         self.Y0[np.searchsorted(self.S, self.waypoint_indices)] = self.waypoint_positions
-        self.obstacles = tuple(obstacles)
-        self.centers = np.array([o.center for o in self.obstacles], dtype=float).reshape(-1, 3)
-        self.radii = np.array([o.radius for o in self.obstacles], dtype=float)
         self.margin = float(margin)
         # the in-loop checker must keep a hair more than the margin, so that the final
         # python-fcl verdict (same geometry, other arithmetic) cannot flip at the boundary
         self.required_distance = self.margin + 1e-5
         self.penalty_weight = float(penalty_weight)
         self.clearance = float(clearance)
-        self.rho = self.radii + self.margin + self.clearance
         self.arm_activation = self.margin + float(arm_clearance)
         self.ik_options = ik_options or IKOptions()
         self.q0 = robot.q_home if q0 is None else robot.check_configuration(q0, "robot.q0")
         self._backend = backend
         self._edge_w = edge_weights(self.Pc, self.weights)
+        self._set_obstacles(obstacles)
+
+    def _set_obstacles(self, obstacles: Sequence[Obstacle]) -> None:
+        """Obstacles (robot base frame) and what depends on them: the in-loop checker, the
+        centres and core offsets (a ball's or a capsule's radius, else 0:
+        :meth:`Obstacle.core_distance`), and ρ_j = offset_j + margin + clearance."""
+        self.obstacles = tuple(obstacles)
+        self.balls_only = all(isinstance(o, Sphere) for o in self.obstacles)
+        self.centers = np.array([o.center for o in self.obstacles], dtype=float).reshape(-1, 3)
+        self.offsets = np.array([o.offset for o in self.obstacles], dtype=float)
+        self.rho = self.offsets + self.margin + self.clearance
         self.checker = (
-            CollisionChecker(robot, self.obstacles, backend=backend) if self.obstacles else None
+            CollisionChecker(self.robot, self.obstacles, backend=self._backend)
+            if self.obstacles
+            else None
         )
-        self._fcl = None  # python-fcl objects for nearest points, built on first use
+        self._fcl = None  # the python-fcl/coal checker for nearest points, built on first use
+
+    def core_distances(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Core distances of the path samples ``X (n, 3)`` to every obstacle
+        (:meth:`Obstacle.core_distance`): ``e (n, k)`` [m] and ``∂e/∂x = V / N`` with
+        ``V (n, k, 3)``, ``N (n, k)``; the signed distance is ``e − offsets``."""
+        n, k = X.shape[0], len(self.obstacles)
+        e, V, N = np.empty((n, k)), np.empty((n, k, 3)), np.empty((n, k))
+        for j, ob in enumerate(self.obstacles):
+            e[:, j], V[:, j], N[:, j] = ob.core_distance(X)
+        return e, V, N
 
     # --- the lower level ----------------------------------------------------------------------
 
@@ -256,20 +280,11 @@ class Problem:
             Lg[i + 1, i] -= 2.0 * wi
         return np.kron(2.0 * Lg, np.eye(3))
 
-    def with_obstacles(self, obstacles: Sequence[Sphere]) -> Problem:
-        """The same problem (path, support points, deformation plan, IK) with other balls:
+    def with_obstacles(self, obstacles: Sequence[Obstacle]) -> Problem:
+        """The same problem (path, support points, deformation plan, IK) with other obstacles:
         for re-solving warm after the obstacles moved."""
         new = copy.copy(self)
-        new.obstacles = tuple(obstacles)
-        new.centers = np.array([o.center for o in new.obstacles], dtype=float).reshape(-1, 3)
-        new.radii = np.array([o.radius for o in new.obstacles], dtype=float)
-        new.rho = new.radii + new.margin + new.clearance
-        new.checker = (
-            CollisionChecker(self.robot, new.obstacles, backend=self._backend)
-            if new.obstacles
-            else None
-        )
-        new._fcl = None
+        new._set_obstacles(obstacles)
         return new
 
     def track(self, X: np.ndarray) -> TrackingResult:
@@ -277,27 +292,28 @@ class Problem:
         return track_path(self.robot, X, self.times, q0=self.q0, options=self.ik_options)
 
     def arm_distances(self, Q: np.ndarray) -> np.ndarray:
-        """Arm–ball signed distances ``(n, k)`` [m] (minimum over links) of a trajectory."""
+        """Arm–obstacle signed distances ``(n, k)`` [m] (minimum over links) of a trajectory."""
         if self.checker is None:
             return np.full((Q.shape[0], 0), np.inf)
         return self.checker.distances(Q).distance
 
     def arm_penalty(self, D: np.ndarray) -> float:
-        """ψ for the arm–ball distances ``D (n, k)``."""
+        """ψ for the arm–obstacle distances ``D (n, k)``."""
         gap = np.maximum(self.arm_activation - D, 0.0)
         return self.penalty_weight * float(np.sum(gap * gap))
 
     def distance_gradients(
         self, Q: np.ndarray, pairs: np.ndarray, *, exact: bool = False, _fcl: bool = False
     ) -> list[tuple[float, np.ndarray]]:
-        """``(d_ij, ∂d_ij/∂q_i (dof,))`` for sample–ball pairs ``(i, j)`` (module docstring;
-        python-fcl nearest points and Pinocchio joint Jacobians).
+        """``(d_ij, ∂d_ij/∂q_i (dof,))`` for sample–obstacle pairs ``(i, j)`` (module
+        docstring; nearest points and Pinocchio joint Jacobians).
 
-        ``exact=False``: nearest points from FCL's signed-distance query (GJK, ~1e-5 m; the
-        paper method's repulsion and penalty use it, unchanged); ``True``: exact wherever
-        the pair is separated — the in-loop checker's closed form
+        Balls: ``exact=False``: nearest points from FCL's signed-distance query (GJK,
+        ~1e-5 m; the paper method's repulsion and penalty use it, unchanged); ``True``:
+        exact wherever the pair is separated — the in-loop checker's closed form
         (:meth:`CollisionChecker.distance_gradients`) if it has one, else FCL's closed-form
-        sphere–primitive query; GJK/EPA's only in contact."""
+        sphere–primitive query; GJK/EPA's only in contact. Other shapes: coal's GJK (EPA in
+        contact) either way (:meth:`CollisionChecker.witness_gradients`)."""
         pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
         closed = self.checker is not None and self.checker.backend == "closed_form"
         if exact and closed and not _fcl:
@@ -324,13 +340,17 @@ class Problem:
         """The clearance penalty φ(X) and, optionally, ``∂φ/∂X (n, 3)``."""
         if self.centers.shape[0] == 0 or self.penalty_weight == 0.0:
             return 0.0, (np.zeros_like(X) if gradient else None)
-        D = X[:, None, :] - self.centers[None, :, :]  # (n, k, 3)
-        d = np.sqrt(np.einsum("nkc,nkc->nk", D, D))
+        if self.balls_only:  # the ball formula, as before other shapes existed
+            D = X[:, None, :] - self.centers[None, :, :]  # (n, k, 3)
+            d = np.sqrt(np.einsum("nkc,nkc->nk", D, D))
+            N = d
+        else:
+            d, D, N = self.core_distances(X)
         gap = np.maximum(self.rho[None, :] - d, 0.0)
         value = self.penalty_weight * float(np.sum(gap * gap))
         if not gradient:
             return value, None
-        coef = -2.0 * self.penalty_weight * gap / np.maximum(d, 1e-12)
+        coef = -2.0 * self.penalty_weight * gap / np.maximum(N, 1e-12)
         return value, np.einsum("nk,nkc->nc", coef, D)
 
     def evaluate(self, Y: np.ndarray, *, gradient: bool = False) -> Evaluation:

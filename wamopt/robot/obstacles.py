@@ -132,7 +132,7 @@ class Obstacle:
         """The same obstacle seen from a frame in which the current frame's pose is
         ``x ↦ Rᵀ (x − p)`` (``R (3, 3)``, ``p (3,)`` [m]): e.g. world → robot base."""
         R = np.asarray(R, dtype=np.float64)
-        c = (np.asarray(self.center) - np.asarray(p, dtype=np.float64)) @ R
+        c = ((np.asarray(self.center)[None] - np.asarray(p, dtype=np.float64)) @ R)[0]
         kw: dict[str, Any] = {"center": tuple(float(v) for v in c)}
         if hasattr(self, "rpy"):
             kw["rpy"] = _rpy_of(R.T @ self.rotation)

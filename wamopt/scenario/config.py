@@ -22,6 +22,7 @@ from typing import Any
 from wamopt._validate import as_name
 from wamopt.errors import InputError
 from wamopt.io import read_toml
+from wamopt.scenario.obstacles import ObstacleConfig, describe_obstacles, parse_obstacles
 
 try:  # Python >= 3.11
     import tomllib
@@ -193,14 +194,6 @@ class WaypointsConfig(_Section):
     start: bool = _opt(True, "bool", "keep the first sample fixed")
     end: bool = _opt(True, "bool", "keep the last sample fixed")
     via: tuple = field(default=(), metadata={"doc": "[[waypoints.via]] tables"})
-
-
-@dataclass(frozen=True)
-class ObstacleConfig(_Section):
-    """``[[obstacles]]``: a ball (world frame)."""
-
-    center: tuple = _opt((0.0, 0.0, 0.0), "vec3", "centre [m]", hi=MAX_COORDINATE)
-    radius: float = _opt(0.05, "float", "radius [m]", lo=1e-6, hi=100.0)
 
 
 @dataclass(frozen=True)
@@ -454,13 +447,7 @@ def parse_scenario(data: dict, *, name: str, base_dir: Path | None = None) -> Sc
         raise InputError("waypoints.via", "an array of tables [[waypoints.via]]", via_raw)
     via = tuple(_build(ViaPoint, v, f"waypoints.via[{i}].") for i, v in enumerate(via_raw))
     sections["waypoints"] = dataclasses.replace(sections["waypoints"], via=via)
-    obs_raw = data.get("obstacles", [])
-    if not isinstance(obs_raw, list):
-        raise InputError("obstacles", "an array of tables [[obstacles]]", obs_raw)
-    obstacles = tuple(_build(ObstacleConfig, o, f"obstacles[{i}].") for i, o in enumerate(obs_raw))
-    for i, o in enumerate(obs_raw):
-        if "center" not in o:
-            raise InputError(f"obstacles[{i}].center", "a centre [x, y, z]", detail="missing")
+    obstacles = parse_obstacles(data.get("obstacles", []), base_dir)
     scen_name = data.get("name", name)
     as_name(scen_name, "name")
     description = data.get("description", "")
@@ -561,13 +548,16 @@ def describe() -> str:
         '# description = ""',
         "safety_margin = 0.02  # arm-obstacle clearance required at every sample [m]",
     ]
-    for key, cls in (*_SECTIONS.items(), ("obstacles", ObstacleConfig), ("via", ViaPoint)):
-        head = {"obstacles": "[[obstacles]]", "via": "[[waypoints.via]]"}.get(key, f"[{key}]")
+    for key, cls in (*_SECTIONS.items(), ("obstacles", None), ("via", ViaPoint)):
+        if cls is None:
+            lines += ["", *describe_obstacles()]
+            continue
+        head = {"via": "[[waypoints.via]]"}.get(key, f"[{key}]")
         lines += ["", head]
         for f in dataclasses.fields(cls):
             if "kind" not in f.metadata:
                 continue
-            if f.default is None or (key == "obstacles" and f.name == "center"):
+            if f.default is None:
                 value = f"# {f.name} = ..."
             else:
                 value = f"{f.name} = {toml_literal(f.default)}"

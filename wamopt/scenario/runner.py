@@ -96,8 +96,8 @@ class Setup:
     times: np.ndarray
     P_world: np.ndarray
     waypoints: list  # (label, sample, world position)
-    obstacles_world: list  # (centre, radius)
-    spheres: list
+    obstacles_world: list  # robot-layer obstacles in the world frame
+    obstacles: list  # the same in the robot's base frame
     ik: Any
     to_base: Callable[[np.ndarray], np.ndarray]
     to_world: Callable[[np.ndarray], np.ndarray]
@@ -106,7 +106,7 @@ class Setup:
 def prepare(cfg: ScenarioConfig) -> Setup:
     """Load the robot and the demonstrated path and build the :class:`~wamopt.optimize.Problem`."""
     from wamopt.optimize import Problem
-    from wamopt.robot import IKOptions, Sphere
+    from wamopt.robot import IKOptions
 
     robot = load_robot(cfg)
     times, P_world = demonstrated_path(cfg)
@@ -137,8 +137,8 @@ def prepare(cfg: ScenarioConfig) -> Setup:
     idx = [k for _, k, _ in wps]
     if len(set(idx)) != len(idx):
         raise InputError("waypoints", "waypoints at distinct samples", idx)
-    obstacles_world = [(np.array(o.center), o.radius) for o in cfg.obstacles]
-    spheres = [Sphere(tuple(to_base(c[None])[0]), r) for c, r in obstacles_world]
+    obstacles_world = [o.obstacle for o in cfg.obstacles]
+    obstacles = [ob.transformed(R_base, p_base) for ob in obstacles_world]
     q0 = cfg.robot.q0 if cfg.robot.q0 else None
     ik = IKOptions(
         tol=cfg.ik.tol,
@@ -166,7 +166,7 @@ def prepare(cfg: ScenarioConfig) -> Setup:
         to_base(P_world),
         idx,
         to_base(np.array([p for _, _, p in wps]).reshape(-1, 3)),
-        spheres,
+        obstacles,
         margin=cfg.safety_margin,
         n_support=d.n_support,
         deformation=deformation,
@@ -176,7 +176,7 @@ def prepare(cfg: ScenarioConfig) -> Setup:
         clearance=o.clearance,
         arm_clearance=o.arm_clearance,
     )
-    return Setup(robot, problem, times, P_world, wps, obstacles_world, spheres, ik, to_base,
+    return Setup(robot, problem, times, P_world, wps, obstacles_world, obstacles, ik, to_base,
                  to_world)  # fmt: skip
 
 
@@ -213,7 +213,7 @@ def _solve(cfg: ScenarioConfig, progress: Callable[[dict], None] | None) -> Scen
     t_all = t0 = time.perf_counter()
     st = prepare(cfg)
     robot, problem, times, P_world, wps = st.robot, st.problem, st.times, st.P_world, st.waypoints
-    obstacles_world, spheres, ik = st.obstacles_world, st.spheres, st.ik
+    obstacles_world, obstacles, ik = st.obstacles_world, st.obstacles, st.ik
     to_base, to_world = st.to_base, st.to_world
     idx = [k for _, k, _ in wps]
     o = cfg.optimizer
@@ -222,13 +222,13 @@ def _solve(cfg: ScenarioConfig, progress: Callable[[dict], None] | None) -> Scen
     # --- feasibility of the fixed waypoints ---------------------------------------------------
     t0 = time.perf_counter()
     for label, k, pos in wps:
-        for j, (c, r) in enumerate(obstacles_world):
-            dist = float(np.linalg.norm(pos - c))
-            if dist <= r + cfg.safety_margin:
+        for j, ob in enumerate(obstacles_world):
+            dist = float(ob.signed_distance(pos[None])[0])
+            if dist <= cfg.safety_margin:
                 raise InfeasibleError(
                     "waypoint_in_obstacle",
-                    f"obstacle {j} (centre {c.tolist()}, radius {r} m) covers the fixed waypoint "
-                    f"{label} (sample {k}, {pos.tolist()}): the tool is {dist - r:.4f} m from its "
+                    f"obstacle {j} ({_obstacle_label(ob)}) covers the fixed waypoint "
+                    f"{label} (sample {k}, {pos.tolist()}): the tool is {dist:.4f} m from its "
                     f"surface, safety margin {cfg.safety_margin} m",
                 )
         single = track_path(robot, to_base(pos[None]), [0.0], q0=problem.q0, options=ik)
@@ -251,13 +251,21 @@ def _solve(cfg: ScenarioConfig, progress: Callable[[dict], None] | None) -> Scen
     t0 = time.perf_counter()
     final = descent.evaluation
     Q = final.tracking.q
-    if spheres:
-        fcl_checker = CollisionChecker(robot, spheres, backend="fcl")
+    if obstacles:
+        fcl_checker = CollisionChecker(robot, obstacles, backend="fcl")
         min_distance = float(fcl_checker.distances(Q).min_distance.min())
         min_distance_demonstrated = float(fcl_checker.distances(initial.q).min_distance.min())
+        # the tool point itself (covered by the arm's geometry on the shipped robots)
+        tool = min(float(ob.signed_distance(final.X).min()) for ob in obstacles)
     else:
-        min_distance = min_distance_demonstrated = float("inf")
+        min_distance = min_distance_demonstrated = tool = float("inf")
     collision_free = min_distance > cfg.safety_margin
+    if tool <= cfg.safety_margin:
+        raise InfeasibleError(
+            "final_check",
+            f"the final tool path comes {tool:.4f} m close to an obstacle, below the safety "
+            f"margin {cfg.safety_margin} m",
+        )
     within_limits = bool(np.all((robot.lower <= Q) & (robot.upper >= Q)))
     wp_err = float(np.abs(final.X[idx] - problem.waypoint_positions).max()) if idx else 0.0
     if not collision_free:
@@ -298,7 +306,7 @@ def _solve(cfg: ScenarioConfig, progress: Callable[[dict], None] | None) -> Scen
         "support_indices": problem.S,
         "waypoint_indices": np.array(idx, dtype=np.int64),
         "waypoints": [{"label": lab, "index": k, "position": p} for lab, k, p in wps],
-        "obstacles": [{"center": c, "radius": r} for c, r in obstacles_world],
+        "obstacles": [ob.parameters() for ob in obstacles_world],
         "safety_margin": cfg.safety_margin,
         "cost_demonstrated": joint_velocity_cost(initial.q, times),  # colliding
         "cost_initial": start.c_tau,
@@ -332,6 +340,15 @@ def _solve(cfg: ScenarioConfig, progress: Callable[[dict], None] | None) -> Scen
             if key in row and not np.isfinite(row[key]):
                 row[key] = None
     return ScenarioRun(result, initial.q, start.tracking.q, Q, X_init_world, descent.history)
+
+
+def _obstacle_label(ob: Any) -> str:
+    """``"centre [...], radius r m"`` of a ball, ``"box 'name', centre [...]"`` otherwise."""
+    c = list(ob.center)
+    if ob.shape == "sphere":
+        return f"centre {c}, radius {ob.radius} m"
+    name = f" {ob.name!r}" if ob.name else ""
+    return f"{ob.shape}{name}, centre {c}"
 
 
 def _display_path(p: Path) -> str:
