@@ -47,7 +47,7 @@ def test_every_shape_parses_to_its_obstacle(tmp_path):
             "length": 0.4,
             "center": [0, 0.5, 0.5],
             "rpy": [1.5707963267948966, 0, 0],
-        },  # fmt: skip
+        },
         {"shape": "cylinder", "radius": 0.04, "length": 0.5, "center": [0.3, 0.3, 0.25]},
         {"shape": "mesh", "path": "meshes/cube.obj", "scale": 0.05, "center": [0.2, -0.4, 0.3]},
     ]
