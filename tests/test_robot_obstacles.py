@@ -8,6 +8,7 @@ import pytest
 
 from wamopt.errors import InputError
 from wamopt.robot import Box, Capsule, CollisionChecker, Cylinder, Mesh, RobotModel, Sphere
+from wamopt.robot.collision import tool_clearance
 from wamopt.robot.obstacles import SHAPES
 
 
@@ -130,7 +131,7 @@ PRIMS_URDF = """<robot name="prims">
     <limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
   <link name="ee"/>
   <joint name="jee" type="fixed"><parent link="l2"/><child link="ee"/>
-    <origin xyz="0 0 0.1"/></joint>
+    <origin xyz="0 0 0.2"/></joint>
 </robot>"""
 
 
@@ -284,3 +285,30 @@ def test_mesh_errors(tmp_path):
 
 def test_shape_registry():
     assert set(SHAPES.names()) == {"sphere", "box", "capsule", "cylinder", "mesh"}
+
+
+def test_uncovered_tool_point_is_checked(prims):
+    """The prims arm's tool point lies 3 cm outside its last link's ball: with
+    ``tool_point`` it is a checked point of its own, for balls (both backends) and boxes."""
+    assert tool_clearance(prims) == pytest.approx(0.03, abs=1e-9)
+    assert tool_clearance(RobotModel.wam4()) <= 0.0  # the forearm cylinder covers the tool
+    rng = np.random.default_rng(155)
+    box = Box((0.2, 0.2, 0.1), center=(0.0, 0.1, 0.7), rpy=(0.3, 0.0, 0.2))
+    for _ in range(20):
+        q = rng.uniform(-1.5, 1.5, 2)
+        x = prims.frame_pose("ee", q)[:3, 3]
+        ball = Sphere(tuple(x + rng.normal(0, 0.05, 3)), 0.02)
+        for backend in ("fcl", "closed_form"):
+            rep = CollisionChecker(prims, [ball], backend=backend, tool_point=True).distances(q)
+            assert rep.link_names[-1] == "ee (tool point)"
+            expected = np.linalg.norm(x - ball.center) - ball.radius
+            got = rep.link_distance[0, -1, 0]
+            if backend == "closed_form" or np.isfinite(got):  # fcl prunes provably farther
+                assert got == pytest.approx(expected, abs=1e-8)
+            assert rep.distance[0, 0] <= expected + 1e-8
+        rep = CollisionChecker(prims, [box], tool_point=True).distances(q)
+        expected = point_box((x - np.array(box.center)) @ box.rotation, box.half)
+        got = rep.link_distance[0, -1, 0]
+        if np.isfinite(got):  # not pruned (pruned only if provably farther than a link)
+            assert got == pytest.approx(expected, abs=1e-8)
+        assert rep.distance[0, 0] <= expected + 1e-8

@@ -63,6 +63,7 @@ from wamopt.robot import (
     path_sensitivity,
     track_path,
 )
+from wamopt.robot.collision import tool_clearance
 
 __all__ = ["Evaluation", "Problem", "finite_difference_gradient"]
 
@@ -208,6 +209,9 @@ class Problem:
         self.q0 = robot.q_home if q0 is None else robot.check_configuration(q0, "robot.q0")
         self._backend = backend
         self._edge_w = edge_weights(self.Pc, self.weights)
+        # the tool path must stay clear itself: where the arm's geometry leaves the tool
+        # point farther uncovered than the margin, check the point too
+        self.tool_point = bool(tool_clearance(robot) >= self.margin)
         self._set_obstacles(obstacles)
 
     def _set_obstacles(self, obstacles: Sequence[Obstacle]) -> None:
@@ -220,7 +224,9 @@ class Problem:
         self.offsets = np.array([o.offset for o in self.obstacles], dtype=float)
         self.rho = self.offsets + self.margin + self.clearance
         self.checker = (
-            CollisionChecker(self.robot, self.obstacles, backend=self._backend)
+            CollisionChecker(
+                self.robot, self.obstacles, backend=self._backend, tool_point=self.tool_point
+            )
             if self.obstacles
             else None
         )
@@ -325,7 +331,9 @@ class Problem:
                 out[t] = pair
             return out
         if self._fcl is None:
-            self._fcl = CollisionChecker(self.robot, self.obstacles, backend="fcl")
+            self._fcl = CollisionChecker(
+                self.robot, self.obstacles, backend="fcl", tool_point=self.tool_point
+            )
         return self._fcl.witness_gradients(Q, pairs, exact=exact)
 
     def arm_penalty_gradient(self, Q: np.ndarray, D: np.ndarray) -> np.ndarray:

@@ -56,7 +56,7 @@ from wamopt.robot.obstacles import (
     coal_requests,
 )
 
-__all__ = ["CollisionChecker", "DistanceReport", "Sphere"]
+__all__ = ["CollisionChecker", "DistanceReport", "Sphere", "tool_clearance"]
 
 _SPHERE, _CYLINDER, _CAPSULE, _BOX = 0, 1, 2, 3
 _BACKENDS = ("auto", "closed_form", "fcl")
@@ -149,12 +149,17 @@ class CollisionChecker:
     Parameters
     ----------
     robot : RobotModel
-    obstacles : iterable of Sphere
+    obstacles : iterable of Obstacle
+        :class:`Sphere`, :class:`Box`, :class:`Capsule`, :class:`Cylinder`, :class:`Mesh`.
     links : sequence of str, optional
         Restrict the check to these links (URDF link names); default: every link with
         collision geometry.
     backend : {"auto", "closed_form", "fcl"}
         See the module docstring.
+    tool_point : bool
+        Also check the end-effector frame's origin (a point, a link named
+        ``"<ee_frame> (tool point)"``): for arms whose collision geometry leaves the tool
+        point uncovered (:func:`tool_clearance`), so that the tool path itself keeps clear.
 
     Raises
     ------
@@ -168,10 +173,11 @@ class CollisionChecker:
     def __init__(
         self,
         robot: RobotModel,
-        obstacles: Iterable[Sphere] = (),
+        obstacles: Iterable[Obstacle] = (),
         *,
         links: Sequence[str] | None = None,
         backend: str = "auto",
+        tool_point: bool = False,
     ) -> None:
         if backend not in _BACKENDS:
             raise UnknownNameError("backend", backend, _BACKENDS)
@@ -186,10 +192,13 @@ class CollisionChecker:
         self._obstacles = obs
         self._spheres = np.array([isinstance(o, Sphere) for o in obs], dtype=np.bool_)
         self._geoms, self._link_names = _extract_geometry(robot, links)
+        if tool_point:
+            self._geoms.append(_tool_point_geometry(robot, len(self._link_names)))
+            self._link_names = (*self._link_names, self._geoms[-1].name)
         if backend == "closed_form" and not self._spheres.all():
             raise InputError("backend", "'fcl' or 'auto' for obstacles other than spheres", backend)
         closed_ok = (
-            all(g.kind >= 0 for g in self._geoms)
+            all(g.kind >= 0 or g.kind == _POINT_KIND for g in self._geoms)
             and all(g.joint == 0 or g.joint in robot.chain.joint_ids for g in self._geoms)
             and bool(self._spheres.all())
         )
@@ -208,7 +217,11 @@ class CollisionChecker:
         self._link_of = np.array([g.link for g in self._geoms], dtype=np.int64)
         self._gdata = pin.GeometryData(robot.collision_model)
         self._pdata = robot.model.createData()
-        self._gids = [robot.collision_model.getGeometryId(g.name) for g in self._geoms]
+        # -1: the tool point, not in Pinocchio's collision model
+        self._gids = [
+            robot.collision_model.getGeometryId(g.name) if g.kind != _POINT_KIND else -1
+            for g in self._geoms
+        ]
         self._on_chain = all(g.joint == 0 or g.joint in robot.chain.joint_ids for g in self._geoms)
         if self._on_chain:
             self._setup_closed_form()
@@ -450,7 +463,7 @@ class CollisionChecker:
         self._contact_request = fcl.CollisionRequest(
             num_max_contacts=1, enable_contact=True, gjk_solver_type=solver
         )
-        self._exact_depth = [g.kind >= 0 for g in self._geoms]
+        self._exact_depth = [g.kind >= 0 or g.kind == _POINT_KIND for g in self._geoms]
         # bounding capsules (segment inside the body, radius enclosing it), own frames
         seg = np.array([g.bounding_segment for g in self._geoms], dtype=np.float64)
         self._bc_a = seg[:, 0, :].reshape(-1, 3)
@@ -462,7 +475,12 @@ class CollisionChecker:
         pin.updateGeometryPlacements(
             self._robot.model, self._pdata, self._robot.collision_model, self._gdata, q
         )
-        return [self._gdata.oMg[k].homogeneous for k in self._gids]
+        return [
+            self._gdata.oMg[k].homogeneous
+            if k >= 0
+            else self._pdata.oMi[g.joint].homogeneous @ g.placement
+            for k, g in zip(self._gids, self._geoms, strict=True)
+        ]
 
     def _fcl_poses(self, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """World poses ``R (n, G, 3, 3)``, ``p (n, G, 3)`` of the collision geometries."""
@@ -633,11 +651,58 @@ class CollisionChecker:
         )
         self._g_R = np.ascontiguousarray(np.array([g.placement[:3, :3] for g in self._geoms]))
         self._g_p = np.ascontiguousarray(np.array([g.placement[:3, 3] for g in self._geoms]))
-        self._g_kind = np.array([g.kind for g in self._geoms], dtype=np.int64)
+        self._g_kind = np.array(
+            [_SPHERE if g.kind == _POINT_KIND else g.kind for g in self._geoms], dtype=np.int64
+        )
         self._g_par = np.array([g.params for g in self._geoms], dtype=np.float64)
         self._g_R = self._g_R.reshape(-1, 3, 3)
         self._g_p = self._g_p.reshape(-1, 3)
         self._g_par = self._g_par.reshape(-1, 3)
+
+
+_TOOL_RADIUS = 1e-9  # [m]: the tool point as a ball FCL and coal accept
+_POINT_KIND = -2  # marks the tool point among the geometries (a ball of _TOOL_RADIUS)
+
+
+def _tool_point_geometry(robot: RobotModel, link: int) -> _Geometry:
+    frame = robot.model.frames[robot.model.getFrameId(robot.ee_frame)]
+    r = _TOOL_RADIUS
+    return _Geometry(
+        name=f"{robot.ee_frame} (tool point)",
+        link=link,
+        joint=int(frame.parentJoint),
+        placement=np.array(frame.placement.homogeneous),
+        kind=_POINT_KIND,
+        params=(r, 0.0, 0.0),
+        fcl_geometry=fcl.Sphere(r),
+        coal_geometry=coal.Sphere(r),
+        bounding_segment=((0.0, 0.0, 0.0),) * 2,
+        bounding_radius=r,
+    )
+
+
+def tool_clearance(robot: RobotModel) -> float:
+    """Signed distance [m] of the end-effector frame's origin to the collision geometry
+    fixed to the same joint (``inf`` if there is none): configuration-independent. At or
+    below 0 the arm's own geometry covers the tool point, so that an arm kept ``margin``
+    clear keeps the tool point clear too; above ``margin`` it does not
+    (:class:`CollisionChecker`'s ``tool_point``)."""
+    model, gm = robot.model, robot.collision_model
+    frame = model.frames[model.getFrameId(robot.ee_frame)]
+    point = coal.Sphere(_TOOL_RADIUS)
+    tip = coal.Transform3s(frame.placement.rotation, frame.placement.translation)
+    best = math.inf
+    for o in gm.geometryObjects:
+        if int(o.parentJoint) != int(frame.parentJoint):
+            continue
+        g = coal_convex(np.asarray(o.geometry.vertices())) if _is_mesh(o.geometry) else o.geometry
+        T = coal.Transform3s(o.placement.rotation, o.placement.translation)
+        best = min(best, coal_distance(g, T, point, tip, coal_requests())[0] + _TOOL_RADIUS)
+    return best
+
+
+def _is_mesh(g: Any) -> bool:
+    return hasattr(g, "vertices") and hasattr(g, "num_vertices")
 
 
 def _extract_geometry(
@@ -706,7 +771,7 @@ def _convert(obj: Any) -> tuple[int, tuple[float, float, float], Any, Any, Any, 
         b[axis] = -half[axis]
         radius = math.hypot(*(v for i, v in enumerate(half) if i != axis))
         return _BOX, tuple(half), box, g, (tuple(a), tuple(b)), radius
-    if hasattr(g, "vertices") and hasattr(g, "num_vertices"):
+    if _is_mesh(g):
         from scipy.spatial import ConvexHull
 
         v = np.asarray(g.vertices(), dtype=np.float64).reshape(-1, 3)

@@ -252,7 +252,9 @@ def _solve(cfg: ScenarioConfig, progress: Callable[[dict], None] | None) -> Scen
     final = descent.evaluation
     Q = final.tracking.q
     if obstacles:
-        fcl_checker = CollisionChecker(robot, obstacles, backend="fcl")
+        fcl_checker = CollisionChecker(
+            robot, obstacles, backend="fcl", tool_point=problem.tool_point
+        )
         min_distance = float(fcl_checker.distances(Q).min_distance.min())
         min_distance_demonstrated = float(fcl_checker.distances(initial.q).min_distance.min())
         # the tool point itself (covered by the arm's geometry on the shipped robots)
