@@ -39,7 +39,17 @@ from wamopt.errors import InputError
 from wamopt.registry import Registry
 from wamopt.so3 import rpy_matrix
 
-__all__ = ["SHAPES", "Box", "Capsule", "Cylinder", "Mesh", "Obstacle", "Sphere", "convex_hull"]
+__all__ = [
+    "SHAPES",
+    "Box",
+    "Capsule",
+    "Cylinder",
+    "Mesh",
+    "Obstacle",
+    "Sphere",
+    "convex_hull",
+    "surface_from_parameters",
+]
 
 #: Obstacle classes by shape name (``[[obstacles]] shape = "..."``).
 SHAPES: Registry[type] = Registry("shape")
@@ -578,3 +588,23 @@ def coal_convex(vertices: np.ndarray) -> Any:
     for x in np.asarray(vertices, dtype=np.float64):
         pts.append(x)
     return coal.Convex.convexHull(pts, False, None)
+
+
+def surface_from_parameters(
+    params: dict[str, Any], resolution: int = 24
+) -> tuple[np.ndarray, np.ndarray]:
+    """The surface triangles of an obstacle given by its :meth:`Obstacle.parameters` (as
+    ``result.json`` records them; no ``shape``: a ball): vertices ``(k, 3)`` [m] in the
+    frame of ``center``/``rpy`` and triangles ``(f, 3)``. A mesh is drawn from its recorded
+    hull, without its file."""
+    shape = params.get("shape", "sphere")
+    if shape == "mesh":
+        V = np.asarray(params["vertices"], dtype=np.float64).reshape(-1, 3)
+        F = np.asarray(params["faces"], dtype=np.int64).reshape(-1, 3)
+        R = rpy_matrix(params.get("rpy", (0.0, 0.0, 0.0)))
+        return V @ R.T + np.asarray(params["center"], dtype=np.float64), F
+    keys = {"sphere": ("center", "radius", "name"), "box": ("size", "center", "rpy", "name"),
+            "capsule": ("radius", "length", "center", "rpy", "name"),
+            "cylinder": ("radius", "length", "center", "rpy", "name")}[shape]  # fmt: skip
+    ob = SHAPES.get(shape)(**{k: params[k] for k in keys if k in params})
+    return ob.surface(resolution)

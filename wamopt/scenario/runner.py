@@ -26,7 +26,7 @@ from wamopt.errors import InfeasibleError, InputError
 from wamopt.io import write_csv_to, write_json_to
 from wamopt.jit import CompileMonitor
 from wamopt.outputs import RUN, open_result_dir
-from wamopt.plotting import equal_aspect_3d, plot_sphere, sphere_box
+from wamopt.plotting import equal_aspect_3d, obstacle_points, plot_obstacle
 from wamopt.scenario.config import ScenarioConfig
 from wamopt.scenario.path import demonstrated_path
 from wamopt.so3 import rpy_matrix
@@ -383,14 +383,14 @@ def optimization_figure(run: ScenarioRun) -> Any:
     ):
         ax.plot(*np.asarray(r[key]).T, style, label=label, lw=1.5)
     for ob in r["obstacles"]:
-        plot_sphere(ax, ob["center"], ob["radius"], alpha=0.35, resolution=24)
+        plot_obstacle(ax, ob, alpha=0.35, resolution=24)
     X = np.asarray(r["path_optimized"])
     W = X[np.asarray(r["waypoint_indices"], dtype=int)]
     if W.size:
         ax.scatter(*W.T, c="k", s=20, label="waypoints")
     S = X[np.asarray(r["support_indices"], dtype=int)]
     ax.scatter(*S.T, c="C0", s=6, label="support points")
-    boxes = [sphere_box(ob["center"], ob["radius"]) for ob in r["obstacles"]]
+    boxes = [obstacle_points(ob) for ob in r["obstacles"]]
     equal_aspect_3d(ax, np.vstack([*(np.asarray(r[k]) for k in paths), *boxes]))
     ax.set_title(f"{r['scenario']}: end-effector paths")
     ax.legend(loc="upper left", fontsize=7)

@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from wamopt.io import write_atomic, write_text
-from wamopt.plotting import equal_aspect_3d, plot_sphere, sphere_box
+from wamopt.plotting import equal_aspect_3d, obstacle_points, plot_obstacle
 
 __all__ = ["FIGURES", "aggregate", "write_index", "write_report"]
 
@@ -268,6 +268,16 @@ def _fig_spatial(rows: list[dict], path: Path) -> None:
     _save(fig, path)
 
 
+def _within(P: np.ndarray, ob: dict, reach: float) -> bool:
+    """Whether obstacle ``ob`` (a ``result.json`` entry) comes within ``reach`` [m] of the
+    path ``P (n, 3)``: a ball's surface, or the vertices of another shape's surface."""
+    if ob.get("shape", "sphere") == "sphere":
+        return bool(
+            np.linalg.norm(P - np.asarray(ob["center"]), axis=1).min() <= ob["radius"] + reach
+        )
+    return bool(np.linalg.norm(P[:, None] - obstacle_points(ob)[None], axis=2).min() <= reach)
+
+
 def _fig_tradeoff(rows: list[dict], path: Path) -> None:
     plt = _plt()
     rows = sorted(rows, key=lambda r: r["result"]["e_prime_limit"])
@@ -283,12 +293,10 @@ def _fig_tradeoff(rows: list[dict], path: Path) -> None:
         a2.plot(t, r0["qdot_abs_sum_demonstrated"], "k--", lw=1.0, label="demonstrated")
         P0 = np.asarray(r0["path_initial"])
         spheres = [  # out of reach: drawing it would only shrink the paths
-            ob
-            for ob in r0["obstacles"]
-            if np.linalg.norm(P0 - np.asarray(ob["center"]), axis=1).min() <= ob["radius"] + 0.5
+            ob for ob in r0["obstacles"] if _within(P0, ob, 0.5)
         ]
         for ob in spheres:
-            plot_sphere(a1, ob["center"], ob["radius"], alpha=0.3, resolution=20)
+            plot_obstacle(a1, ob, alpha=0.3, resolution=20)
     for r in stored:
         res = r["result"]
         label = f"E' ≤ {res['e_prime_limit']:g}"
@@ -297,7 +305,7 @@ def _fig_tradeoff(rows: list[dict], path: Path) -> None:
     drawn = [np.asarray(r["result"]["path_optimized"]) for r in stored]
     if stored:
         drawn.append(P0)
-        drawn += [sphere_box(ob["center"], ob["radius"]) for ob in spheres]
+        drawn += [obstacle_points(ob) for ob in spheres]
         equal_aspect_3d(a1, np.vstack(drawn))
     a1.set_title("end-effector paths (colours: middle)")
     a2.set_xlabel("t [s]")

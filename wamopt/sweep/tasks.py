@@ -120,9 +120,7 @@ def _scenario(params: dict[str, Any], context: dict[str, Any], store_paths: bool
         out["times"] = _compact(t)
         out["path_initial"] = _compact(r["path_initial"])
         out["path_optimized"] = _compact(r["path_optimized"])
-        out["obstacles"] = [
-            {"center": _compact(o["center"]), "radius": o["radius"]} for o in r["obstacles"]
-        ]
+        out["obstacles"] = [{**o, "center": _compact(o["center"])} for o in r["obstacles"]]
         for name, q in (
             ("demonstrated", run.q_initial),
             ("start", run.q_start),

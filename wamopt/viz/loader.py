@@ -50,10 +50,18 @@ class ResultFormatError(InputError):
 
 @dataclass(frozen=True)
 class ObstacleData:
-    """A sphere obstacle: ``center (3,)`` [m] in the world, ``radius`` [m]."""
+    """An obstacle in the world: ``center (3,)`` [m] and, for a ball (``shape = "sphere"``),
+    its ``radius`` [m]; for the other shapes (box, capsule, cylinder, mesh) ``radius`` is
+    that of a ball about ``center`` enclosing it, and ``vertices (k, 3)`` [m] / ``faces (f,
+    3)`` are its surface triangles in the world (``None`` for a ball). ``parameters``: the
+    entry as ``result.json`` records it."""
 
     center: np.ndarray
     radius: float
+    shape: str = "sphere"
+    vertices: np.ndarray | None = None
+    faces: np.ndarray | None = None
+    parameters: dict | None = None
 
 
 @dataclass(frozen=True)
@@ -182,6 +190,28 @@ def load_result(source: str | os.PathLike[str]) -> ResultData:
     return parse_result(doc, path)
 
 
+_SHAPED = ("box", "capsule", "cylinder", "mesh")
+
+
+def _shaped_obstacle(o: Any, key: str, err: Any, array: Any) -> ObstacleData:
+    """A box, capsule, cylinder or mesh entry of ``obstacles`` (its surface triangles from
+    :func:`wamopt.robot.obstacles.surface_from_parameters`)."""
+    from wamopt.robot.obstacles import surface_from_parameters
+
+    if not isinstance(o, dict) or o.get("shape") not in _SHAPED or "center" not in o:
+        raise err(key, "an object with a shape (sphere, " + ", ".join(_SHAPED) + ") and a center",
+                  _summary(o))  # fmt: skip
+    c = array(f"{key}.center", (3,), o["center"])
+    try:
+        V, F = surface_from_parameters(o)
+    except (InputError, KeyError, TypeError, ValueError) as exc:
+        raise err(key, f"the parameters of a {o['shape']}", _summary(o), detail=str(exc)) from None
+    if o["shape"] == "mesh" and (F.size == 0 or F.min() < 0 or F.max() >= V.shape[0]):
+        raise err(f"{key}.faces", "triangles indexing the vertices", _summary(o["faces"]))
+    radius = float(np.linalg.norm(V - c, axis=1).max())
+    return ObstacleData(c, radius, o["shape"], V, F, dict(o))
+
+
 def parse_result(doc: Any, source: str | os.PathLike[str] = RESULT_FILE) -> ResultData:
     """Validate a parsed ``result.json`` document; ``source`` names it in error messages."""
     src = Path(source)
@@ -269,6 +299,10 @@ def parse_result(doc: Any, source: str | os.PathLike[str] = RESULT_FILE) -> Resu
     obstacles = []
     for i, o in enumerate(obs_doc):
         key = f"obstacles[{i}]"
+        shape = o.get("shape", "sphere") if isinstance(o, dict) else None
+        if shape != "sphere":
+            obstacles.append(_shaped_obstacle(o, key, err, array))
+            continue
         if not isinstance(o, dict) or "center" not in o or "radius" not in o:
             raise err(key, "an object with keys center and radius", _summary(o))
         c = array(f"{key}.center", (3,), o["center"])

@@ -5,7 +5,7 @@ Scene tree (every entry a named node that meshcat's controls can show or hide)::
     /meshcat/wamopt/robot_optimized     the robot (Pinocchio MeshcatVisualizer), animated
     /meshcat/wamopt/robot_initial       the robot on the demonstrated motion (hidden by default)
     /meshcat/wamopt/robot_start         on the collision-free start, if the result has it (hidden)
-    /meshcat/wamopt/obstacles/<i>       translucent green spheres
+    /meshcat/wamopt/obstacles/<i>       translucent green obstacles (their true shapes)
     /meshcat/wamopt/path_demonstrated   the demonstrated end-effector path (line)
     /meshcat/wamopt/path_optimized      the optimised path (line)
     /meshcat/wamopt/path_start          the collision-free start path (line, hidden), if present
@@ -226,8 +226,12 @@ def build_scene(
 
     for i, ob in enumerate(data.obstacles):
         node = vis[f"{NODES['obstacles']}/obstacle_{i}"]
-        node.set_object(g.Sphere(ob.radius), _mesh_material(c.obstacle))
-        node.set_transform(tf.translation_matrix(ob.center))
+        if ob.vertices is None:  # a ball
+            node.set_object(g.Sphere(ob.radius), _mesh_material(c.obstacle))
+            node.set_transform(tf.translation_matrix(ob.center))
+        else:  # its true shape and pose: the surface triangles, in the world
+            mesh = g.TriangularMeshGeometry(ob.vertices, ob.faces)
+            node.set_object(mesh, _mesh_material(c.obstacle))
     nodes["obstacles"] = NODES["obstacles"]
 
     lines = {
@@ -367,7 +371,10 @@ def _camera(
     geometry origins ``robot_points (m, 3)`` [m] along the motions."""
     pts = [data.path_initial, data.path_optimized, data.base[:3, 3][None], robot_points]
     for ob in data.obstacles:
-        pts.append(ob.center[None] + ob.radius * np.vstack([np.eye(3), -np.eye(3)]))
+        if ob.vertices is None:
+            pts.append(ob.center[None] + ob.radius * np.vstack([np.eye(3), -np.eye(3)]))
+        else:
+            pts.append(ob.vertices)
     P = np.vstack(pts)
     lo, hi = P.min(axis=0), P.max(axis=0)
     lo[2] = min(lo[2], float(data.base[2, 3]))
