@@ -6,6 +6,8 @@ CLI tests were written against; ``SMALL_WORLD`` is the scenario without an ``[op
 table, for tests that choose their own.
 """
 
+import functools
+
 import numpy as np
 
 SMALL_WORLD = """
@@ -48,3 +50,15 @@ def small_problem():
 def rel(a: np.ndarray, b: np.ndarray) -> float:
     """Relative difference ``|a - b| / |b|``."""
     return float(np.linalg.norm(a - b) / np.linalg.norm(b))
+
+
+@functools.cache
+def shipped_run(name: str) -> dict:
+    """The result of ``wamopt run scenarios/<name>.toml`` (default options), computed once
+    per test session for the test modules that check it."""
+    from pathlib import Path
+
+    from wamopt.scenario import load_scenario, run_scenario
+
+    path = Path(__file__).resolve().parents[1] / "scenarios" / f"{name}.toml"
+    return run_scenario(load_scenario(path)).result

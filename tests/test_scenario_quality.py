@@ -2,27 +2,26 @@
 the ones a user writes (a UR5 through a via point, a CSV path with two balls). Targets:
 no needle (turning <= 20 degrees between consecutive edges), peak |q''| <= 2.5x the
 demonstration's, ripple index <= 2x the demonstration's + 0.5. Without the acceleration
-limit ``wam4_via`` had 8.4x and an 11 degree corner at its via point, ``ur5_via`` 7.1x."""
+limit ``wam4_via`` had 8.4x and an 11 degree corner at its via point, ``ur5_via`` 7.1x.
+``wam4_table`` and ``panda_shelf`` have box obstacles (a table top, two shelf boards)."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
+from _scenarios import shipped_run
 
 from wamopt.optimize.quality import max_turning_deg, peak_joint_acceleration
-from wamopt.scenario import load_scenario, run_scenario
 
-SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
-
-
-NAMES = ["wam4_two_balls", "wam4_via", "panda_ball", "ur5_via", "wam4_csv"]
+NAMES = [
+    "wam4_two_balls", "wam4_via", "panda_ball", "ur5_via", "wam4_csv", "wam4_table",
+    "panda_shelf",
+]  # fmt: skip
 
 
 @pytest.mark.parametrize("name", NAMES)
 def test_default_method_is_smooth_on_every_scenario(name):
-    r = run_scenario(load_scenario(SCENARIOS / f"{name}.toml")).result
+    r = shipped_run(name)
     assert r["method"] == "constrained"
     assert r["collision_free"] and r["min_distance"] > r["safety_margin"]
     assert r["e_prime"] <= r["e_prime_limit"] and r["waypoint_error_max"] < 1e-9

@@ -24,12 +24,12 @@ BOX = Box((0.4, 0.2, 0.1), center=(0.5, 0.1, 0.2), rpy=(0.0, 0.0, math.pi / 2), 
 @pytest.fixture(scope="module")
 def doc() -> dict:
     d = json.loads(json.dumps(example_result("wam4", n=40), default=lambda a: a.tolist()))
+    corners = [[x, y, z] for x in (-0.05, 0.05) for y in (-0.05, 0.05) for z in (-0.05, 0.05)]
+    faces = [[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
+             [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]]  # fmt: skip
     cube = {"shape": "mesh", "path": "cube.obj", "scale": [1.0, 1.0, 1.0],
             "center": [0.2, -0.3, 0.4], "rpy": [0.0, 0.0, 0.0],
-            "vertices": [[x, y, z] for x in (-0.05, 0.05) for y in (-0.05, 0.05)
-                         for z in (-0.05, 0.05)],
-            "faces": [[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
-                      [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]]}  # fmt: skip
+            "vertices": corners, "faces": faces}  # fmt: skip
     d["obstacles"] = [
         *d["obstacles"],
         BOX.parameters(),
@@ -108,9 +108,8 @@ def test_scene_draws_true_shapes(tmp_path, doc):
 
 
 def test_png_draws_box_faces():
-    from matplotlib.figure import Figure
-
     from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
     fig = Figure()
     ax = fig.add_subplot(projection="3d")
