@@ -4,7 +4,10 @@ Run: ``python3 benchmarks/bench_robot.py`` (from the repository root). Prints me
 writes the same text to ``results/bench_robot.txt`` (atomically: temp file + os.replace).
 
 Targets: tracking n = 500 samples on the WAM4 in <= 20 ms; distance checks of a
-500-sample joint trajectory against one sphere in <= 10 ms.
+500-sample joint trajectory against one sphere in <= 10 ms, and against 4 boxes in <= 10 ms.
+
+``python3 benchmarks/bench_robot.py boxes`` runs only the box-obstacle case (printed, not
+written to the results file).
 """
 
 from __future__ import annotations
@@ -28,6 +31,7 @@ from wamopt.robot.collision import CollisionChecker, Sphere  # noqa: E402
 from wamopt.robot.cost import joint_velocity_cost  # noqa: E402
 from wamopt.robot.ik import track_path  # noqa: E402
 from wamopt.robot.model import RobotModel  # noqa: E402
+from wamopt.robot.obstacles import Box  # noqa: E402
 from wamopt.robot.sensitivity import (  # noqa: E402
     joint_velocity_cost_path_gradient,
     path_sensitivity,
@@ -65,6 +69,35 @@ def obstacles(k: int, seed: int = 0) -> list[Sphere]:
         Sphere(rng.uniform([-0.6, -0.6, 0.2], [0.9, 0.6, 1.3]), rng.uniform(0.03, 0.1))
         for _ in range(k)
     ]
+
+
+def boxes(k: int, seed: int = 0) -> list[Box]:
+    """``k`` turned boxes (edges 5-30 cm) in the WAM4's workspace."""
+    rng = np.random.default_rng(seed)
+    return [
+        Box(
+            tuple(rng.uniform(0.05, 0.3, 3)),
+            tuple(rng.uniform([-0.6, -0.6, 0.2], [0.9, 0.6, 1.3])),
+            tuple(rng.uniform(-1.0, 1.0, 3)),
+        )
+        for _ in range(k)
+    ]
+
+
+def bench_boxes(out: Callable[[str], None], wam: RobotModel, Q: np.ndarray) -> None:
+    """Distances of the WAM4's trajectory ``Q`` to box obstacles (coal, exact to ~1e-12 m)."""
+    out(f"[CollisionChecker.distances] wam4, {Q.shape[0]}-sample joint trajectory, boxes")
+    for k in (1, 4, 16, 64):
+        chk = CollisionChecker(wam, boxes(k))
+        rep = chk.distances(Q)
+        ms_k = median_ms(lambda chk=chk: chk.distances(Q), 10)
+        queried = int(np.isfinite(rep.link_distance).sum())
+        line = f"  boxes={k:3d}: {ms_k:9.3f} ms   ({queried} link-box pairs queried"
+        line += f", {1e3 * ms_k / max(queried, 1):5.2f} us/pair)"
+        if k == 4:
+            verdict = "MET" if ms_k <= DIST_TARGET_MS else "MISSED"
+            line += f"   target <= {DIST_TARGET_MS:.0f} ms: {verdict}"
+        out(line)
 
 
 def main() -> str:
@@ -146,6 +179,7 @@ def main() -> str:
         finally:
             collision._BROAD_PHASE_MIN_PAIRS = saved
         out(f"    obstacles={k:3d}: {ms_b:9.3f} ms")
+    bench_boxes(out, wam, Q)
     out("  growth with n (1 sphere, closed_form):")
     chk = CollisionChecker(wam, one, backend="closed_form")
     for n in (100, 500, 2000, 10000):
@@ -183,5 +217,10 @@ def write_atomic(path: Path, text: str) -> None:
 
 
 if __name__ == "__main__":
-    text = main()
-    write_atomic(ROOT / "results" / "bench_robot.txt", text)
+    if sys.argv[1:] == ["boxes"]:
+        wam4 = RobotModel.wam4()
+        P500, t500 = sinusoid(wam4, 500)
+        bench_boxes(print, wam4, track_path(wam4, P500, t500).q)
+    else:
+        text = main()
+        write_atomic(ROOT / "results" / "bench_robot.txt", text)

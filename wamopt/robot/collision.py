@@ -559,6 +559,12 @@ class CollisionChecker:
         directly: one plain FCL distance query, plus a contact query for pairs in contact."""
         I, K_, J = np.nonzero(self._candidate_pairs(Rw, pw))
         n, G = pw.shape[:2]
+        other = ~self._spheres[J]
+        if other.any():  # not balls: coal (see _setup_fcl)
+            per_geom[I[other], K_[other], J[other]] = self._coal_pairs(
+                Rw, pw, I[other], K_[other], J[other]
+            )
+            I, K_, J = I[~other], K_[~other], J[~other]
         objects, obstacles, contact = self._objects, self._obstacle_objects, self._contact_distance
         request, no_result, distance = self._request, _NO_RESULT, fcl.distance
         quat = None
@@ -581,12 +587,32 @@ class CollisionChecker:
                 else:
                     obj.setQuatRotation(quat[i * G + k])
                     obj.setTranslation(pw[i, k])
-            if obstacles[j] is None:  # not a ball: coal (see _setup_fcl)
-                append(self._coal_pair(k, Rw[i, k], pw[i, k], j)[0])
-                continue
             d = distance(obj, obstacles[j], request, no_result)
             append(d if d > 0.0 else contact(k, obj, obstacles[j]))
         per_geom[I, K_, J] = out
+
+    def _coal_pairs(
+        self, Rw: np.ndarray, pw: np.ndarray, I: np.ndarray, K_: np.ndarray, J: np.ndarray
+    ) -> list[float]:
+        """coal's signed distances of the (sample, geometry, obstacle) pairs ``I, K_, J``
+        (sample by sample; each geometry placed once per sample)."""
+        Transform, first = coal.Transform3s, self._coal_requests[0]
+        links = [g.coal_geometry for g in self._geoms]
+        obstacles = self._coal_obstacles
+        out: list[float] = []
+        append = out.append
+        last = (-1, -1)
+        T = None
+        for i, k, j in zip(I.tolist(), K_.tolist(), J.tolist(), strict=True):
+            if last != (i, k):
+                last = (i, k)
+                T = Transform(Rw[i, k], pw[i, k])
+            geom, To = obstacles[j]
+            d = coal.distance(links[k], T, geom, To, first, coal.DistanceResult())
+            if abs(d) >= 1e6:  # EPA failed (-DBL_MAX): the retries of coal_distance
+                d = coal_distance(links[k], T, geom, To, self._coal_requests)[0]
+            append(d)
+        return out
 
     def _coal_pair(
         self, k: int, R: np.ndarray, p: np.ndarray, j: int
