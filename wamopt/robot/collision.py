@@ -378,10 +378,18 @@ class CollisionChecker:
         model = self._robot.model
         world = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         out = []
+        last = -1  # the sample whose placements and Jacobians are at hand
         for i, j in pairs:
+            if i != last:
+                last = i
+                poses = self._geometry_poses(Q[i])
+                link_objects = None
+                pin.computeJointJacobians(model, data, Q[i])
             best = None
             if balls[j] is not None:
-                for obj, g in zip(self.fcl_link_objects(Q[i]), self._geoms, strict=True):
+                if link_objects is None:
+                    link_objects = self._fcl_objects(poses)
+                for obj, g in zip(link_objects, self._geoms, strict=True):
                     res = fcl.DistanceResult()  # fresh: a reused one keeps the smaller distance
                     d = fcl.distance(obj, balls[j], plain if exact else signed, res)
                     if exact and d < 0.0:
@@ -398,14 +406,13 @@ class CollisionChecker:
                     nu = math.sqrt(float(u @ u))
                 u = u / max(nu, 1e-12)
             else:
-                for k, T in enumerate(self._geometry_poses(Q[i])):
+                for k, T in enumerate(poses):
                     d, res = self._coal_pair(k, T[:3, :3], T[:3, 3], j)
                     if best is None or d < best[0]:
                         best = (d, res, self._geoms[k].joint)
                 d, res, jid = best
                 p = np.array(res.getNearestPoint1(), dtype=np.float64)
                 u = -np.array(res.normal, dtype=np.float64)
-            pin.computeJointJacobians(model, data, Q[i])
             J = pin.getJointJacobian(model, data, jid, world)
             r = p - data.oMi[jid].translation
             # uᵀ v(p) with v(p) = v_o + ω × r: uᵀ v_o + ωᵀ (r × u) (np.cross costs ~50 µs)
@@ -419,7 +426,9 @@ class CollisionChecker:
         """python-fcl objects of the arm's collision geometry placed at configuration ``q``
         (fresh objects; meshes as convex hulls) — for inspection and custom queries."""
         q = as_vector(q, "q", self._robot.dof)
-        poses = self._geometry_poses(q)
+        return self._fcl_objects(self._geometry_poses(q))
+
+    def _fcl_objects(self, poses: list[np.ndarray]) -> list[fcl.CollisionObject]:
         return [
             fcl.CollisionObject(g.fcl_geometry, fcl.Transform(T[:3, :3], T[:3, 3]))
             for g, T in zip(self._geoms, poses, strict=True)
