@@ -33,3 +33,23 @@ def test_shipped_scenario_solves(name):
         assert not np.allclose(r["waypoints"][1]["position"], r["path_initial"][100])
     if name == "panda_ball":
         assert np.shape(r["q_optimized"])[1] == 7
+
+
+def test_paper_method_with_a_table_and_a_ball():
+    """The paper's repulsion start and descent through the general signed distances: the
+    repulsion pushes the path off the table top's surface (its outward normal), not only
+    away from ball centres."""
+    cfg = load_scenario(
+        SCENARIOS / "wam4_table.toml",
+        ['optimizer.method="paper"', 'deformation.join="c1"', "optimizer.max_iterations=5",
+         "optimizer.e_prime_limit=0.005"],
+    )  # fmt: skip
+    r = run_scenario(cfg).result
+    assert r["initialisation_rounds"] >= 1
+    assert r["collision_free"] and r["min_distance"] > r["safety_margin"]
+    table = r["obstacles"][0]
+    assert table["shape"] == "box"
+    top = table["center"][2] + table["size"][2] / 2
+    X = np.asarray(r["path_optimized"])
+    assert X[:, 2].min() > top + r["safety_margin"]  # the tool stays above the table
+    assert r["e_prime"] <= r["e_prime_limit"]
