@@ -312,3 +312,30 @@ def test_uncovered_tool_point_is_checked(prims):
         if np.isfinite(got):  # not pruned (pruned only if provably farther than a link)
             assert got == pytest.approx(expected, abs=1e-8)
         assert rep.distance[0, 0] <= expected + 1e-8
+
+
+def test_pruning_keeps_the_closest_link(tmp_path):
+    """The bounding-capsule pruning (with closed-form point distances for primitives) never
+    drops the closest link: pruned distances equal every-pair queries, near and in contact."""
+    wam = RobotModel.wam4()
+    rng = np.random.default_rng(156)
+    Q = rng.uniform(wam.lower, wam.upper, (60, 4)) * 0.9
+    X = np.array([wam.frame_pose("wam_link4", q)[:3, 3] for q in Q])
+    lo, hi = X.min(axis=0) - 0.2, X.max(axis=0) + 0.2
+    obs = [
+        Box(tuple(rng.uniform(0.05, 0.6, 3)), tuple(rng.uniform(lo, hi)), tuple(rng.normal(size=3)))
+        for _ in range(4)
+    ] + [
+        Capsule(0.05, 0.4, tuple(rng.uniform(lo, hi))),
+        Cylinder(0.1, 0.02, tuple(rng.uniform(lo, hi))),
+    ]
+    checker = CollisionChecker(wam, obs)
+    D = checker.distances(Q).distance
+    brute = np.full_like(D, np.inf)
+    for i, q in enumerate(Q):
+        for k, T in enumerate(checker._geometry_poses(q)):
+            for j in range(len(obs)):
+                d = checker._coal_pair(k, T[:3, :3], T[:3, 3], j)[0]
+                brute[i, j] = min(brute[i, j], d)
+    assert (brute < 0).sum() > 5 and (brute > 0).sum() > 50
+    np.testing.assert_allclose(D, brute, atol=1e-12)

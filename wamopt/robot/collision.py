@@ -48,6 +48,9 @@ from wamopt.errors import InputError, RobotError, UnknownNameError
 from wamopt.robot import _kernels as K
 from wamopt.robot.model import RobotModel
 from wamopt.robot.obstacles import (
+    Box,
+    Capsule,
+    Cylinder,
     Obstacle,
     Sphere,
     coal_convex,
@@ -214,6 +217,9 @@ class CollisionChecker:
         # for balls both are the radius: the bounds below are then those of the ball code
         self._radii = np.array([o.inner_radius for o in obs], dtype=np.float64)
         self._radii_out = np.array([o.outer_radius for o in obs], dtype=np.float64)
+        # boxes, capsules, cylinders: closed-form point distances tighten the bounds
+        # (_sphere_signed_distance with radius 0); balls and meshes: -1, the ball bounds
+        self._ob_kind, self._ob_par, self._ob_R = _primitive_arrays(obs)
         self._link_of = np.array([g.link for g in self._geoms], dtype=np.int64)
         self._gdata = pin.GeometryData(robot.collision_model)
         self._pdata = robot.model.createData()
@@ -558,8 +564,8 @@ class CollisionChecker:
         need = np.empty((n, G, m), dtype=np.bool_)
         _candidate_pairs_kernel(
             Rw, pw, self._bc_a, self._bc_b, self._bc_radius, self._link_of,
-            len(self._link_names), self._centers, self._radii, self._radii_out, _BOUND_SLACK,
-            need,
+            len(self._link_names), self._centers, self._radii, self._radii_out, self._ob_kind,
+            self._ob_par, self._ob_R, _BOUND_SLACK, need,
         )  # fmt: skip
         return need
 
@@ -693,6 +699,23 @@ class CollisionChecker:
         self._g_R = self._g_R.reshape(-1, 3, 3)
         self._g_p = self._g_p.reshape(-1, 3)
         self._g_par = self._g_par.reshape(-1, 3)
+
+
+def _primitive_arrays(obs: tuple[Obstacle, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Closed-form kind (or -1), parameters (as for link geometry: radius and half length,
+    or half sizes) and rotation of each obstacle, for the compiled kernels."""
+    m = len(obs)
+    kind = np.full(m, -1, dtype=np.int64)
+    par = np.zeros((m, 3))
+    R = np.zeros((m, 3, 3))
+    for j, o in enumerate(obs):
+        R[j] = o.rotation
+        if isinstance(o, Box):
+            kind[j], par[j] = _BOX, o.half
+        elif isinstance(o, Capsule | Cylinder):
+            kind[j] = _CAPSULE if isinstance(o, Capsule) else _CYLINDER
+            par[j] = (o.radius, 0.5 * o.length, 0.0)
+    return kind, par, R
 
 
 _TOOL_RADIUS = 1e-9  # [m]: the tool point as a ball FCL and coal accept
@@ -1033,11 +1056,13 @@ def _quaternion_kernel(R, out):
 
 @njit(cache=True)
 def _candidate_pairs_kernel(
-    Rw, pw, seg_a, seg_b, radius, link_of, n_links, centers, radii, radii_out, slack, need
-):
+    Rw, pw, seg_a, seg_b, radius, link_of, n_links, centers, radii, radii_out, ob_kind, ob_par,
+    ob_R, slack, need,
+):  # fmt: skip
     """``need (n, G, m)``: pairs not proven farther than the closest link (or than another
     geometry of the same link) by bounding capsules; see ``CollisionChecker._candidate_pairs``.
     """
+    x = np.empty(3)
     n, G = pw.shape[0], pw.shape[1]
     m = centers.shape[0]
     lower = np.empty(G)
@@ -1075,6 +1100,16 @@ def _candidate_pairs_kernel(
                 d2 = ac2 - t * ab[g, 2]
                 upper[g] = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - radii[j]
                 lower[g] = upper[g] - radius[g] - (radii_out[j] - radii[j])
+                if ob_kind[j] >= 0:  # a box, capsule, cylinder: its closed-form distance
+                    for r in range(3):
+                        x[r] = a[g, r] + t * ab[g, r]
+                    sx = _sphere_signed_distance(ob_kind[j], ob_par[j], ob_R[j], centers[j], x, 0.0)
+                    upper[g] = min(upper[g], sx)  # x lies inside the link
+                    # every segment point is within `reach` of x (distance is 1-Lipschitz);
+                    # a positive bound proves the segment clear, then the capsule's bound holds
+                    reach = max(t, 1.0 - t) * math.sqrt(ab2)
+                    if sx - reach > 0.0:
+                        lower[g] = max(lower[g], sx - reach - radius[g])
                 best = min(best, upper[g])
                 link = link_of[g]
                 link_lo[link] = min(link_lo[link], lower[g])
