@@ -389,7 +389,7 @@ class CollisionChecker:
             if i != last:
                 last = i
                 poses = self._geometry_poses(Q[i])
-                link_objects = None
+                link_objects = need = None
                 pin.computeJointJacobians(model, data, Q[i])
             best = None
             if balls[j] is not None:
@@ -412,8 +412,11 @@ class CollisionChecker:
                     nu = math.sqrt(float(u @ u))
                 u = u / max(nu, 1e-12)
             else:
-                for k, T in enumerate(poses):
-                    d, res = self._coal_pair(k, T[:3, :3], T[:3, 3], j)
+                if need is None:  # only the geometries the bounds cannot rule out
+                    Rw, pw = self._fcl_poses(Q[i : i + 1])
+                    need = self._candidate_pairs(Rw, pw)[0]
+                for k in np.flatnonzero(need[:, j]).tolist():
+                    d, res = self._coal_pair(k, Rw[0, k], pw[0, k], j)
                     if best is None or d < best[0]:
                         best = (d, res, self._geoms[k].joint)
                 d, res, jid = best
