@@ -11,12 +11,12 @@ import meshcat
 import numpy as np
 import pytest
 import umsgpack
+from _example_result import example_result
 
 from wamopt.io import write_json
 from wamopt.plotting import obstacle_points, plot_obstacle
 from wamopt.robot import Box, Capsule, Cylinder
 from wamopt.viz import NODES, ResultFormatError, build_scene, display_robot, load_result
-from wamopt.viz._testing import example_result
 
 BOX = Box((0.4, 0.2, 0.1), center=(0.5, 0.1, 0.2), rpy=(0.0, 0.0, math.pi / 2), name="table")
 

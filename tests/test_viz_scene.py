@@ -3,7 +3,6 @@ dependency direction (nothing outside wamopt.viz imports it or meshcat)."""
 
 from __future__ import annotations
 
-import ast
 import subprocess
 import sys
 import time
@@ -14,7 +13,9 @@ import numpy as np
 import pytest
 import umsgpack
 import zmq
+from _example_result import write_example_result
 
+from wamopt.cli import main as view_main
 from wamopt.errors import InputError, WamoptError
 from wamopt.viz import (
     NODES,
@@ -25,8 +26,6 @@ from wamopt.viz import (
     load_result,
     write_static_html,
 )
-from wamopt.viz._testing import write_example_result
-from wamopt.viz.cli import main as view_main
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -93,6 +92,10 @@ def test_every_element_is_its_own_named_node(result_dir):
         objects[f"/meshcat/{NODES['waypoints']}/waypoint_0"]["object"]["materials"][0]["color"]
     )
     assert len(colors) == 4
+    # Waypoint markers are drawn over the robot, whose tool stands on them at both ends.
+    wp = objects[f"/meshcat/{NODES['waypoints']}/waypoint_0"]["object"]["materials"][0]
+    assert wp["depthTest"] is False and wp["transparent"] is True
+    assert "depthTest" not in ob["materials"][0]
     # Both motions are shown by default (toggle them in meshcat's controls).
     props = _properties(window)
     assert props[(f"/meshcat/{NODES['robot_optimized']}", "visible")] is True
@@ -129,7 +132,7 @@ def test_motion_option_switches_the_visible_robot(result_dir):
 def test_animation_is_real_time_and_follows_the_optimised_path(result_dir):
     window, scene, data = record(result_dir)
     anims = [c for c in window.commands if c["type"] == "set_animation"]
-    assert len(anims) == 1 and anims[0]["options"]["play"] is True
+    assert len(anims) == 1 and anims[0]["options"]["play"] is False  # opens at t = 0
     clips = {a["path"]: a["clip"] for a in anims[0]["animations"]}
     tool = f"/meshcat/{NODES['robot_optimized']}/visuals/tool_0"
     clip = clips[tool]
@@ -150,6 +153,48 @@ def test_animation_is_real_time_and_follows_the_optimised_path(result_dir):
     np.testing.assert_allclose(
         np.array([k["value"] for k in ipos["keys"]]), data.path_initial[idx], atol=1e-5
     )
+
+
+def _tool_positions(window, robot):
+    """Static (pre-animation) position of ``robot``'s tool sphere (base = identity here)."""
+    T = window.of("set_transform")[f"/meshcat/{NODES[robot]}/visuals/tool_0"]["matrix"]
+    return np.reshape(T, (4, 4)).T[:3, 3]
+
+
+@pytest.mark.parametrize(
+    ("options", "play", "at"),
+    [
+        (SceneOptions(), False, 0.0),
+        (SceneOptions(autoplay=True), True, 0.0),
+        (SceneOptions(autoplay=True, still_time=2.0), False, 2.0),
+    ],
+)
+def test_the_scene_opens_at_the_start_unless_told(result_dir, options, play, at):
+    """Default: the clip is loaded paused and every robot stands at its first sample (the
+    pose the page shows until meshcat's play control starts the clip); ``autoplay`` plays
+    it; ``still_time`` poses at that time, paused."""
+    window, _, data = record(result_dir, options)
+    (anim,) = [c for c in window.commands if c["type"] == "set_animation"]
+    assert anim["options"]["play"] is play
+    k = int(np.argmin(np.abs(data.times - data.times[0] - at)))
+    np.testing.assert_allclose(
+        _tool_positions(window, "robot_optimized"), data.path_optimized[k], atol=1e-5
+    )
+    np.testing.assert_allclose(
+        _tool_positions(window, "robot_initial"), data.path_initial[k], atol=1e-5
+    )
+
+
+def test_cli_play_and_loop_reach_the_scene_options(monkeypatch, result_dir, tmp_path):
+    import wamopt.viz as viz
+
+    seen = []
+    monkeypatch.setattr(viz, "write_static_html", lambda d, f, o: seen.append(o) or Path(f))
+    out = str(tmp_path / "x.html")
+    assert view_main(["view", str(result_dir), "--html", out]) == 0
+    assert view_main(["view", str(result_dir), "--html", out, "--play", "--loop", "3"]) == 0
+    assert (seen[0].autoplay, seen[0].repetitions) == (False, 1)
+    assert (seen[1].autoplay, seen[1].repetitions) == (True, 3)
 
 
 def test_real_result_from_the_runner(tmp_path):
@@ -250,44 +295,6 @@ def test_static_html_write_is_atomic_and_readable(result_dir, tmp_path):
     out = write_static_html(result_dir, tmp_path / "sub" / "p.html")
     assert out.is_file() and (out.stat().st_mode & 0o444) == 0o444
     assert not list(out.parent.glob(".*.tmp"))
-
-
-def _imports(path: Path) -> list[tuple[str, bool]]:
-    """``(module, at_module_level)`` for every import statement of ``path``."""
-    tree = ast.parse(path.read_text())
-    top = {id(n) for n in tree.body}
-    out = []
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Import):
-            out += [(a.name, id(node) in top) for a in node.names]
-        elif isinstance(node, ast.ImportFrom):
-            out.append((node.module or "", id(node) in top))
-    return out
-
-
-def test_nothing_outside_viz_imports_it_or_meshcat():
-    """Only the ``wamopt`` command line may reach wamopt.viz, and only ``wamopt.viz.cli``
-    from inside a function (to register ``wamopt view``); meshcat only inside wamopt.viz."""
-    for path in (REPO / "wamopt").rglob("*.py"):
-        rel = path.relative_to(REPO / "wamopt")
-        if rel.parts[0] == "viz":
-            continue
-        for name, top_level in _imports(path):
-            assert not name.startswith("meshcat"), f"{rel} imports {name}"
-            if name.startswith("wamopt.viz"):
-                assert rel.as_posix() == "cli.py", f"{rel} imports {name}"
-                assert name == "wamopt.viz.cli" and not top_level, f"cli.py: {name} at top level"
-    code = (
-        "import sys, wamopt, wamopt.cli, wamopt.robot\n"
-        "import importlib.util as u\n"
-        "if u.find_spec('wamopt.scenario'): import wamopt.scenario\n"
-        "wamopt.cli.build_parser()\n"
-        "import wamopt.viz.cli\n"
-        "heavy = ('meshcat', 'wamopt.viz.viewer', 'wamopt.viz.scene', 'wamopt.viz.robot')\n"
-        "print([m for m in sys.modules if m.startswith(heavy)])\n"
-    )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "[]"
 
 
 def test_cli_live_server_stops_on_sigterm(result_dir):

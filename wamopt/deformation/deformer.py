@@ -13,7 +13,6 @@ Sorkine–Alexa baseline) and ``"multires"`` (§3.3–3.5); each has a frozen op
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -36,7 +35,7 @@ from wamopt.deformation.downsample import DOWNSAMPLERS, support_indices
 from wamopt.deformation.laplacian import WEIGHTS, apply_bands, edge_weights, laplacian_bands
 from wamopt.deformation.lte import solve_lte
 from wamopt.deformation.multires import ADAPTIONS, JOINS, SCALINGS, MultiresPlan
-from wamopt.errors import InputError, SolverError
+from wamopt.errors import InputError, SolverError, UnknownNameError
 from wamopt.registry import Registry
 
 __all__ = [
@@ -45,17 +44,24 @@ __all__ = [
     "Deformer",
     "LteOptions",
     "MultiresOptions",
+    "arap",
     "auto_n_support",
+    "lte",
     "multires",
 ]
 
-#: Default adaption iterations per adaption variant. The Laplacian-coordinate iterations
-#: are a fixed-point iteration whose gain grows with the path's total turning between
-#: constraints: on the 3-turn helix benchmark E2 is lowest after one iteration and grows
-#: with every further one, so one is the measured best. ARAP's local/global rounds only
-#: ever lower its energy; warm-started from the coarse LTE solution, 10 rounds bring the
-#: full path's E2 to 0.1–0.6× that of fine ARAP with 10 iterations (n = 500 … 10⁴).
-DEFAULT_ITERATIONS = {"tangent": 1, "arun": 1, "arap": 10}
+#: Cap of the adaptive Table 1 iteration ("tangent"/"arun" with ``iterations=None``). The
+#: Laplacian-coordinate iteration is a fixed-point iteration whose fixed point can be worse
+#: than its first iterates on strongly turning paths (on the helix benchmarks the coarse E2
+#: falls for one to a few rounds, then grows for tens of rounds), so by default it runs
+#: while the coarse E2 (Eq. (8) on the support points) strictly decreases and keeps the
+#: last iterate that lowered it; the cap bounds the cost where it keeps decreasing slowly.
+ADAPTIVE_CAP = 20
+
+#: Default iterations of ``adaption="arap"``: ARAP's local/global rounds only ever lower its
+#: energy; warm-started from the coarse LTE solution, 10 rounds bring the full path's E2 to
+#: 0.1–0.6× that of fine ARAP with 10 iterations (n = 500 … 10⁴).
+ARAP_ITERATIONS = 10
 
 
 def auto_n_support(n: int, n_required: int) -> int:
@@ -78,7 +84,7 @@ class LteOptions:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "omega", as_positive(self.omega, "omega", allow_inf=True))
-        WEIGHTS.check(self.weights)
+        WEIGHTS.check(self.weights, "weights")
 
 
 @dataclass(frozen=True)
@@ -90,7 +96,7 @@ class ArapOptions:
 
     def __post_init__(self) -> None:
         as_int(self.iterations, "iterations", lo=0)
-        WEIGHTS.check(self.weights)
+        WEIGHTS.check(self.weights, "weights")
 
 
 @dataclass(frozen=True)
@@ -106,8 +112,11 @@ class MultiresOptions:
     adaption : {"tangent", "arun", "arap"}
         Adaption variant (§3.4). Default "arap": it measures best (lowest E2).
     iterations : int or None
-        Adaption iterations (≥ 1); ``None`` = 1 for "tangent"/"arun", 10 for "arap"
-        (see ``DEFAULT_ITERATIONS``).
+        Adaption iterations. ``None`` (default): for "tangent"/"arun" iterate Table 1 while
+        the coarse E2 decreases, at most ``ADAPTIVE_CAP`` rounds, and keep the last iterate
+        that lowered it (never above the first iterate's coarse E2); for "arap"
+        ``ARAP_ITERATIONS`` rounds. An integer ``u ≥ 1``: exactly ``u`` rounds (Table 1 as
+        printed, which can diverge on strongly turning paths).
     scaling : {"none", "reconstruction", "both"}
         Scaling variant (Fig. 3). Default "none": with ARAP adaption the coarse edges
         barely stretch, and Scaling1 measured a slightly higher E2 (2.38e-4 vs 2.34e-4 on
@@ -137,14 +146,14 @@ class MultiresOptions:
     def __post_init__(self) -> None:
         if self.n_support is not None:
             as_int(self.n_support, "n_support", lo=2)
-        DOWNSAMPLERS.check(self.downsample)
-        ADAPTIONS.check(self.adaption)
+        DOWNSAMPLERS.check(self.downsample, "downsample")
+        ADAPTIONS.check(self.adaption, "adaption")
         if self.iterations is not None:
             as_int(self.iterations, "iterations", lo=1)
-        SCALINGS.check(self.scaling)
+        SCALINGS.check(self.scaling, "scaling")
         object.__setattr__(self, "omega", as_positive(self.omega, "omega", allow_inf=True))
-        WEIGHTS.check(self.weights)
-        JOINS.check(self.join)
+        WEIGHTS.check(self.weights, "weights")
+        JOINS.check(self.join, "join")
         if self.scaling == "both" and self.adaption == "arap":
             raise InputError(
                 "scaling",
@@ -198,7 +207,11 @@ def _multires_plan(P: np.ndarray, idx: np.ndarray, opt: MultiresOptions) -> Mult
     else:
         m = as_int(opt.n_support, "n_support", lo=2, hi=n)
     S = support_indices(P, m, opt.downsample, idx)
-    iterations = opt.iterations or DEFAULT_ITERATIONS[opt.adaption]
+    adaptive = opt.iterations is None and opt.adaption != "arap"
+    if opt.iterations is not None:
+        iterations = opt.iterations
+    else:
+        iterations = ADAPTIVE_CAP if adaptive else ARAP_ITERATIONS
     return MultiresPlan(
         P,
         idx,
@@ -210,6 +223,7 @@ def _multires_plan(P: np.ndarray, idx: np.ndarray, opt: MultiresOptions) -> Mult
         omega=opt.omega,
         bands=laplacian_bands(P, opt.weights),
         join=opt.join,
+        adaptive=adaptive,
     )
 
 
@@ -238,13 +252,7 @@ def _make_options(method: str, cls: type, options: dict[str, Any]) -> Any:
     valid = [f.name for f in dataclasses.fields(cls)]
     for key in options:
         if key not in valid:
-            close = difflib.get_close_matches(key, valid, n=1)
-            hint = f"; did you mean {close[0]!r}?" if close else ""
-            raise InputError(
-                key,
-                f"an option of method {method!r} (" + ", ".join(valid) + ")",
-                detail=f"unknown option{hint}",
-            )
+            raise UnknownNameError(key, key, valid, kind=f"option of method {method!r}")
     return cls(**options)
 
 
@@ -347,3 +355,67 @@ def multires(P: Any, indices: Any, positions: Any, **options: Any) -> np.ndarray
         The deformed path [m].
     """
     return Deformer(P, indices, method="multires", **options).deform(positions)
+
+
+def lte(
+    P: Any,
+    indices: Any,
+    positions: Any,
+    *,
+    omega: float = math.inf,
+    weights: str = "uniform",
+) -> np.ndarray:
+    """Deform a path by Laplacian trajectory editing, Eq. (5).
+
+    Parameters
+    ----------
+    P : array_like, shape (n, d)
+        Original path [m], ``n ≥ 3``.
+    indices : array_like of int, shape (p,)
+        Constrained samples, ``p ≥ 1``.
+    positions : array_like, shape (p, d)
+        Their new positions [m].
+    omega : float, optional
+        Constraint weight ``ω > 0``; ``numpy.inf`` (default) = hard constraints, met exactly
+        (as is any ``ω ≥ 1e8``, see :class:`Deformer`).
+    weights : {"uniform", "scale"}
+        Umbrella weights of the Laplacian (Eq. (1)).
+
+    Returns
+    -------
+    array, shape (n, d)
+        The deformed path ``P_s`` [m].
+    """
+    return Deformer(P, indices, method="lte", omega=omega, weights=weights).deform(positions)
+
+
+def arap(
+    P: Any,
+    indices: Any,
+    positions: Any,
+    *,
+    iterations: int = 10,
+    weights: str = "uniform",
+) -> np.ndarray:
+    """ARAP deformation of the path ``P`` with hard positional constraints.
+
+    Parameters
+    ----------
+    P : array_like, shape (n, d)
+        Original path [m], ``d`` in {2, 3}, ``n ≥ 3``.
+    indices : array_like of int, shape (p,)
+        Constrained samples, ``p ≥ 1``.
+    positions : array_like, shape (p, d)
+        Their new positions [m], met exactly.
+    iterations : int
+        Local/global rounds after the initial membrane solve (``≥ 0``).
+    weights : {"uniform", "scale"}
+        Edge weights ``w_ij`` (1 or ``1/l_ij``).
+
+    Returns
+    -------
+    array, shape (n, d)
+        The deformed path [m].
+    """
+    d = Deformer(P, indices, method="arap", iterations=iterations, weights=weights)
+    return d.deform(positions)

@@ -18,13 +18,12 @@ mesh is replaced by its convex hull (see :mod:`wamopt.robot.obstacles`). Errors 
 
 from __future__ import annotations
 
-import difflib
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from wamopt.errors import InputError
+from wamopt._validate import as_choice, as_float, as_number_list, as_str
+from wamopt.errors import InputError, UnknownNameError
 
 if TYPE_CHECKING:
     from wamopt.robot.obstacles import Obstacle
@@ -72,23 +71,8 @@ class ObstacleConfig:
     obstacle: Obstacle | None = field(default=None, compare=False, repr=False)
 
 
-def _number(key: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or math.isnan(value):
-        raise InputError(key, "a number", value)
-    if not 1e-6 <= value <= _MAX_SIZE:
-        raise InputError(key, f"a size in [1e-06, {_MAX_SIZE}] [m]", value)
-    return float(value)
-
-
-def _numbers(key: str, value: Any, n: int, what: str) -> tuple[float, ...]:
-    if (
-        not isinstance(value, list | tuple)
-        or len(value) != n
-        or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
-        or not all(math.isfinite(v) for v in value)
-    ):
-        raise InputError(key, what, value)
-    return tuple(float(v) for v in value)
+def _size(key: str, value: Any) -> float:
+    return as_float(value, key, lo=1e-6, hi=_MAX_SIZE, unit="m")
 
 
 def _one(table: Any, prefix: str, base_dir: Path) -> ObstacleConfig:
@@ -96,32 +80,19 @@ def _one(table: Any, prefix: str, base_dir: Path) -> ObstacleConfig:
     from wamopt.robot.obstacles import SHAPES
     from wamopt.scenario.config import MAX_COORDINATE
 
-    where = prefix.rstrip(".")
     if not isinstance(table, dict):
-        raise InputError(where, "a table", table)
-    shape = table.get("shape", "sphere")
-    if shape not in SHAPE_KEYS:
-        raise InputError(f"{prefix}shape", COMMON_KEYS["shape"], shape)
+        raise InputError(prefix.rstrip("."), "a table", table)
+    shape = as_choice(table.get("shape", "sphere"), f"{prefix}shape", SHAPE_KEYS)
     valid = [*COMMON_KEYS, *SHAPE_KEYS[shape]]
     for key in table:
-        if key not in valid:
-            close = difflib.get_close_matches(key, valid, n=1, cutoff=0.5)
-            hint = f"; did you mean {prefix + close[0]!r}?" if close else ""
-            raise InputError(
-                prefix + key, f"one of {', '.join(valid)} (the keys of a {shape})",
-                detail=f"unknown key{hint}",
-            )  # fmt: skip
+        if key not in valid:  # e.g. a box's size given to a sphere
+            raise UnknownNameError(prefix + key, key, valid, kind=f"key for a {shape}",
+                                   prefix=prefix)  # fmt: skip
     if "center" not in table:
         raise InputError(f"{prefix}center", "a centre [x, y, z]", detail="missing")
-    center = _numbers(f"{prefix}center", table["center"], 3, "a list of 3 numbers [x, y, z]")
-    if max(map(abs, center)) > MAX_COORDINATE:
-        raise InputError(
-            f"{prefix}center", f"coordinates in [-{MAX_COORDINATE:g}, {MAX_COORDINATE:g}]", center
-        )
-    rpy = _numbers(f"{prefix}rpy", table.get("rpy", [0.0, 0.0, 0.0]), 3, "3 angles [r, p, y]")
-    name = table.get("name", "")
-    if not isinstance(name, str):
-        raise InputError(f"{prefix}name", "a string", name)
+    center = as_number_list(table["center"], f"{prefix}center", length=3, bound=MAX_COORDINATE)
+    rpy = as_number_list(table.get("rpy", [0.0, 0.0, 0.0]), f"{prefix}rpy", length=3)
+    name = as_str(table.get("name", ""), f"{prefix}name")
     kw: dict[str, Any] = {}
     for key in SHAPE_KEYS[shape]:
         if key not in table:
@@ -132,15 +103,13 @@ def _one(table: Any, prefix: str, base_dir: Path) -> ObstacleConfig:
             continue
         v = table[key]
         if key in ("radius", "length"):
-            kw[key] = _number(prefix + key, v)
+            kw[key] = _size(prefix + key, v)
         elif key == "size":
-            kw[key] = _numbers(prefix + key, v, 3, "3 edge lengths [x, y, z] [m]")
-            for s in kw[key]:
-                _number(prefix + key, s)
+            kw[key] = as_number_list(v, prefix + key, length=3)
+            for edge in kw[key]:
+                _size(prefix + key, edge)
         elif key == "path":
-            if not isinstance(v, str) or not v:
-                raise InputError(prefix + key, "a file name", v)
-            p = Path(v)
+            p = Path(as_str(v, prefix + key, nonempty=True))
             kw[key] = str(p if p.is_absolute() else Path(base_dir) / p)
         else:  # scale
             kw[key] = v

@@ -16,16 +16,20 @@ import argparse
 import signal
 import sys
 import time
-from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from wamopt.errors import InputError
 
-__all__ = ["add_view_parser", "check_host", "cmd_view", "main", "serve", "show_result"]
+if TYPE_CHECKING:  # types only: at run time these load lazily, meshcat only when needed
+    from wamopt.viz.loader import ResultData
+    from wamopt.viz.scene import SceneOptions
+    from wamopt.viz.viewer import ViewerSession
+
+__all__ = ["add_view_parser", "check_host", "cmd_view", "serve", "show_result"]
 
 
-def add_view_parser(subparsers: Any) -> argparse.ArgumentParser:
+def add_view_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Add the ``view`` sub-command to ``subparsers`` (from ``add_subparsers``)."""
     p = subparsers.add_parser(
         "view",
@@ -33,9 +37,10 @@ def add_view_parser(subparsers: Any) -> argparse.ArgumentParser:
         description=(
             "Show a result directory written by `wamopt run` (or run a scenario .toml file "
             "first) in meshcat: the robot, the obstacles, the demonstrated and optimised "
-            "paths, support points and waypoints, with the optimised motion animated. "
-            "Each element is a scene node that meshcat's controls can show or hide; show "
-            "wamopt/robot_initial to compare with the initial motion."
+            "paths, support points and waypoints, and both motions (the optimised robot "
+            "orange, the initial one translucent blue). The page opens at the start of the "
+            "motion; meshcat's Animations > play control plays it (or pass --play). "
+            "Each element is a scene node that meshcat's controls can show or hide."
         ),
     )
     p.add_argument("source", metavar="RESULT_DIR_OR_SCENARIO", help="result directory or .toml")
@@ -81,7 +86,16 @@ def add_view_parser(subparsers: Any) -> argparse.ArgumentParser:
         help="draw the optimised robot in the URDF's own colours (default: orange)",
     )
     p.add_argument(
-        "--loop", type=int, default=1, metavar="N", help="play the animation N times (default: 1)"
+        "--play",
+        action="store_true",
+        help="start the animation when the page loads (default: paused at the start)",
+    )
+    p.add_argument(
+        "--loop",
+        type=int,
+        default=1,
+        metavar="N",
+        help="play the animation N times once started (default: 1)",
     )
     p.add_argument(
         "--serve-for",
@@ -94,7 +108,7 @@ def add_view_parser(subparsers: Any) -> argparse.ArgumentParser:
     return p
 
 
-def _load(source: str) -> Any:
+def _load(source: str) -> ResultData:
     """A :class:`~wamopt.viz.ResultData` from a result directory, a result.json, or a
     scenario ``.toml`` file (which is run first)."""
     from wamopt.viz import load_result, parse_result
@@ -115,7 +129,7 @@ def _load(source: str) -> Any:
     return parse_result(run.result, path)
 
 
-def _screenshot(data: Any, png: Path, options: Any, html: Path | None) -> None:
+def _screenshot(data: ResultData, png: Path, options: SceneOptions, html: Path | None) -> None:
     """Render the static page (``html`` if just written, else a temporary one) into ``png``."""
     import tempfile
 
@@ -143,6 +157,7 @@ def cmd_view(args: argparse.Namespace) -> int:
     options = SceneOptions(
         motion=args.motion,
         repetitions=args.loop,
+        autoplay=args.play,
         still_time=args.at,
         urdf_colors=args.urdf_colors,
     )
@@ -209,7 +224,9 @@ def show_result(
         session.close()
 
 
-def serve(session: Any, seconds: float | None = None, *, announce: str | None = None) -> None:
+def serve(
+    session: ViewerSession, seconds: float | None = None, *, announce: str | None = None
+) -> None:
     """Keep ``session``'s meshcat server running for ``seconds`` (``None``: until Ctrl-C or
     SIGTERM), then stop it. ``announce`` is printed once the signal handler is in place."""
 
@@ -231,15 +248,3 @@ def serve(session: Any, seconds: float | None = None, *, announce: str | None = 
     finally:
         signal.signal(signal.SIGTERM, previous)
         session.close()
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """Stand-alone entry point (``python -m wamopt.viz view ...``): the ``wamopt`` command
-    itself, so parsing, messages and exit codes are the same as ``wamopt view``."""
-    from wamopt.cli import main as wamopt_main
-
-    return wamopt_main(argv)
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import meshcat
 
-from wamopt.errors import InputError, WamoptError
+from wamopt.errors import InputError, MeshcatServerError
 from wamopt.io import write_text
 from wamopt.outputs import mark_html
 from wamopt.viz.loader import ResultData, load_result
@@ -31,10 +31,6 @@ __all__ = [
     "view",
     "write_static_html",
 ]
-
-
-class MeshcatServerError(WamoptError):
-    """The meshcat server could not be started or reached."""
 
 
 def is_loopback(host: str) -> bool:
@@ -95,7 +91,8 @@ class ViewerSession:
     def show(
         self, source: str | os.PathLike[str] | ResultData, options: SceneOptions | None = None
     ) -> Scene:
-        """Draw a result (directory, ``result.json`` or :class:`ResultData`) and animate it."""
+        """Draw a result (directory, ``result.json`` or :class:`ResultData`), posed at its
+        start, with its animation loaded (:func:`~wamopt.viz.scene.build_scene`)."""
         data = source if isinstance(source, ResultData) else load_result(source)
         self.scene = build_scene(self._vis, data, display_robot(data), options)
         self.result = data
