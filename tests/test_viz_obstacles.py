@@ -14,8 +14,8 @@ import umsgpack
 from _example_result import example_result
 
 from wamopt.io import write_json
-from wamopt.plotting import obstacle_points, plot_obstacle
 from wamopt.robot import Box, Capsule, Cylinder
+from wamopt.robot.obstacles import obstacle_points, plot_obstacle
 from wamopt.viz import NODES, ResultFormatError, build_scene, display_robot, load_result
 
 BOX = Box((0.4, 0.2, 0.1), center=(0.5, 0.1, 0.2), rpy=(0.0, 0.0, math.pi / 2), name="table")

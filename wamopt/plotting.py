@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["equal_aspect_3d", "obstacle_points", "plot_obstacle", "plot_sphere", "sphere_box"]
+__all__ = ["equal_aspect_3d", "plot_sphere", "sphere_box"]
 
 
 def plot_sphere(ax: Any, center: Any, radius: float, *, alpha: float, resolution: int = 24) -> None:
@@ -30,33 +30,6 @@ def plot_sphere(ax: Any, center: Any, radius: float, *, alpha: float, resolution
 def sphere_box(center: Any, radius: float) -> np.ndarray:
     """The two opposite corners of a sphere's bounding box, ``array, shape (2, 3)`` [m]."""
     return np.asarray(center, dtype=float) + radius * np.array([[1.0, 1.0, 1.0], [-1, -1, -1]])
-
-
-def plot_obstacle(ax: Any, params: dict, *, alpha: float, resolution: int = 24) -> None:
-    """Draw an obstacle as ``result.json`` records it (a ball: ``center``, ``radius``; other
-    shapes: their ``shape`` and parameters, :meth:`wamopt.robot.Obstacle.parameters`) in
-    translucent green with its true shape and pose: box faces, capsule and cylinder
-    surfaces, mesh hull triangles."""
-    if params.get("shape", "sphere") == "sphere":
-        plot_sphere(ax, params["center"], params["radius"], alpha=alpha, resolution=resolution)
-        return
-    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
-
-    from wamopt.robot.obstacles import surface_from_parameters
-
-    V, F = surface_from_parameters(params, resolution)
-    ax.add_collection3d(
-        Poly3DCollection(V[F], facecolor="green", alpha=alpha, edgecolor=(0, 0.4, 0, 0.3), lw=0.3)
-    )
-
-
-def obstacle_points(params: dict) -> np.ndarray:
-    """Points ``(k, 3)`` [m] whose bounding box is the obstacle's (for axis limits)."""
-    if params.get("shape", "sphere") == "sphere":
-        return sphere_box(params["center"], params["radius"])
-    from wamopt.robot.obstacles import surface_from_parameters
-
-    return surface_from_parameters(params, 8)[0]
 
 
 def equal_aspect_3d(ax: Any, points: np.ndarray, *, ticks: int = 4) -> None:

@@ -48,6 +48,8 @@ __all__ = [
     "Obstacle",
     "Sphere",
     "convex_hull",
+    "obstacle_points",
+    "plot_obstacle",
     "surface_from_parameters",
 ]
 
@@ -608,3 +610,30 @@ def surface_from_parameters(
             "cylinder": ("radius", "length", "center", "rpy", "name")}[shape]  # fmt: skip
     ob = SHAPES.get(shape)(**{k: params[k] for k in keys if k in params})
     return ob.surface(resolution)
+
+
+def plot_obstacle(ax: Any, params: dict, *, alpha: float, resolution: int = 24) -> None:
+    """Draw an obstacle as ``result.json`` records it (a ball: ``center``, ``radius``; other
+    shapes: their ``shape`` and parameters, :meth:`wamopt.robot.Obstacle.parameters`) in
+    translucent green with its true shape and pose: box faces, capsule and cylinder
+    surfaces, mesh hull triangles."""
+    from wamopt.plotting import plot_sphere
+
+    if params.get("shape", "sphere") == "sphere":
+        plot_sphere(ax, params["center"], params["radius"], alpha=alpha, resolution=resolution)
+        return
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    V, F = surface_from_parameters(params, resolution)
+    ax.add_collection3d(
+        Poly3DCollection(V[F], facecolor="green", alpha=alpha, edgecolor=(0, 0.4, 0, 0.3), lw=0.3)
+    )
+
+
+def obstacle_points(params: dict) -> np.ndarray:
+    """Points ``(k, 3)`` [m] whose bounding box is the obstacle's (for axis limits)."""
+    from wamopt.plotting import sphere_box
+
+    if params.get("shape", "sphere") == "sphere":
+        return sphere_box(params["center"], params["radius"])
+    return surface_from_parameters(params, 8)[0]

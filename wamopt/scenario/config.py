@@ -514,7 +514,7 @@ def parse_scenario(data: dict, *, name: str, base_dir: Path | None = None) -> Sc
         raise InputError("waypoints.via", "an array of tables [[waypoints.via]]", via_raw)
     via = tuple(_build(ViaPoint, v, f"waypoints.via[{i}].") for i, v in enumerate(via_raw))
     sections["waypoints"] = dataclasses.replace(sections["waypoints"], via=via)
-    obstacles = parse_obstacles(data.get("obstacles", []), base_dir)
+    obstacles = parse_obstacles(data.get("obstacles", []), base_dir, MAX_COORDINATE)
     scen_name = data.get("name", name)
     as_name(scen_name, "name")
     description = as_str(data.get("description", ""), "description")

@@ -75,10 +75,9 @@ def _size(key: str, value: Any) -> float:
     return as_float(value, key, lo=1e-6, hi=_MAX_SIZE, unit="m")
 
 
-def _one(table: Any, prefix: str, base_dir: Path) -> ObstacleConfig:
+def _one(table: Any, prefix: str, base_dir: Path, bound: float) -> ObstacleConfig:
     # lazy: reading a scenario file should not load the robot libraries
     from wamopt.robot.obstacles import SHAPES
-    from wamopt.scenario.config import MAX_COORDINATE
 
     if not isinstance(table, dict):
         raise InputError(prefix.rstrip("."), "a table", table)
@@ -90,7 +89,7 @@ def _one(table: Any, prefix: str, base_dir: Path) -> ObstacleConfig:
                                    prefix=prefix)  # fmt: skip
     if "center" not in table:
         raise InputError(f"{prefix}center", "a centre [x, y, z]", detail="missing")
-    center = as_number_list(table["center"], f"{prefix}center", length=3, bound=MAX_COORDINATE)
+    center = as_number_list(table["center"], f"{prefix}center", length=3, bound=bound)
     rpy = as_number_list(table.get("rpy", [0.0, 0.0, 0.0]), f"{prefix}rpy", length=3)
     name = as_str(table.get("name", ""), f"{prefix}name")
     kw: dict[str, Any] = {}
@@ -125,9 +124,12 @@ def _one(table: Any, prefix: str, base_dir: Path) -> ObstacleConfig:
                           **stored)  # fmt: skip
 
 
-def parse_obstacles(raw: Any, base_dir: Path | None = None) -> tuple[ObstacleConfig, ...]:
+def parse_obstacles(
+    raw: Any, base_dir: Path | None = None, max_coordinate: float = 1e3
+) -> tuple[ObstacleConfig, ...]:
     """Validate the scenario's ``obstacles`` array (decoded TOML); mesh paths are resolved
-    against ``base_dir`` (the scenario's folder; default the working directory).
+    against ``base_dir`` (the scenario's folder; default the working directory), centre
+    coordinates must lie in ``[-max_coordinate, max_coordinate]`` [m].
 
     Raises
     ------
@@ -139,7 +141,7 @@ def parse_obstacles(raw: Any, base_dir: Path | None = None) -> tuple[ObstacleCon
     if not isinstance(raw, list):
         raise InputError("obstacles", "an array of tables [[obstacles]]", raw)
     base = Path.cwd() if base_dir is None else Path(base_dir)
-    return tuple(_one(t, f"obstacles[{i}].", base) for i, t in enumerate(raw))
+    return tuple(_one(t, f"obstacles[{i}].", base, max_coordinate) for i, t in enumerate(raw))
 
 
 def describe_obstacles() -> list[str]:

@@ -27,7 +27,8 @@ from wamopt.errors import InfeasibleError, InputError
 from wamopt.io import write_csv_to, write_json_to
 from wamopt.jit import CompileMonitor
 from wamopt.outputs import RUN, open_result_dir
-from wamopt.plotting import equal_aspect_3d, obstacle_points, plot_obstacle
+from wamopt.plotting import equal_aspect_3d
+from wamopt.robot.obstacles import obstacle_points, plot_obstacle
 from wamopt.scenario.config import ScenarioConfig
 from wamopt.scenario.path import demonstrated_path
 from wamopt.so3 import rpy_matrix

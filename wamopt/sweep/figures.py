@@ -27,7 +27,8 @@ from typing import Any
 import numpy as np
 
 from wamopt.io import write_atomic
-from wamopt.plotting import equal_aspect_3d, obstacle_points, plot_obstacle
+from wamopt.plotting import equal_aspect_3d
+from wamopt.robot.obstacles import obstacle_points, plot_obstacle
 
 __all__ = ["FIGURES", "MEASURES", "speedups"]
 
