@@ -201,9 +201,25 @@ def _round_surface(profile: np.ndarray, resolution: int) -> tuple[np.ndarray, np
     return V, np.array(F, dtype=np.int64)
 
 
+class _Rounded:
+    """Shapes that are a core (a point, a segment) grown by ``radius``: the signed distance
+    is the core distance minus the radius, and the ball of that radius about the centre
+    lies inside."""
+
+    radius: float
+
+    @property
+    def offset(self) -> float:
+        return self.radius
+
+    @property
+    def inner_radius(self) -> float:
+        return self.radius
+
+
 @SHAPES.register("sphere")
 @dataclass(frozen=True)
-class Sphere(Obstacle):
+class Sphere(_Rounded, Obstacle):
     """A ball: ``center`` (3,) [m], ``radius`` [m] > 0, optional ``name``."""
 
     shape: ClassVar[str] = "sphere"
@@ -215,14 +231,6 @@ class Sphere(Obstacle):
         c = as_vector(self.center, "center", 3)
         object.__setattr__(self, "center", (float(c[0]), float(c[1]), float(c[2])))
         object.__setattr__(self, "radius", as_positive(self.radius, "radius"))
-
-    @property
-    def offset(self) -> float:
-        return self.radius
-
-    @property
-    def inner_radius(self) -> float:
-        return self.radius
 
     @property
     def outer_radius(self) -> float:
@@ -328,18 +336,10 @@ class _Round(Obstacle):
 
 @SHAPES.register("capsule")
 @dataclass(frozen=True)
-class Capsule(_Round):
+class Capsule(_Rounded, _Round):
     """The points within ``radius`` [m] of a segment of ``length`` [m] on the local z axis."""
 
     shape: ClassVar[str] = "capsule"
-
-    @property
-    def offset(self) -> float:
-        return self.radius
-
-    @property
-    def inner_radius(self) -> float:
-        return self.radius
 
     @property
     def outer_radius(self) -> float:
