@@ -339,3 +339,22 @@ def test_pruning_keeps_the_closest_link(tmp_path):
                 brute[i, j] = min(brute[i, j], d)
     assert (brute < 0).sum() > 5 and (brute > 0).sum() > 50
     np.testing.assert_allclose(D, brute, atol=1e-12)
+
+
+def test_ball_pairs_keep_the_closed_form_among_other_shapes():
+    """With a box beside a ball, the ball's pairs still get the closed-form distances and
+    gradients of the ball-only checker; the box's pairs are left to the witness points."""
+    wam = RobotModel.wam4()
+    rng = np.random.default_rng(157)
+    Q = rng.uniform(wam.lower, wam.upper, (30, 4)) * 0.8
+    ball = Sphere(tuple(wam.frame_pose("wam_link4", Q[0])[:3, 3] + 0.15), 0.08)
+    mixed = CollisionChecker(wam, [ball, Box((0.3, 0.3, 0.3), (0.5, 0.0, 0.3))])
+    alone = CollisionChecker(wam, [ball])
+    assert mixed.backend == "fcl" and alone.backend == "closed_form"
+    pairs = np.array([(i, j) for i in range(30) for j in range(2)])
+    d, g, ok = mixed.distance_gradients(Q, pairs)
+    d1, g1, ok1 = alone.distance_gradients(Q, pairs[pairs[:, 1] == 0])
+    assert not ok[pairs[:, 1] == 1].any() and ok1.sum() > 10
+    np.testing.assert_array_equal(ok[pairs[:, 1] == 0], ok1)
+    np.testing.assert_array_equal(d[pairs[:, 1] == 0], d1)
+    np.testing.assert_array_equal(g[pairs[:, 1] == 0], g1)

@@ -339,7 +339,11 @@ class Problem:
         sphere–primitive query; GJK/EPA's only in contact. Other shapes: coal's GJK (EPA in
         contact) either way (:meth:`CollisionChecker.witness_gradients`)."""
         pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
-        closed = self.checker is not None and self.checker.backend == "closed_form"
+        # the closed form: ball-only problems on primitive chains, and the ball pairs of
+        # mixed ones (the checker marks the pairs it cannot do)
+        closed = self.checker is not None and (
+            self.checker.backend == "closed_form" or not self.balls_only
+        )
         if exact and closed and not _fcl:
             d, g, ok = self.checker.distance_gradients(Q, pairs)
             out = list(zip(d.tolist(), g, strict=True))

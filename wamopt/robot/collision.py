@@ -200,11 +200,11 @@ class CollisionChecker:
             self._link_names = (*self._link_names, self._geoms[-1].name)
         if backend == "closed_form" and not self._spheres.all():
             raise InputError("backend", "'fcl' or 'auto' for obstacles other than spheres", backend)
-        closed_ok = (
-            all(g.kind >= 0 or g.kind == _POINT_KIND for g in self._geoms)
-            and all(g.joint == 0 or g.joint in robot.chain.joint_ids for g in self._geoms)
-            and bool(self._spheres.all())
-        )
+        # primitive link geometry on the chain: the closed forms apply to ball obstacles
+        self._primitive_chain = all(
+            g.kind >= 0 or g.kind == _POINT_KIND for g in self._geoms
+        ) and all(g.joint == 0 or g.joint in robot.chain.joint_ids for g in self._geoms)
+        closed_ok = self._primitive_chain and bool(self._spheres.all())
         if backend == "closed_form" and not closed_ok:
             raise RobotError(
                 "closed_form backend needs sphere/cylinder/box geometry on the end-effector "
@@ -318,8 +318,9 @@ class CollisionChecker:
         gradient : array, shape (P, dof)
             ``∂distance/∂q`` [m/rad] where ``exact``, else zero.
         exact : array, shape (P,), bool
-            False where the closed form does not apply (backend ``"fcl"``, penetration, a
-            box or mesh closest): the caller must use another method there.
+            False where the closed form does not apply (an obstacle other than a ball, link
+            geometry other than primitives on the chain, penetration, a box link closest):
+            the caller must use another method there (:meth:`witness_gradients`).
         """
         Q = self._robot.check_trajectory(np.asarray(Q, dtype=np.float64), "q")
         pairs = np.ascontiguousarray(np.asarray(pairs, dtype=np.int64).reshape(-1, 2))
@@ -332,6 +333,17 @@ class CollisionChecker:
                 Q, *self._robot.chain.args, self._g_chain, self._g_R, self._g_p, self._g_kind,
                 self._g_par, self._centers, self._radii, pairs, dist, grad, exact,
             )  # fmt: skip
+        elif self._primitive_chain and P:  # balls among other shapes: the balls' pairs
+            balls = np.flatnonzero(self._spheres[pairs[:, 1]])
+            sub = np.ascontiguousarray(pairs[balls])
+            d = np.full(sub.shape[0], np.nan)
+            g = np.zeros((sub.shape[0], grad.shape[1]))
+            ok = np.zeros(sub.shape[0], dtype=np.bool_)
+            _distance_gradient_kernel(
+                Q, *self._robot.chain.args, self._g_chain, self._g_R, self._g_p, self._g_kind,
+                self._g_par, self._centers, self._radii, sub, d, g, ok,
+            )  # fmt: skip
+            dist[balls], grad[balls], exact[balls] = d, g, ok
         return dist, grad, exact
 
     def witness_gradients(
@@ -362,6 +374,56 @@ class CollisionChecker:
         """
         Q = self._robot.check_trajectory(np.asarray(Q, dtype=np.float64), "q")
         pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+        other = ~self._spheres[pairs[:, 1]] if pairs.size else np.zeros(0, dtype=np.bool_)
+        if self._on_chain and other.any():  # not balls: compiled, see _witness_batch
+            out = self._witness_balls(Q, pairs, other, exact)
+            for t, pair in zip(np.flatnonzero(other).tolist(),
+                               self._witness_batch(Q, pairs[other]), strict=True):  # fmt: skip
+                out[t] = pair
+            return out
+        return self._witness_balls(Q, pairs, np.zeros(pairs.shape[0], dtype=np.bool_), exact)
+
+    def _witness_batch(self, Q: np.ndarray, pairs: np.ndarray) -> list[tuple[float, np.ndarray]]:
+        """:meth:`witness_gradients` of non-ball pairs, geometry on the chain: poses and
+        candidate geometries for all samples in one compiled call each, coal per candidate,
+        the gradients by :func:`_witness_gradient_kernel`."""
+        if not hasattr(self, "_coal_obstacles"):
+            self._setup_fcl()
+        order = np.argsort(pairs[:, 0], kind="stable")
+        samples_u, inverse = np.unique(pairs[order, 0], return_inverse=True)
+        Rw, pw = self._fcl_poses(Q[samples_u])
+        need = self._candidate_pairs(Rw, pw)
+        P = pairs.shape[0]
+        dist = np.empty(P)
+        geoms = np.empty(P, dtype=np.int64)
+        points = np.empty((P, 3))
+        normals = np.empty((P, 3))
+        for t, (s, o) in enumerate(zip(inverse.tolist(), order.tolist(), strict=True)):
+            j = int(pairs[o, 1])
+            best = None
+            for k in np.flatnonzero(need[s, :, j]).tolist():
+                d, res = self._coal_pair(k, Rw[s, k], pw[s, k], j)
+                if best is None or d < best[0]:
+                    best = (d, res, k)
+            d, res, k = best
+            dist[t], geoms[t] = d, k
+            points[t] = res.getNearestPoint1()
+            normals[t] = -np.asarray(res.normal)  # moving the link against it grows d
+        grad = np.zeros((P, self._robot.dof))
+        _witness_gradient_kernel(
+            Q, *self._robot.chain.args, self._g_chain, pairs[order, 0], geoms, points, normals,
+            grad,
+        )  # fmt: skip
+        out: list[Any] = [None] * P
+        for t, o in enumerate(order.tolist()):
+            out[o] = (float(dist[t]), grad[t])
+        return out
+
+    def _witness_balls(
+        self, Q: np.ndarray, pairs: np.ndarray, skip: np.ndarray, exact: bool
+    ) -> list[Any]:
+        """:meth:`witness_gradients` pair by pair (balls: python-fcl; other shapes off the
+        chain: coal), Pinocchio Jacobians; ``None`` for the pairs in ``skip``."""
         if not hasattr(self, "_witness"):
             # separated: FCL's closed-form sphere–primitive query, exact nearest points;
             # in contact (it returns −1) GJK/EPA's, accurate to ~1e-5 m only
@@ -383,9 +445,13 @@ class CollisionChecker:
         balls, data, (plain, signed) = self._witness
         model = self._robot.model
         world = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        out = []
+        out: list[Any] = [None] * pairs.shape[0]
         last = -1  # the sample whose placements and Jacobians are at hand
-        for i, j in pairs:
+        # sample by sample (each pair's value does not depend on the order)
+        for t in np.argsort(pairs[:, 0], kind="stable").tolist():
+            if skip[t]:
+                continue
+            i, j = pairs[t]
             if i != last:
                 last = i
                 poses = self._geometry_poses(Q[i])
@@ -428,7 +494,7 @@ class CollisionChecker:
             ru = np.array(
                 [r[1] * u[2] - r[2] * u[1], r[2] * u[0] - r[0] * u[2], r[0] * u[1] - r[1] * u[0]]
             )
-            out.append((float(d), J[:3].T @ u + J[3:].T @ ru))
+            out[t] = (float(d), J[:3].T @ u + J[3:].T @ ru)
         return out
 
     def fcl_link_objects(self, q: Any) -> list[fcl.CollisionObject]:
@@ -1011,17 +1077,44 @@ def _distance_gradient_kernel(
         u0, u1, u2 = cp[0] - centers[j, 0], cp[1] - centers[j, 1], cp[2] - centers[j, 2]
         nu = math.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
         u0, u1, u2 = u0 / nu, u1 / nu, u2 / nu
-        for a in range(g_chain[bg] + 1):  # the joints before the geometry move it
-            z0 = R_f[a, 0, 0] * axis[a, 0] + R_f[a, 0, 1] * axis[a, 1] + R_f[a, 0, 2] * axis[a, 2]
-            z1 = R_f[a, 1, 0] * axis[a, 0] + R_f[a, 1, 1] * axis[a, 1] + R_f[a, 1, 2] * axis[a, 2]
-            z2 = R_f[a, 2, 0] * axis[a, 0] + R_f[a, 2, 1] * axis[a, 1] + R_f[a, 2, 2] * axis[a, 2]
-            if kind[a] == K.REVOLUTE:
-                r0, r1, r2 = cp[0] - p_f[a, 0], cp[1] - p_f[a, 1], cp[2] - p_f[a, 2]
-                v0, v1, v2 = z1 * r2 - z2 * r1, z2 * r0 - z0 * r2, z0 * r1 - z1 * r0
-            else:
-                v0, v1, v2 = z0, z1, z2
-            grad[t, qi[a]] += u0 * v0 + u1 * v1 + u2 * v2
+        _add_normal_velocity(R_f, p_f, axis, kind, qi, g_chain[bg], cp, u0, u1, u2, grad[t])
         exact[t] = True
+
+
+@njit(cache=True, inline="always")
+def _add_normal_velocity(R_f, p_f, axis, kind, qi, c, cp, u0, u1, u2, row):
+    """``row (dof,) += ∂(uᵀ p)/∂q``: the velocity of the point ``cp`` fixed in chain frame
+    ``c`` along the unit normal ``u`` — revolute joint ``a``: ``uᵀ (z_a × (p − o_a))``,
+    prismatic: ``uᵀ z_a`` (frames ``R_f``, ``p_f`` of :func:`K.chain_frames`)."""
+    for a in range(c + 1):  # the joints before the geometry move it
+        z0 = R_f[a, 0, 0] * axis[a, 0] + R_f[a, 0, 1] * axis[a, 1] + R_f[a, 0, 2] * axis[a, 2]
+        z1 = R_f[a, 1, 0] * axis[a, 0] + R_f[a, 1, 1] * axis[a, 1] + R_f[a, 1, 2] * axis[a, 2]
+        z2 = R_f[a, 2, 0] * axis[a, 0] + R_f[a, 2, 1] * axis[a, 1] + R_f[a, 2, 2] * axis[a, 2]
+        if kind[a] == K.REVOLUTE:
+            r0, r1, r2 = cp[0] - p_f[a, 0], cp[1] - p_f[a, 1], cp[2] - p_f[a, 2]
+            v0, v1, v2 = z1 * r2 - z2 * r1, z2 * r0 - z0 * r2, z0 * r1 - z1 * r0
+        else:
+            v0, v1, v2 = z0, z1, z2
+        row[qi[a]] += u0 * v0 + u1 * v1 + u2 * v2
+
+
+@njit(cache=True)
+def _witness_gradient_kernel(Q, Rj, pj, axis, kind, qi, Re, pe, g_chain, samples, geoms,
+                             points, normals, grad):  # fmt: skip
+    """``grad (P, dof)``: the normal velocity gradient (:func:`_add_normal_velocity`) of
+    witness point ``points[t]`` on geometry ``geoms[t]`` at sample ``samples[t]`` along
+    ``normals[t]`` (pairs sorted by sample)."""
+    k = Rj.shape[0]
+    R_f = np.empty((k + 1, 3, 3))
+    p_f = np.empty((k + 1, 3))
+    last = -1
+    for t in range(samples.shape[0]):
+        if samples[t] != last:
+            last = samples[t]
+            K.chain_frames(Q[last], Rj, pj, axis, kind, qi, Re, pe, R_f, p_f)
+        u = normals[t]
+        c = g_chain[geoms[t]]
+        _add_normal_velocity(R_f, p_f, axis, kind, qi, c, points[t], u[0], u[1], u[2], grad[t])
 
 
 @njit(cache=True)
