@@ -125,3 +125,34 @@ def test_overrides_reach_any_obstacle_key():
     data = apply_overrides(data, ["obstacles.1.size=[0.4, 0.3, 0.2]", "obstacles.1.rpy=[0, 0, 1]"])
     cfg = parse_scenario(data, name="x")
     assert cfg.obstacles[1].obstacle == Box((0.4, 0.3, 0.2), (1.0, 0.0, 0.0), (0.0, 0.0, 1.0))
+
+
+@pytest.mark.parametrize("method", ["constrained", "paper"])
+def test_small_scenario_around_a_mesh_and_a_capsule(tmp_path, method):
+    """Both upper-level methods run through the general signed distances: a convex mesh (a
+    cube file) where the ball of the small scenario was, and a capsule post beside it."""
+    from _scenarios import SMALL_WORLD
+
+    from wamopt.scenario import run_scenario
+
+    (tmp_path / "cube.obj").write_text(CUBE_OBJ)
+    text = SMALL_WORLD.replace(
+        "[[obstacles]]\ncenter = [0.65, 0.0, 0.45]\nradius = 0.06\n",
+        '[[obstacles]]\nshape = "mesh"\npath = "cube.obj"\nscale = 0.05\n'
+        "center = [0.65, 0.0, 0.45]\nrpy = [0.0, 0.0, 0.4]\n"
+        '[[obstacles]]\nshape = "capsule"\nradius = 0.02\nlength = 0.3\n'
+        "center = [0.7, 0.25, 0.45]\n",
+    )
+    assert "mesh" in text
+    text += f'[optimizer]\nmethod = "{method}"\ne_prime_limit = 0.05\nmax_iterations = 15\n'
+    f = tmp_path / "small_mesh.toml"
+    f.write_text(text)
+    from wamopt.scenario import load_scenario
+
+    r = run_scenario(load_scenario(f)).result
+    assert r["collision_free"] and r["min_distance"] > r["safety_margin"]
+    assert r["min_distance_demonstrated"] < r["safety_margin"]  # the cube was in the way
+    assert [o["shape"] for o in r["obstacles"]] == ["mesh", "capsule"]
+    cube = load_scenario(f).obstacles[0].obstacle
+    X = np.asarray(r["path_optimized"])
+    assert cube.signed_distance(X).min() > r["safety_margin"]
