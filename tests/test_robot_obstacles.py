@@ -358,3 +358,41 @@ def test_ball_pairs_keep_the_closed_form_among_other_shapes():
     np.testing.assert_array_equal(ok[pairs[:, 1] == 0], ok1)
     np.testing.assert_array_equal(d[pairs[:, 1] == 0], d1)
     np.testing.assert_array_equal(g[pairs[:, 1] == 0], g1)
+
+
+def test_why_coal_for_shapes_other_than_balls():
+    """python-fcl 0.7 (either GJK solver; its tolerance cannot be set) overestimates
+    capsule–box distances (here, a capsule above a box face, by up to ~5e-6 m; cylinder–box
+    pairs in general poses measured up to 3e-4 m); the checker's coal queries match the
+    closed form (the lower end's height minus the radius) to 1e-9 m. If the python-fcl part
+    fails, python-fcl became exact: the coal detour may be reconsidered."""
+    import fcl
+
+    rng = np.random.default_rng(158)
+    half = np.array([0.2, 0.15, 0.1])
+    box = fcl.CollisionObject(fcl.Box(*(2 * half)), fcl.Transform())
+    wam = RobotModel.wam4()
+    errors = {0: [], 1: []}
+    coal_errors = []
+    for _ in range(300):
+        a = np.append(rng.uniform(-0.9, 0.9, 2) * half[:2], half[2] + rng.uniform(0.06, 0.2))
+        b = np.append(rng.uniform(-0.9, 0.9, 2) * half[:2], half[2] + rng.uniform(0.06, 0.2))
+        length = float(np.linalg.norm(b - a))
+        R = _frame_with_z((b - a) / length)
+        expected = min(a[2], b[2]) - half[2] - 0.05
+        cap = fcl.CollisionObject(fcl.Capsule(0.05, length), fcl.Transform(R, (a + b) / 2))
+        for solver in errors:
+            req = fcl.DistanceRequest(gjk_solver_type=solver)
+            errors[solver].append(fcl.distance(cap, box, req, fcl.DistanceResult()) - expected)
+        obstacle = Capsule(0.05, length, center=tuple((a + b) / 2), rpy=_rpy(R))
+        target = CollisionChecker(wam, [obstacle], backend="fcl")
+        geom, T = target._coal_obstacles[0]
+        import coal
+
+        from wamopt.robot.obstacles import coal_distance, coal_requests
+
+        d, _ = coal_distance(coal.Box(*(2 * half)), coal.Transform3s(), geom, T, coal_requests())
+        coal_errors.append(d - expected)
+    for solver, err in errors.items():
+        assert max(err) > 1e-6, solver  # python-fcl: > 1000x coal's error somewhere
+    assert max(map(abs, coal_errors)) < 1e-9
