@@ -396,3 +396,28 @@ def test_why_coal_for_shapes_other_than_balls():
     for solver, err in errors.items():
         assert max(err) > 1e-6, solver  # python-fcl: > 1000x coal's error somewhere
     assert max(map(abs, coal_errors)) < 1e-9
+
+
+def test_mesh_bounding_capsules_keep_the_closest_link():
+    """The Panda's convex-hull links get principal-axis bounding capsules (segment inside the
+    hull): pruned distances to boxes and balls still equal every-pair queries."""
+    panda = RobotModel.from_example_robot_data("panda")
+    rng = np.random.default_rng(159)
+    Q = np.clip(panda.q_home + rng.normal(0.0, 0.3, (15, panda.dof)), panda.lower, panda.upper)
+    X = np.array([panda.fk(q) for q in Q])  # obstacles about the hand, around the arm
+    obs = [Box(tuple(rng.uniform(0.05, 0.3, 3)), tuple(X[k] + rng.normal(0.0, 0.08, 3)),
+               tuple(rng.normal(size=3))) for k in range(3)]  # fmt: skip
+    obs.append(Sphere(tuple(X[3] + rng.normal(0.0, 0.08, 3)), 0.05))
+    checker = CollisionChecker(panda, obs)
+    D = checker.distances(Q).distance
+    brute = np.full_like(D, np.inf)
+    balls = CollisionChecker(panda, [obs[-1]], backend="fcl")
+    for i, q in enumerate(Q):
+        for k, T in enumerate(checker._geometry_poses(q)):
+            for j in range(3):
+                brute[i, j] = min(brute[i, j], checker._coal_pair(k, T[:3, :3], T[:3, 3], j)[0])
+    brute[:, 3] = [
+        min(float(np.min(r)) for r in [balls._fcl_distances(q[None])[0, :, 0]]) for q in Q
+    ]
+    assert (brute < 0.05).sum() > 5
+    np.testing.assert_allclose(D, brute, atol=1e-6)

@@ -791,6 +791,26 @@ _TOOL_RADIUS = 1e-9  # [m]: the tool point as a ball FCL and coal accept
 _POINT_KIND = -2  # marks the tool point among the geometries (a ball of _TOOL_RADIUS)
 
 
+def _hull_capsule(V: np.ndarray, planes: np.ndarray) -> tuple[tuple, float]:
+    """A bounding capsule of the convex hull of ``V (k, 3)`` (facets ``planes (f, 4)``,
+    ``n·x + d <= 0`` inside): the segment of the hull's longest principal axis through the
+    centroid that lies inside the hull, and the largest distance of a vertex to it (1e-12
+    relative slack for rounding)."""
+    c = V.mean(axis=0)  # inside the convex hull
+    e = np.linalg.svd(V - c, full_matrices=False)[2][0]  # the longest principal axis
+    # c + t e stays inside every facet n·x + d <= 0 for t in [lo, hi]
+    ne = planes[:, :3] @ e
+    slack = -(planes[:, :3] @ c + planes[:, 3])  # >= 0 at an inner point
+    lo = max([-s / -n for n, s in zip(ne, slack, strict=True) if n < -1e-15], default=0.0)
+    hi = min([s / n for n, s in zip(ne, slack, strict=True) if n > 1e-15], default=0.0)
+    lo, hi = 0.999 * lo, 0.999 * hi  # strictly inside
+    a, b = c + lo * e, c + hi * e
+    ab = b - a
+    t = np.clip((V - a) @ ab / max(float(ab @ ab), 1e-300), 0.0, 1.0)
+    radius = float(np.linalg.norm(V - (a + t[:, None] * ab), axis=1).max())
+    return (tuple(map(float, a)), tuple(map(float, b))), radius * (1 + 1e-12) + 1e-12
+
+
 def _tool_point_geometry(robot: RobotModel, link: int) -> _Geometry:
     frame = robot.model.frames[robot.model.getFrameId(robot.ee_frame)]
     r = _TOOL_RADIUS
@@ -906,10 +926,9 @@ def _convert(obj: Any) -> tuple[int, tuple[float, float, float], Any, Any, Any, 
         remap = {int(a): i for i, a in enumerate(hull.vertices)}
         faces = np.array([[3, remap[a], remap[b], remap[c]] for a, b, c in hull.simplices])
         hv = v[hull.vertices]
-        c = tuple(float(x) for x in hv.mean(axis=0))  # a point inside the convex hull
-        radius = float(np.linalg.norm(hv - c, axis=1).max()) * (1 + 1e-12) + 1e-12
+        segment, radius = _hull_capsule(hv, hull.equations)
         fg = fcl.Convex(hv, len(faces), faces.ravel())
-        return -1, (0.0, 0.0, 0.0), fg, coal_convex(hv), (c, c), radius
+        return -1, (0.0, 0.0, 0.0), fg, coal_convex(hv), segment, radius
     raise RobotError(f"collision geometry {obj.name!r} has unsupported type {t}")
 
 
