@@ -52,3 +52,84 @@ def test_nothing_compiled_nothing_said():
     with CompileMonitor(out) as jit:
         kernel(np.arange(4.0))
     assert (jit.kernels, jit.seconds, out.getvalue()) == (0, 0.0, "")
+
+
+def _numba_config_after_cli_settings(env_extra: dict[str, str]) -> list:
+    """In a fresh interpreter: apply the command line's settings, then import numba."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import json, sys; from wamopt.jit import use_cli_compile_settings as u; "
+        "applied = u(); import numba; c = numba.config; "
+        "print(json.dumps([applied, int(c.OPT), c.LOOP_VECTORIZE, c.SLP_VECTORIZE, u()]))"
+    )
+    env = {k: v for k, v in os.environ.items() if not k.startswith("NUMBA_")}
+    env.update(env_extra)
+    out = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
+    )
+    return json.loads(out.stdout)
+
+
+def test_cli_compile_settings_reach_numba_and_leave_a_users_own_alone():
+    # applied before numba's import; a second call, after it, changes nothing
+    assert _numba_config_after_cli_settings({}) == [True, 2, 0, 0, False]
+    assert _numba_config_after_cli_settings({"NUMBA_OPT": "3"})[1] == 3
+
+
+def test_background_kernels_have_the_argument_types_of_a_run(tmp_path):
+    """The second process, and this one while it waits, compile exactly the specialisations
+    a run uses (else the run compiles them again): the default method and join, on the
+    small scenario."""
+    import importlib
+
+    from tests._scenarios import SMALL_WORLD
+    from wamopt.jit import kernel_signature
+    from wamopt.scenario import load_scenario, run_scenario
+    from wamopt.scenario.runner import FIRST_RUN_BACKGROUND, FIRST_RUN_WHILE_WAITING
+
+    f = tmp_path / "small.toml"
+    f.write_text(SMALL_WORLD)
+    run_scenario(load_scenario(f, []))
+    for module, name, codes in (*FIRST_RUN_BACKGROUND, *FIRST_RUN_WHILE_WAITING):
+        kernel = getattr(importlib.import_module(module), name)
+        assert kernel_signature(codes) in kernel.signatures, name
+
+
+def test_a_monitor_with_background_compiles_in_a_second_process(tmp_path, monkeypatch):
+    """At the first compile the monitor starts the second process; await_background waits
+    until it has written its kernels into the cache (here one small kernel)."""
+    import numpy as np
+
+    from wamopt import jit
+
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))  # the second process's cache
+    kernel = _kernel_pair()
+    small = (("wamopt.deformation.geometry", "edge_lengths", "F2"),)
+    with CompileMonitor(background=small) as mon:
+        kernel(np.arange(3.0))  # a compile: the second process starts
+        proc = jit._background
+        assert proc is not None
+        seconds = mon.seconds
+        jit.await_background()
+        assert proc.returncode == 0 and jit._background is None
+        assert mon.seconds > seconds  # the wait counts as compile time
+    assert list(tmp_path.rglob("geometry.edge_lengths-*.nbi"))
+    jit.await_background()  # none running: returns at once
+
+
+def test_a_second_process_still_running_ends_with_the_monitor(tmp_path, monkeypatch):
+    import numpy as np
+
+    from wamopt import jit
+    from wamopt.scenario.runner import FIRST_RUN_BACKGROUND
+
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    kernel = _kernel_pair()
+    with CompileMonitor(background=FIRST_RUN_BACKGROUND):  # minutes of work: not waited for
+        kernel(np.arange(3.0))
+        proc = jit._background
+    assert proc.poll() is not None and jit._background is None  # not left running

@@ -18,6 +18,7 @@ Errors end the command with one clear line on stderr, never a traceback. Exit st
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import sys
 import threading
@@ -81,10 +82,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
         cfg,
         progress=None if args.quiet else progress,
         compile_stream=sys.stderr if sys.stderr.isatty() else None,
+        background_compile=True,
     )
-    write_results(run, out, plot=not args.no_plot)
     print()
-    print(format_summary(run.result))
+    print(format_summary(run.result), flush=True)  # at once: the files take a moment
+    write_results(run, out, plot=not args.no_plot)
     print(f"results written to {out}/")
     if args.view:
         from wamopt.viz.cli import show_result
@@ -223,7 +225,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--workers",
         type=_workers,
         default=None,
-        help="local pool processes (default: one process per core, up to the sweep's "
+        help="local pool processes (default: one process per idle core, up to the sweep's "
         "max_workers: this one runs points too while the pool workers start)",
     )
     sweep.add_argument(
@@ -253,6 +255,9 @@ def _raise_terminated(signum: int, frame: object) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run one ``wamopt`` command; returns its exit status (see the module docstring)."""
+    from wamopt.jit import use_cli_compile_settings
+
+    use_cli_compile_settings()  # before any command imports numba
     main_thread = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGTERM, _raise_terminated) if main_thread else None
     try:
@@ -278,11 +283,18 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def console() -> None:
     """The ``wamopt`` script: :func:`main`, then exit. Once the command has ended, a late
-    Ctrl-C or SIGTERM must not turn into a traceback during interpreter shutdown."""
+    Ctrl-C or SIGTERM must not turn into a traceback during interpreter shutdown; and the
+    shutdown itself is skipped: every command has closed its files, pools and connections
+    when it returns, and tearing down numba, LLVM and matplotlib takes a third of a second."""
     code = main()
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
-    sys.exit(code)
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe (`wamopt ... | head`)
+            code = code or 1
+    os._exit(code)
 
 
 if __name__ == "__main__":

@@ -8,16 +8,153 @@ listens to those events: it counts the kernels compiled, sums the wall time spen
 (nested compiles of called kernels counted once), and optionally writes progress to a
 stream, at least once a second while a compile is running, so that a first run is never
 silent.
+
+:func:`use_cli_compile_settings` makes those compiles cheaper in wamopt's own processes.
+On a machine with a second core, a first run also compiles in parallel: at the first
+compile it sees, a monitor given ``background`` kernels (ones a run needs late) starts a
+second process that compiles them into numba's cache while this process compiles the
+others; :func:`await_background` (called before those kernels' first use) waits for it, so
+that they load from the cache instead of compiling twice, and meanwhile compiles the
+monitor's ``while_waiting`` kernels (ones needed after).
 """
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 import threading
 import time
+from collections.abc import Iterator, Sequence
+from pathlib import Path
 from types import TracebackType
 from typing import TextIO
 
-__all__ = ["CompileMonitor"]
+__all__ = [
+    "CLI_NUMBA_SETTINGS",
+    "CompileMonitor",
+    "KernelSpec",
+    "await_background",
+    "kernel_signature",
+    "use_cli_compile_settings",
+]
+
+#: A kernel to compile: (module, name, argument types), each code an array of float64 (F),
+#: int64 (I) or bool (B) with its dimensions, C-contiguous or, with a trailing A, of any
+#: layout, or a scalar bool (b), int64 (i) or float64 (f) — the types the caller passes.
+KernelSpec = tuple[str, str, str]
+
+_background: subprocess.Popen | None = None  # the second process, while it may run
+_while_waiting: Sequence[KernelSpec] = ()  # this process's work while it waits for it
+
+
+def kernel_signature(codes: str) -> tuple:
+    """numba argument types from the codes of a :data:`KernelSpec`."""
+    from numba import types
+
+    dtype = {"F": types.float64, "I": types.int64, "B": types.boolean}
+    scalar = {"b": types.boolean, "i": types.int64, "f": types.float64}
+    return tuple(
+        scalar[c]
+        if c in scalar
+        else types.Array(dtype[c[0]], int(c[1:].rstrip("A")), "A" if c.endswith("A") else "C")
+        for c in codes.split()
+    )
+
+
+def _compile(kernels: Sequence[KernelSpec] | Sequence[str]) -> Iterator[None]:
+    """Compile (or load from numba's cache) the kernels ``(module, name, codes)`` or
+    ``"module:name:codes"``, one by one: a generator, to stop between two."""
+    import importlib
+
+    for spec in kernels:
+        module, name, codes = spec.split(":") if isinstance(spec, str) else spec
+        getattr(importlib.import_module(module), name).compile(kernel_signature(codes))
+        yield
+
+
+def _start_background(kernels: Sequence[KernelSpec], while_waiting: Sequence[KernelSpec]) -> None:
+    """Start the second process (once) on ``kernels``; it runs this module as a script."""
+    global _background, _while_waiting
+    if _background is not None:
+        return
+    _while_waiting = while_waiting
+    root = str(Path(__file__).resolve().parents[1])  # this source tree: the same cache
+    path = os.environ.get("PYTHONPATH")
+    env = {**os.environ, "PYTHONPATH": root + (os.pathsep + path if path else "")}
+    try:
+        _background = subprocess.Popen(
+            [sys.executable, "-m", "wamopt.jit", *(":".join(k) for k in kernels)],
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            env=env,
+        )
+    except OSError:  # no second process: this one compiles everything, as without it
+        _background = None
+
+
+def _stop_background() -> None:
+    """End a second process still running (the command ended before it was needed)."""
+    global _background
+    proc, _background = _background, None
+    if proc is not None and proc.poll() is None:
+        proc.terminate()  # numba writes cache files atomically: nothing half-written stays
+        proc.wait()
+
+
+def await_background(timeout: float = 600.0) -> None:
+    """Wait until the second process (if any) has compiled its kernels, compiling the
+    monitor's ``while_waiting`` kernels meanwhile; the wait counts as compile time of the
+    :class:`CompileMonitor`. Without one running, returns at once. After ``timeout``
+    seconds [s], or if it failed, this process compiles them itself when it needs them."""
+    global _background, _while_waiting
+    proc = _background
+    if proc is None:
+        return
+    if proc.poll() is None:
+        from numba.core import event
+        from numba.core.errors import NumbaError
+
+        try:  # useful work while the other one runs; a test pins these types to a run's
+            for _ in _compile(_while_waiting):
+                if proc.poll() is not None:
+                    break
+        except NumbaError:  # an optimisation only: the run compiles what it needs itself
+            pass
+        with event.trigger_event("numba:compile", data={"dispatcher": None}):
+            try:
+                proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                _stop_background()
+    _background = None
+    _while_waiting = ()
+
+
+def _compile_background_kernels(specs: list[str]) -> None:
+    """The second process: compile the kernels ``module:name:codes`` into numba's cache.
+    Not niced: the first process waits for it at the end of its own compiles."""
+    for _ in _compile(specs):
+        pass
+
+
+#: numba settings of the command line (environment variables, so that spawned sweep workers
+#: inherit them): LLVM at -O2 without its loop and SLP vectorisers compiles the kernels in
+#: about a fifth less time, and the kernels, small loops over 3-vectors, run as fast. The
+#: results are bit for bit the same: numba compiles without fast-math, so no optimisation
+#: level reorders a floating-point operation.
+CLI_NUMBA_SETTINGS = {"NUMBA_OPT": "2", "NUMBA_LOOP_VECTORIZE": "0", "NUMBA_SLP_VECTORIZE": "0"}
+
+
+def use_cli_compile_settings() -> bool:
+    """Apply :data:`CLI_NUMBA_SETTINGS` where the environment does not set them already
+    (a user's own ``NUMBA_OPT`` wins). numba reads them once, when it is imported: returns
+    False, changing nothing, if it has been imported already."""
+    if "numba" in sys.modules:
+        return False
+    for key, value in CLI_NUMBA_SETTINGS.items():
+        os.environ.setdefault(key, value)
+    return True
 
 
 def _kernel(ev: object) -> tuple[str, bool]:
@@ -37,6 +174,11 @@ class CompileMonitor:
         Where to write progress (e.g. ``sys.stderr``); ``None`` measures silently.
     interval : float
         Longest time between two progress lines while compiling [s].
+    background : sequence of KernelSpec
+        At the first compile, start a second process that compiles these kernels (module
+        docstring); it is ended, if still running, when the block ends. Empty: none.
+    while_waiting : sequence of KernelSpec
+        The kernels this process compiles while :func:`await_background` waits for it.
 
     Attributes
     ----------
@@ -46,9 +188,18 @@ class CompileMonitor:
         Number of wamopt kernels compiled (called kernels that compile with them included).
     """
 
-    def __init__(self, stream: TextIO | None = None, *, interval: float = 0.8) -> None:
+    def __init__(
+        self,
+        stream: TextIO | None = None,
+        *,
+        interval: float = 0.4,
+        background: Sequence[KernelSpec] = (),
+        while_waiting: Sequence[KernelSpec] = (),
+    ) -> None:
         self.stream = stream
         self.interval = interval
+        self.background = tuple(background)
+        self.while_waiting = tuple(while_waiting)
         self.seconds = 0.0
         self.kernels = 0
         self._depth = 0
@@ -68,9 +219,11 @@ class CompileMonitor:
             now = time.perf_counter()
             if self._depth == 0:
                 self._started = now
-                if self.kernels == 0:
+                if self.kernels == 0 and self._first == 0.0:
                     self._first = now
                     self._say("compiling numba kernels (first run only, cached afterwards) ...")
+                    if self.background:
+                        _start_background(self.background, self.while_waiting)
             self._depth += 1
             name, own = _kernel(ev)
             if own:
@@ -103,6 +256,8 @@ class CompileMonitor:
                 now = time.perf_counter()
                 if self._depth > 0 and now - self._last_print >= self.interval:
                     now_at = f", now {self._stack[0]}" if self._stack else ""
+                    if not self._stack and _background is not None:
+                        now_at = ", now the second process's"
                     self._say(
                         f"  ... {self.kernels} compiled, {now - self._first:.0f} s{now_at}",
                         transient=True,
@@ -138,8 +293,14 @@ class CompileMonitor:
         self._stop.set()
         if self._thread is not None:
             self._thread.join()
+        if self.background:
+            _stop_background()
         event.unregister("numba:compile", self._listener)
         if self.kernels and exc_type is None:
             self._say(f"compiled {self.kernels} numba kernels in {self.seconds:.1f} s (cached now)")
         elif self._transient:
             self._say("")
+
+
+if __name__ == "__main__":
+    _compile_background_kernels(sys.argv[1:])

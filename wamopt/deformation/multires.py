@@ -199,7 +199,9 @@ def _align_unit_edges(Rhat, Phat, P, S, side):
             v[r] /= nv
         minimal_rotation(u, v, M)
         matmul_into(M, Rhat[k], tmp)
-        Rhat[k, :, :] = tmp
+        for r in range(d):  # element loops: a slice assignment compiles numba's shape checks
+            for c in range(d):
+                Rhat[k, r, c] = tmp[r, c]
 
 
 @njit(cache=True)
@@ -305,11 +307,14 @@ def adapt(
         if rc != 0:
             return rc
         if adaptive:
-            e2 = ring_energy(Pc, trial, wc, False)
+            # a bool, not the literal False: the specialisation Python calls too
+            e2 = ring_energy(Pc, trial, wc, np.bool_(False))
             if not e2 < best:  # grew, stalled or not finite: keep the previous iterate
                 break
             best = e2
-        Phat[:] = trial
+        for k in range(m):  # element loops: a slice assignment compiles numba's shape checks
+            for c in range(d):
+                Phat[k, c] = trial[k, c]
         taken[0] = it + 1
         tangents(Phat, That)
         _stretch(Phat, ec, shat)
@@ -329,7 +334,7 @@ def adapt(
     return 0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def slerp_apply(Rk, axis, phi, x, out):
     """``out = R̂_k exp(φ [a]×) x`` — a SLERPed rotation applied to ``x`` (d,) by Rodrigues
     (``axis`` the unit body-frame axis ``a`` of ``R̂_kᵀ R̂_{k+1}``; 2-D: ``φ`` the angle)."""
@@ -353,7 +358,7 @@ def slerp_apply(Rk, axis, phi, x, out):
             out[r] = Rk[r, 0] * v0 + Rk[r, 1] * v1
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _handle(R, e, t, sbar, base, out):
     """C¹ boundary point of Eqs. (14)–(18): ``p̂_k + σ⊥ + s̄ σ∥`` with ``σ = R̂_k e``."""
     d = e.shape[0]
@@ -498,6 +503,7 @@ def _segment_banded(lo, di, up, Ds, X, a, b, out):
     row_w = np.ones(ns)
     row_w[0] = 0.0
     row_w[ns - 1] = 0.0
+    no_idx = np.zeros(0, dtype=np.int64)  # not the global: frozen read-only in a kernel
     return banded_lstsq(
         lo[a : b + 1],
         di[a : b + 1],
@@ -506,7 +512,7 @@ def _segment_banded(lo, di, up, Ds, X, a, b, out):
         row_w,
         fixed,
         X[a : b + 1],
-        _NO_IDX,
+        no_idx,
         Ds[:0],
         1.0,
         out,
@@ -566,36 +572,53 @@ def rotated_coordinates(delta, tau, S, Rhat, shat, scale, join, Ds):
 
 
 @njit(cache=True)
-def reconstruct(
+def _reconstruct_c2(
     P, S, delta, tau, Phat, Rhat, shat, That, scale, uniform, join, on_support, row_w, lo, di,
     up, X,
 ):  # fmt: skip
-    """Trajectory reconstruction of §3.5, writing the full path into ``X`` (n, d).
+    """Trajectory reconstruction of §3.5 with the c2 join, writing the full path into
+    ``X`` (n, d): one LTE solve (Eq. (5)) of the whole path with the rows of ``L`` weighted
+    by ``row_w`` (n,) (the interior ones, the support samples' own included) and the support
+    points (``on_support`` (n,) marks them) as hard constraints.
 
     ``delta`` (n, d) are the fine Laplacian coordinates ``Δ = L P``; ``tau`` (n,) the
     arc-length fraction of every sample within its segment; ``lo, di, up`` the fine
-    Laplacian bands (used when ``uniform`` is false); ``on_support`` (n,) marks the support
-    samples. Returns 0 or ``SINGULAR``.
-
-    c1 (the paper): per segment an LTE solve with the two ends and the C¹ handles of
-    Eq. (18) fixed. c2: one LTE solve (Eq. (5)) of the whole path with the rows of ``L``
-    weighted by ``row_w`` (n,) (the interior ones, the support samples' own included) and
-    the support points as hard constraints.
+    Laplacian bands (used when ``uniform`` is false). Returns 0 or ``SINGULAR``. The
+    arguments are those of :func:`_reconstruct_c1` (one call for both joins); a kernel per
+    join, so that a run compiles only the one it uses.
     """
     n, d = P.shape
     m = S.shape[0]
     Ds = np.empty((n, d))  # only the rows the join reads are written
     rotated_coordinates(delta, tau, S, Rhat, shat, scale, join, Ds)
-    if join == JOIN_C2:
-        fixval = np.empty((n, d))
-        for k in range(m):
+    fixval = np.empty((n, d))
+    for k in range(m):
+        for c in range(d):
+            fixval[S[k], c] = Phat[k, c]
+    if uniform:
+        for i in range(n):
             for c in range(d):
-                fixval[S[k], c] = Phat[k, c]
-        if uniform:
-            X[:] = fixval
-            _c2_closed_form(X, Ds, S)
-            return 0
-        return banded_lstsq(lo, di, up, Ds, row_w, on_support, fixval, _NO_IDX, Ds[:0], 1.0, X)
+                X[i, c] = fixval[i, c]
+        _c2_closed_form(X, Ds, S)
+        return 0
+    no_idx = np.zeros(0, dtype=np.int64)  # not the global: read-only in a kernel
+    return banded_lstsq(lo, di, up, Ds, row_w, on_support, fixval, no_idx, Ds[:0], 1.0, X)
+
+
+@njit(cache=True)
+def _reconstruct_c1(
+    P, S, delta, tau, Phat, Rhat, shat, That, scale, uniform, join, on_support, row_w, lo, di,
+    up, X,
+):  # fmt: skip
+    """Trajectory reconstruction of §3.5 with the c1 join (the paper), writing the full path
+    into ``X`` (n, d): per segment an LTE solve with the two ends and the C¹ handles of
+    Eq. (18) fixed. Arguments as in :func:`_reconstruct_c2` (``on_support`` and ``row_w``
+    unused). Returns 0 or ``SINGULAR``.
+    """
+    n, d = P.shape
+    m = S.shape[0]
+    Ds = np.empty((n, d))  # only the rows the join reads are written
+    rotated_coordinates(delta, tau, S, Rhat, shat, scale, join, Ds)
     e = np.empty(d)
     cp = np.empty(d)
     cm = np.empty(d)
@@ -884,6 +907,7 @@ class MultiresPlan:
     ) -> np.ndarray:
         """§3.5 for given adaption outputs: the full path, ``array, shape (n, d)`` [m]."""
         X = np.empty(self._out_shape)
+        reconstruct = _reconstruct_c2 if self.join == JOIN_C2 else _reconstruct_c1
         rc = reconstruct(
             self.P,
             self.S,
