@@ -37,17 +37,29 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+import coal
 import fcl
 import numpy as np
 import pinocchio as pin
 from numba import njit
 
-from wamopt._validate import as_positive, as_vector
+from wamopt._validate import as_vector
 from wamopt.errors import InputError, RobotError, UnknownNameError
 from wamopt.robot import _kernels as K
 from wamopt.robot.model import RobotModel
+from wamopt.robot.obstacles import (
+    Box,
+    Capsule,
+    Cylinder,
+    Obstacle,
+    Sphere,
+    coal_convex,
+    coal_distance,
+    coal_geometry,
+    coal_requests,
+)
 
-__all__ = ["CollisionChecker", "DistanceReport", "Sphere"]
+__all__ = ["CollisionChecker", "DistanceReport", "Sphere", "tool_clearance"]
 
 _SPHERE, _CYLINDER, _CAPSULE, _BOX = 0, 1, 2, 3
 _BACKENDS = ("auto", "closed_form", "fcl")
@@ -73,19 +85,6 @@ _NO_RESULT = fcl.DistanceResult(-math.inf)
 _BOUND_SLACK = 1e-9  # [m]: pruning by bounds keeps pairs within this of the bound, for rounding
 
 
-@dataclass(frozen=True)
-class Sphere:
-    """A spherical obstacle: ``center`` (3,) [m] in the world frame, ``radius`` [m] > 0."""
-
-    center: tuple[float, float, float]
-    radius: float
-
-    def __post_init__(self) -> None:
-        c = as_vector(self.center, "center", 3)
-        object.__setattr__(self, "center", (float(c[0]), float(c[1]), float(c[2])))
-        object.__setattr__(self, "radius", as_positive(self.radius, "radius"))
-
-
 @dataclass(frozen=True, eq=False)
 class DistanceReport:
     """Distances between the arm and each obstacle along a joint trajectory.
@@ -102,14 +101,14 @@ class DistanceReport:
         ``"fcl"`` backend, links proved farther than the closest one (by bounding capsules,
         or by the broad phase) are not queried and are ``inf``.
     link_names : tuple of str
-    obstacles : tuple of Sphere
+    obstacles : tuple of Obstacle
     """
 
     distance: np.ndarray
     closest_link: np.ndarray
     link_distance: np.ndarray
     link_names: tuple[str, ...]
-    obstacles: tuple[Sphere, ...]
+    obstacles: tuple[Obstacle, ...]
 
     @property
     def min_distance(self) -> np.ndarray:
@@ -140,6 +139,7 @@ class _Geometry:
     kind: int  # _SPHERE / _CYLINDER / _CAPSULE / _BOX, or -1 (mesh/other)
     params: tuple[float, float, float]
     fcl_geometry: Any
+    coal_geometry: Any  # the same body for coal (meshes: the convex hull)
     # bounding capsule in the geometry's own frame: a segment (end points a, b) lying inside
     # the body and a radius about it that encloses the body [m]
     bounding_segment: tuple[tuple[float, float, float], tuple[float, float, float]]
@@ -152,12 +152,17 @@ class CollisionChecker:
     Parameters
     ----------
     robot : RobotModel
-    obstacles : iterable of Sphere
+    obstacles : iterable of Obstacle
+        :class:`Sphere`, :class:`Box`, :class:`Capsule`, :class:`Cylinder`, :class:`Mesh`.
     links : sequence of str, optional
         Restrict the check to these links (URDF link names); default: every link with
         collision geometry.
     backend : {"auto", "closed_form", "fcl"}
         See the module docstring.
+    tool_point : bool
+        Also check the end-effector frame's origin (a point, a link named
+        ``"<ee_frame> (tool point)"``): for arms whose collision geometry leaves the tool
+        point uncovered (:func:`tool_clearance`), so that the tool path itself keeps clear.
 
     Raises
     ------
@@ -171,23 +176,35 @@ class CollisionChecker:
     def __init__(
         self,
         robot: RobotModel,
-        obstacles: Iterable[Sphere] = (),
+        obstacles: Iterable[Obstacle] = (),
         *,
         links: Sequence[str] | None = None,
         backend: str = "auto",
+        tool_point: bool = False,
     ) -> None:
         if backend not in _BACKENDS:
             raise UnknownNameError("backend", backend, _BACKENDS)
         obs = tuple(obstacles)
         for j, o in enumerate(obs):
-            if not isinstance(o, Sphere):
-                raise InputError("obstacles", "Sphere objects", type(o).__name__, index=j)
+            if not isinstance(o, Obstacle):
+                raise InputError(
+                    "obstacles", "Sphere, Box, Capsule, Cylinder or Mesh objects",
+                    type(o).__name__, index=j,
+                )  # fmt: skip
         self._robot = robot
         self._obstacles = obs
+        self._spheres = np.array([isinstance(o, Sphere) for o in obs], dtype=np.bool_)
         self._geoms, self._link_names = _extract_geometry(robot, links)
-        closed_ok = all(g.kind >= 0 for g in self._geoms) and all(
-            g.joint == 0 or g.joint in robot.chain.joint_ids for g in self._geoms
-        )
+        if tool_point:
+            self._geoms.append(_tool_point_geometry(robot, len(self._link_names)))
+            self._link_names = (*self._link_names, self._geoms[-1].name)
+        if backend == "closed_form" and not self._spheres.all():
+            raise InputError("backend", "'fcl' or 'auto' for obstacles other than spheres", backend)
+        # primitive link geometry on the chain: the closed forms apply to ball obstacles
+        self._primitive_chain = all(
+            g.kind >= 0 or g.kind == _POINT_KIND for g in self._geoms
+        ) and all(g.joint == 0 or g.joint in robot.chain.joint_ids for g in self._geoms)
+        closed_ok = self._primitive_chain and bool(self._spheres.all())
         if backend == "closed_form" and not closed_ok:
             raise RobotError(
                 "closed_form backend needs sphere/cylinder/box geometry on the end-effector "
@@ -197,11 +214,20 @@ class CollisionChecker:
         if self._backend == "auto":
             self._backend = "fcl"
         self._centers = np.array([o.center for o in obs], dtype=np.float64).reshape(-1, 3)
-        self._radii = np.array([o.radius for o in obs], dtype=np.float64)
+        # for balls both are the radius: the bounds below are then those of the ball code
+        self._radii = np.array([o.inner_radius for o in obs], dtype=np.float64)
+        self._radii_out = np.array([o.outer_radius for o in obs], dtype=np.float64)
+        # boxes, capsules, cylinders: closed-form point distances tighten the bounds
+        # (_sphere_signed_distance with radius 0); balls and meshes: -1, the ball bounds
+        self._ob_kind, self._ob_par, self._ob_R = _primitive_arrays(obs)
         self._link_of = np.array([g.link for g in self._geoms], dtype=np.int64)
         self._gdata = pin.GeometryData(robot.collision_model)
         self._pdata = robot.model.createData()
-        self._gids = [robot.collision_model.getGeometryId(g.name) for g in self._geoms]
+        # -1: the tool point, not in Pinocchio's collision model
+        self._gids = [
+            robot.collision_model.getGeometryId(g.name) if g.kind != _POINT_KIND else -1
+            for g in self._geoms
+        ]
         self._on_chain = all(g.joint == 0 or g.joint in robot.chain.joint_ids for g in self._geoms)
         if self._on_chain:
             self._setup_closed_form()
@@ -215,7 +241,7 @@ class CollisionChecker:
         return self._backend
 
     @property
-    def obstacles(self) -> tuple[Sphere, ...]:
+    def obstacles(self) -> tuple[Obstacle, ...]:
         return self._obstacles
 
     @property
@@ -292,8 +318,9 @@ class CollisionChecker:
         gradient : array, shape (P, dof)
             ``∂distance/∂q`` [m/rad] where ``exact``, else zero.
         exact : array, shape (P,), bool
-            False where the closed form does not apply (backend ``"fcl"``, penetration, a
-            box or mesh closest): the caller must use another method there.
+            False where the closed form does not apply (an obstacle other than a ball, link
+            geometry other than primitives on the chain, penetration, a box link closest):
+            the caller must use another method there (:meth:`witness_gradients`).
         """
         Q = self._robot.check_trajectory(np.asarray(Q, dtype=np.float64), "q")
         pairs = np.ascontiguousarray(np.asarray(pairs, dtype=np.int64).reshape(-1, 2))
@@ -306,13 +333,177 @@ class CollisionChecker:
                 Q, *self._robot.chain.args, self._g_chain, self._g_R, self._g_p, self._g_kind,
                 self._g_par, self._centers, self._radii, pairs, dist, grad, exact,
             )  # fmt: skip
+        elif self._primitive_chain and P:  # balls among other shapes: the balls' pairs
+            balls = np.flatnonzero(self._spheres[pairs[:, 1]])
+            sub = np.ascontiguousarray(pairs[balls])
+            d = np.full(sub.shape[0], np.nan)
+            g = np.zeros((sub.shape[0], grad.shape[1]))
+            ok = np.zeros(sub.shape[0], dtype=np.bool_)
+            _distance_gradient_kernel(
+                Q, *self._robot.chain.args, self._g_chain, self._g_R, self._g_p, self._g_kind,
+                self._g_par, self._centers, self._radii, sub, d, g, ok,
+            )  # fmt: skip
+            dist[balls], grad[balls], exact[balls] = d, g, ok
         return dist, grad, exact
+
+    def witness_gradients(
+        self, Q: Any, pairs: Any, *, exact: bool = False
+    ) -> list[tuple[float, np.ndarray]]:
+        """Signed distances and joint gradients from nearest (witness) points, any shape.
+
+        For sample–obstacle pair ``(i, j)``: ``d`` the minimum over the link geometries and
+        ``∂d/∂q = uᵀ J_p(q_i)`` with ``p`` the closest geometry's witness point, ``J_p`` its
+        point Jacobian (Pinocchio) and ``u`` the unit normal along which moving ``p`` grows
+        the distance — exact wherever the nearest points are unique, since a rigid motion
+        changes the distance of two convex bodies by the normal velocity of the witness
+        point (also in penetration, for the depth). Balls: python-fcl, ``u`` from the centre
+        to ``p``; ``exact=False`` takes FCL's GJK signed-distance query (~1e-5 m),
+        ``exact=True`` its closed-form sphere–primitive one (GJK/EPA only in contact). Other
+        shapes: coal (``exact`` is irrelevant), ``u`` = −coal's normal.
+
+        Parameters
+        ----------
+        Q : array_like, shape (n, dof)
+        pairs : array_like, shape (P, 2), int
+            ``(sample, obstacle)``.
+
+        Returns
+        -------
+        list of (float, array shape (dof,))
+            ``(d [m], ∂d/∂q [m/rad])`` per pair.
+        """
+        Q = self._robot.check_trajectory(np.asarray(Q, dtype=np.float64), "q")
+        pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+        other = ~self._spheres[pairs[:, 1]] if pairs.size else np.zeros(0, dtype=np.bool_)
+        if self._on_chain and other.any():  # not balls: compiled, see _witness_batch
+            out = self._witness_balls(Q, pairs, other, exact)
+            for t, pair in zip(np.flatnonzero(other).tolist(),
+                               self._witness_batch(Q, pairs[other]), strict=True):  # fmt: skip
+                out[t] = pair
+            return out
+        return self._witness_balls(Q, pairs, np.zeros(pairs.shape[0], dtype=np.bool_), exact)
+
+    def _witness_batch(self, Q: np.ndarray, pairs: np.ndarray) -> list[tuple[float, np.ndarray]]:
+        """:meth:`witness_gradients` of non-ball pairs, geometry on the chain: poses and
+        candidate geometries for all samples in one compiled call each, coal per candidate,
+        the gradients by :func:`_witness_gradient_kernel`."""
+        if not hasattr(self, "_coal_obstacles"):
+            self._setup_fcl()
+        order = np.argsort(pairs[:, 0], kind="stable")
+        samples_u, inverse = np.unique(pairs[order, 0], return_inverse=True)
+        Rw, pw = self._fcl_poses(Q[samples_u])
+        need = self._candidate_pairs(Rw, pw)
+        P = pairs.shape[0]
+        dist = np.empty(P)
+        geoms = np.empty(P, dtype=np.int64)
+        points = np.empty((P, 3))
+        normals = np.empty((P, 3))
+        for t, (s, o) in enumerate(zip(inverse.tolist(), order.tolist(), strict=True)):
+            j = int(pairs[o, 1])
+            best = None
+            for k in np.flatnonzero(need[s, :, j]).tolist():
+                d, res = self._coal_pair(k, Rw[s, k], pw[s, k], j)
+                if best is None or d < best[0]:
+                    best = (d, res, k)
+            d, res, k = best
+            dist[t], geoms[t] = d, k
+            points[t] = res.getNearestPoint1()
+            normals[t] = -np.asarray(res.normal)  # moving the link against it grows d
+        grad = np.zeros((P, self._robot.dof))
+        _witness_gradient_kernel(
+            Q, *self._robot.chain.args, self._g_chain, pairs[order, 0], geoms, points, normals,
+            grad,
+        )  # fmt: skip
+        out: list[Any] = [None] * P
+        for t, o in enumerate(order.tolist()):
+            out[o] = (float(dist[t]), grad[t])
+        return out
+
+    def _witness_balls(
+        self, Q: np.ndarray, pairs: np.ndarray, skip: np.ndarray, exact: bool
+    ) -> list[Any]:
+        """:meth:`witness_gradients` pair by pair (balls: python-fcl; other shapes off the
+        chain: coal), Pinocchio Jacobians; ``None`` for the pairs in ``skip``."""
+        if not hasattr(self, "_witness"):
+            # separated: FCL's closed-form sphere–primitive query, exact nearest points;
+            # in contact (it returns −1) GJK/EPA's, accurate to ~1e-5 m only
+            requests = (
+                fcl.DistanceRequest(enable_nearest_points=True),
+                fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True),
+            )
+            balls = [
+                fcl.CollisionObject(
+                    fcl.Sphere(o.radius), fcl.Transform(np.eye(3), np.array(o.center))
+                )
+                if isinstance(o, Sphere)
+                else None
+                for o in self._obstacles
+            ]
+            if not hasattr(self, "_coal_obstacles"):
+                self._setup_fcl()
+            self._witness = (balls, self._robot.model.createData(), requests)
+        balls, data, (plain, signed) = self._witness
+        model = self._robot.model
+        world = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        out: list[Any] = [None] * pairs.shape[0]
+        last = -1  # the sample whose placements and Jacobians are at hand
+        # sample by sample (each pair's value does not depend on the order)
+        for t in np.argsort(pairs[:, 0], kind="stable").tolist():
+            if skip[t]:
+                continue
+            i, j = pairs[t]
+            if i != last:
+                last = i
+                poses = self._geometry_poses(Q[i])
+                link_objects = need = None
+                pin.computeJointJacobians(model, data, Q[i])
+            best = None
+            if balls[j] is not None:
+                if link_objects is None:
+                    link_objects = self._fcl_objects(poses)
+                for obj, g in zip(link_objects, self._geoms, strict=True):
+                    res = fcl.DistanceResult()  # fresh: a reused one keeps the smaller distance
+                    d = fcl.distance(obj, balls[j], plain if exact else signed, res)
+                    if exact and d < 0.0:
+                        res = fcl.DistanceResult()
+                        d = fcl.distance(obj, balls[j], signed, res)
+                    if best is None or d < best[0]:
+                        best = (d, res, g.joint)
+                d, res, jid = best
+                p = np.asarray(res.nearest_points[0], dtype=np.float64)
+                u = p - self._centers[j]
+                nu = math.sqrt(float(u @ u))
+                if nu < 1e-9:  # the centre lies on the link's surface
+                    u = p - np.asarray(res.nearest_points[1], dtype=np.float64)
+                    nu = math.sqrt(float(u @ u))
+                u = u / max(nu, 1e-12)
+            else:
+                if need is None:  # only the geometries the bounds cannot rule out
+                    Rw, pw = self._fcl_poses(Q[i : i + 1])
+                    need = self._candidate_pairs(Rw, pw)[0]
+                for k in np.flatnonzero(need[:, j]).tolist():
+                    d, res = self._coal_pair(k, Rw[0, k], pw[0, k], j)
+                    if best is None or d < best[0]:
+                        best = (d, res, self._geoms[k].joint)
+                d, res, jid = best
+                p = np.array(res.getNearestPoint1(), dtype=np.float64)
+                u = -np.array(res.normal, dtype=np.float64)
+            J = pin.getJointJacobian(model, data, jid, world)
+            r = p - data.oMi[jid].translation
+            # uᵀ v(p) with v(p) = v_o + ω × r: uᵀ v_o + ωᵀ (r × u) (np.cross costs ~50 µs)
+            ru = np.array(
+                [r[1] * u[2] - r[2] * u[1], r[2] * u[0] - r[0] * u[2], r[0] * u[1] - r[1] * u[0]]
+            )
+            out[t] = (float(d), J[:3].T @ u + J[3:].T @ ru)
+        return out
 
     def fcl_link_objects(self, q: Any) -> list[fcl.CollisionObject]:
         """python-fcl objects of the arm's collision geometry placed at configuration ``q``
         (fresh objects; meshes as convex hulls) — for inspection and custom queries."""
         q = as_vector(q, "q", self._robot.dof)
-        poses = self._geometry_poses(q)
+        return self._fcl_objects(self._geometry_poses(q))
+
+    def _fcl_objects(self, poses: list[np.ndarray]) -> list[fcl.CollisionObject]:
         return [
             fcl.CollisionObject(g.fcl_geometry, fcl.Transform(T[:3, :3], T[:3, 3]))
             for g, T in zip(self._geoms, poses, strict=True)
@@ -326,10 +517,21 @@ class CollisionChecker:
         self._manager = fcl.DynamicAABBTreeCollisionManager()
         self._manager.registerObjects(self._objects)
         self._manager.setup()
+        # balls: python-fcl's closed-form sphere–primitive queries; every other shape: coal
+        # (the maintained FCL fork, which Pinocchio brings): python-fcl 0.7 cannot set
+        # GJK's tolerance, and its box–capsule/cylinder distances were measured up to
+        # 3e-4 m too large (see obstacles.COAL_GJK_TOLERANCE)
         self._obstacle_objects = [
             fcl.CollisionObject(fcl.Sphere(o.radius), fcl.Transform(np.array(o.center)))
+            if isinstance(o, Sphere)
+            else None
             for o in self._obstacles
         ]
+        self._coal_obstacles = [
+            (coal_geometry(o), coal.Transform3s(o.rotation, np.array(o.center)))
+            for o in self._obstacles
+        ]
+        self._coal_requests = coal_requests()
         # Requests (measured with python-fcl 0.7): the plain distance query uses FCL's
         # closed-form sphere–primitive specialisations, exact for separated pairs, but returns
         # -1 on contact. For pairs in contact, the penetration depth of a sphere–primitive pair
@@ -345,7 +547,7 @@ class CollisionChecker:
         self._contact_request = fcl.CollisionRequest(
             num_max_contacts=1, enable_contact=True, gjk_solver_type=solver
         )
-        self._exact_depth = [g.kind >= 0 for g in self._geoms]
+        self._exact_depth = [g.kind >= 0 or g.kind == _POINT_KIND for g in self._geoms]
         # bounding capsules (segment inside the body, radius enclosing it), own frames
         seg = np.array([g.bounding_segment for g in self._geoms], dtype=np.float64)
         self._bc_a = seg[:, 0, :].reshape(-1, 3)
@@ -357,7 +559,12 @@ class CollisionChecker:
         pin.updateGeometryPlacements(
             self._robot.model, self._pdata, self._robot.collision_model, self._gdata, q
         )
-        return [self._gdata.oMg[k].homogeneous for k in self._gids]
+        return [
+            self._gdata.oMg[k].homogeneous
+            if k >= 0
+            else self._pdata.oMi[g.joint].homogeneous @ g.placement
+            for k, g in zip(self._gids, self._geoms, strict=True)
+        ]
 
     def _fcl_poses(self, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """World poses ``R (n, G, 3, 3)``, ``p (n, G, 3)`` of the collision geometries."""
@@ -397,7 +604,8 @@ class CollisionChecker:
         per_geom = np.full((n, G, m), np.inf)
         if m > 0:
             Rw, pw = self._fcl_poses(Q)
-            if _BROAD_PHASE_MIN_PAIRS is not None and G * m >= _BROAD_PHASE_MIN_PAIRS:
+            broad = _BROAD_PHASE_MIN_PAIRS is not None and G * m >= _BROAD_PHASE_MIN_PAIRS
+            if broad and self._spheres.all():
                 self._fcl_broad_phase(Rw, pw, per_geom)
             else:
                 self._fcl_direct(Rw, pw, per_geom)
@@ -411,19 +619,22 @@ class CollisionChecker:
 
         Each geometry has a bounding capsule: a segment lying inside the body and a radius
         ``ρ`` about it enclosing the body. With ``e`` the distance from the obstacle's centre
-        to the segment and ``r`` the obstacle's radius, ``lower = e − ρ − r <= d <= upper =
-        e − r`` (``d``: the signed distance; the upper bound is the distance to a point inside
-        the body). A link is skipped (distance ``inf``) when the smallest lower bound of its
-        geometries exceeds the smallest upper bound over all links, i.e. when it is provably
-        farther than the closest link; inside a queried link, a geometry is skipped when it is
-        provably farther than another geometry of that link. So every queried link gets its
+        to the segment and ``r_in``/``r_out`` the radii of balls about that centre inside
+        and around the obstacle (both the radius for a ball), ``lower = e − ρ − r_out <= d
+        <= upper = e − r_in`` (``d``: the signed distance; the upper bound is the distance
+        of a point inside the body to a ball inside the obstacle). A link is skipped (distance
+        ``inf``) when the smallest lower bound of its geometries exceeds the smallest upper
+        bound over all links, i.e. when it is provably farther than the closest link; inside
+        a queried link, a geometry is skipped when it is provably farther than another
+        geometry of that link. So every queried link gets its
         exact minimum and the closest link is always queried.
         """
         n, G, m = pw.shape[0], pw.shape[1], len(self._obstacles)
         need = np.empty((n, G, m), dtype=np.bool_)
         _candidate_pairs_kernel(
             Rw, pw, self._bc_a, self._bc_b, self._bc_radius, self._link_of,
-            len(self._link_names), self._centers, self._radii, _BOUND_SLACK, need,
+            len(self._link_names), self._centers, self._radii, self._radii_out, self._ob_kind,
+            self._ob_par, self._ob_R, _BOUND_SLACK, need,
         )  # fmt: skip
         return need
 
@@ -432,6 +643,12 @@ class CollisionChecker:
         directly: one plain FCL distance query, plus a contact query for pairs in contact."""
         I, K_, J = np.nonzero(self._candidate_pairs(Rw, pw))
         n, G = pw.shape[:2]
+        other = ~self._spheres[J]
+        if other.any():  # not balls: coal (see _setup_fcl)
+            per_geom[I[other], K_[other], J[other]] = self._coal_pairs(
+                Rw, pw, I[other], K_[other], J[other]
+            )
+            I, K_, J = I[~other], K_[~other], J[~other]
         objects, obstacles, contact = self._objects, self._obstacle_objects, self._contact_distance
         request, no_result, distance = self._request, _NO_RESULT, fcl.distance
         quat = None
@@ -457,6 +674,38 @@ class CollisionChecker:
             d = distance(obj, obstacles[j], request, no_result)
             append(d if d > 0.0 else contact(k, obj, obstacles[j]))
         per_geom[I, K_, J] = out
+
+    def _coal_pairs(
+        self, Rw: np.ndarray, pw: np.ndarray, I: np.ndarray, K_: np.ndarray, J: np.ndarray
+    ) -> list[float]:
+        """coal's signed distances of the (sample, geometry, obstacle) pairs ``I, K_, J``
+        (sample by sample; each geometry placed once per sample)."""
+        Transform, first = coal.Transform3s, self._coal_requests[0]
+        links = [g.coal_geometry for g in self._geoms]
+        obstacles = self._coal_obstacles
+        out: list[float] = []
+        append = out.append
+        last = (-1, -1)
+        T = None
+        for i, k, j in zip(I.tolist(), K_.tolist(), J.tolist(), strict=True):
+            if last != (i, k):
+                last = (i, k)
+                T = Transform(Rw[i, k], pw[i, k])
+            geom, To = obstacles[j]
+            d = coal.distance(links[k], T, geom, To, first, coal.DistanceResult())
+            if abs(d) >= 1e6:  # EPA failed (-DBL_MAX): the retries of coal_distance
+                d = coal_distance(links[k], T, geom, To, self._coal_requests)[0]
+            append(d)
+        return out
+
+    def _coal_pair(
+        self, k: int, R: np.ndarray, p: np.ndarray, j: int
+    ) -> tuple[float, coal.DistanceResult]:
+        """coal's signed distance (GJK; EPA in contact) between link geometry ``k`` at pose
+        ``(R, p)`` and obstacle ``j``, and its result (nearest points, normal)."""
+        geom, T = self._coal_obstacles[j]
+        link = self._geoms[k].coal_geometry
+        return coal_distance(link, coal.Transform3s(R, p), geom, T, self._coal_requests)
 
     def _fcl_broad_phase(self, Rw: np.ndarray, pw: np.ndarray, per_geom: np.ndarray) -> None:
         """The arm's objects in FCL's dynamic AABB tree, each obstacle queried against it
@@ -512,11 +761,95 @@ class CollisionChecker:
         )
         self._g_R = np.ascontiguousarray(np.array([g.placement[:3, :3] for g in self._geoms]))
         self._g_p = np.ascontiguousarray(np.array([g.placement[:3, 3] for g in self._geoms]))
-        self._g_kind = np.array([g.kind for g in self._geoms], dtype=np.int64)
+        self._g_kind = np.array(
+            [_SPHERE if g.kind == _POINT_KIND else g.kind for g in self._geoms], dtype=np.int64
+        )
         self._g_par = np.array([g.params for g in self._geoms], dtype=np.float64)
         self._g_R = self._g_R.reshape(-1, 3, 3)
         self._g_p = self._g_p.reshape(-1, 3)
         self._g_par = self._g_par.reshape(-1, 3)
+
+
+def _primitive_arrays(obs: tuple[Obstacle, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Closed-form kind (or -1), parameters (as for link geometry: radius and half length,
+    or half sizes) and rotation of each obstacle, for the compiled kernels."""
+    m = len(obs)
+    kind = np.full(m, -1, dtype=np.int64)
+    par = np.zeros((m, 3))
+    R = np.zeros((m, 3, 3))
+    for j, o in enumerate(obs):
+        R[j] = o.rotation
+        if isinstance(o, Box):
+            kind[j], par[j] = _BOX, o.half
+        elif isinstance(o, Capsule | Cylinder):
+            kind[j] = _CAPSULE if isinstance(o, Capsule) else _CYLINDER
+            par[j] = (o.radius, 0.5 * o.length, 0.0)
+    return kind, par, R
+
+
+_TOOL_RADIUS = 1e-9  # [m]: the tool point as a ball FCL and coal accept
+_POINT_KIND = -2  # marks the tool point among the geometries (a ball of _TOOL_RADIUS)
+
+
+def _hull_capsule(V: np.ndarray, planes: np.ndarray) -> tuple[tuple, float]:
+    """A bounding capsule of the convex hull of ``V (k, 3)`` (facets ``planes (f, 4)``,
+    ``n·x + d <= 0`` inside): the segment of the hull's longest principal axis through the
+    centroid that lies inside the hull, and the largest distance of a vertex to it (1e-12
+    relative slack for rounding)."""
+    c = V.mean(axis=0)  # inside the convex hull
+    e = np.linalg.svd(V - c, full_matrices=False)[2][0]  # the longest principal axis
+    # c + t e stays inside every facet n·x + d <= 0 for t in [lo, hi]
+    ne = planes[:, :3] @ e
+    slack = -(planes[:, :3] @ c + planes[:, 3])  # >= 0 at an inner point
+    lo = max([-s / -n for n, s in zip(ne, slack, strict=True) if n < -1e-15], default=0.0)
+    hi = min([s / n for n, s in zip(ne, slack, strict=True) if n > 1e-15], default=0.0)
+    lo, hi = 0.999 * lo, 0.999 * hi  # strictly inside
+    a, b = c + lo * e, c + hi * e
+    ab = b - a
+    t = np.clip((V - a) @ ab / max(float(ab @ ab), 1e-300), 0.0, 1.0)
+    radius = float(np.linalg.norm(V - (a + t[:, None] * ab), axis=1).max())
+    return (tuple(map(float, a)), tuple(map(float, b))), radius * (1 + 1e-12) + 1e-12
+
+
+def _tool_point_geometry(robot: RobotModel, link: int) -> _Geometry:
+    frame = robot.model.frames[robot.model.getFrameId(robot.ee_frame)]
+    r = _TOOL_RADIUS
+    return _Geometry(
+        name=f"{robot.ee_frame} (tool point)",
+        link=link,
+        joint=int(frame.parentJoint),
+        placement=np.array(frame.placement.homogeneous),
+        kind=_POINT_KIND,
+        params=(r, 0.0, 0.0),
+        fcl_geometry=fcl.Sphere(r),
+        coal_geometry=coal.Sphere(r),
+        bounding_segment=((0.0, 0.0, 0.0),) * 2,
+        bounding_radius=r,
+    )
+
+
+def tool_clearance(robot: RobotModel) -> float:
+    """Signed distance [m] of the end-effector frame's origin to the collision geometry
+    fixed to the same joint (``inf`` if there is none): configuration-independent. At or
+    below 0 the arm's own geometry covers the tool point, so that an arm kept ``margin``
+    clear keeps the tool point clear too; above ``margin`` it does not
+    (:class:`CollisionChecker`'s ``tool_point``)."""
+    model, gm = robot.model, robot.collision_model
+    frame = model.frames[model.getFrameId(robot.ee_frame)]
+    point = coal.Sphere(_TOOL_RADIUS)
+    tip = coal.Transform3s(frame.placement.rotation, frame.placement.translation)
+    best = math.inf
+    for o in gm.geometryObjects:
+        if int(o.parentJoint) != int(frame.parentJoint):
+            continue
+        g = coal_convex(np.asarray(o.geometry.vertices())) if _is_mesh(o.geometry) else o.geometry
+        T = coal.Transform3s(o.placement.rotation, o.placement.translation)
+        best = min(best, coal_distance(g, T, point, tip, coal_requests())[0] + _TOOL_RADIUS)
+    return best
+
+
+def _is_mesh(g: Any) -> bool:
+    return hasattr(g, "vertices") and hasattr(g, "num_vertices")
 
 
 def _extract_geometry(
@@ -543,7 +876,7 @@ def _extract_geometry(
         link = model.frames[o.parentFrame].name
         if link not in all_links:
             continue
-        kind, params, fg, segment, radius = _convert(o)
+        kind, params, fg, cg, segment, radius = _convert(o)
         geoms.append(
             _Geometry(
                 name=o.name,
@@ -553,6 +886,7 @@ def _extract_geometry(
                 kind=kind,
                 params=params,
                 fcl_geometry=fg,
+                coal_geometry=cg,
                 bounding_segment=segment,
                 bounding_radius=radius,
             )
@@ -560,20 +894,20 @@ def _extract_geometry(
     return geoms, tuple(all_links)
 
 
-def _convert(obj: Any) -> tuple[int, tuple[float, float, float], Any, Any, float]:
-    """(closed-form kind, parameters, python-fcl geometry, bounding-capsule segment and
-    radius in the geometry's frame) of a Pinocchio/coal geometry."""
+def _convert(obj: Any) -> tuple[int, tuple[float, float, float], Any, Any, Any, float]:
+    """(closed-form kind, parameters, python-fcl geometry, coal geometry, bounding-capsule
+    segment and radius in the geometry's frame) of a Pinocchio/coal geometry."""
     g = obj.geometry
     t = type(g).__name__
     if t == "Sphere":
         r = float(g.radius)
-        return _SPHERE, (r, 0.0, 0.0), fcl.Sphere(r), ((0.0, 0.0, 0.0),) * 2, r
+        return _SPHERE, (r, 0.0, 0.0), fcl.Sphere(r), g, ((0.0, 0.0, 0.0),) * 2, r
     if t in ("Cylinder", "Capsule"):
         r, h = float(g.radius), float(g.halfLength)
         segment = ((0.0, 0.0, -h), (0.0, 0.0, h))  # the axis; radius r encloses both shapes
         if t == "Cylinder":
-            return _CYLINDER, (r, h, 0.0), fcl.Cylinder(r, 2 * h), segment, r
-        return _CAPSULE, (r, h, 0.0), fcl.Capsule(r, 2 * h), segment, r
+            return _CYLINDER, (r, h, 0.0), fcl.Cylinder(r, 2 * h), g, segment, r
+        return _CAPSULE, (r, h, 0.0), fcl.Capsule(r, 2 * h), g, segment, r
     if t == "Box":
         half = [float(v) for v in g.halfSide]
         box = fcl.Box(*(2 * v for v in half))
@@ -583,8 +917,8 @@ def _convert(obj: Any) -> tuple[int, tuple[float, float, float], Any, Any, float
         b = [0.0, 0.0, 0.0]
         b[axis] = -half[axis]
         radius = math.hypot(*(v for i, v in enumerate(half) if i != axis))
-        return _BOX, tuple(half), box, (tuple(a), tuple(b)), radius
-    if hasattr(g, "vertices") and hasattr(g, "num_vertices"):
+        return _BOX, tuple(half), box, g, (tuple(a), tuple(b)), radius
+    if _is_mesh(g):
         from scipy.spatial import ConvexHull
 
         v = np.asarray(g.vertices(), dtype=np.float64).reshape(-1, 3)
@@ -592,9 +926,9 @@ def _convert(obj: Any) -> tuple[int, tuple[float, float, float], Any, Any, float
         remap = {int(a): i for i, a in enumerate(hull.vertices)}
         faces = np.array([[3, remap[a], remap[b], remap[c]] for a, b, c in hull.simplices])
         hv = v[hull.vertices]
-        c = tuple(float(x) for x in hv.mean(axis=0))  # a point inside the convex hull
-        radius = float(np.linalg.norm(hv - c, axis=1).max()) * (1 + 1e-12) + 1e-12
-        return -1, (0.0, 0.0, 0.0), fcl.Convex(hv, len(faces), faces.ravel()), (c, c), radius
+        segment, radius = _hull_capsule(hv, hull.equations)
+        fg = fcl.Convex(hv, len(faces), faces.ravel())
+        return -1, (0.0, 0.0, 0.0), fg, coal_convex(hv), segment, radius
     raise RobotError(f"collision geometry {obj.name!r} has unsupported type {t}")
 
 
@@ -764,17 +1098,44 @@ def _distance_gradient_kernel(
         u0, u1, u2 = cp[0] - centers[j, 0], cp[1] - centers[j, 1], cp[2] - centers[j, 2]
         nu = math.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
         u0, u1, u2 = u0 / nu, u1 / nu, u2 / nu
-        for a in range(g_chain[bg] + 1):  # the joints before the geometry move it
-            z0 = R_f[a, 0, 0] * axis[a, 0] + R_f[a, 0, 1] * axis[a, 1] + R_f[a, 0, 2] * axis[a, 2]
-            z1 = R_f[a, 1, 0] * axis[a, 0] + R_f[a, 1, 1] * axis[a, 1] + R_f[a, 1, 2] * axis[a, 2]
-            z2 = R_f[a, 2, 0] * axis[a, 0] + R_f[a, 2, 1] * axis[a, 1] + R_f[a, 2, 2] * axis[a, 2]
-            if kind[a] == K.REVOLUTE:
-                r0, r1, r2 = cp[0] - p_f[a, 0], cp[1] - p_f[a, 1], cp[2] - p_f[a, 2]
-                v0, v1, v2 = z1 * r2 - z2 * r1, z2 * r0 - z0 * r2, z0 * r1 - z1 * r0
-            else:
-                v0, v1, v2 = z0, z1, z2
-            grad[t, qi[a]] += u0 * v0 + u1 * v1 + u2 * v2
+        _add_normal_velocity(R_f, p_f, axis, kind, qi, g_chain[bg], cp, u0, u1, u2, grad[t])
         exact[t] = True
+
+
+@njit(cache=True, inline="always")
+def _add_normal_velocity(R_f, p_f, axis, kind, qi, c, cp, u0, u1, u2, row):
+    """``row (dof,) += ∂(uᵀ p)/∂q``: the velocity of the point ``cp`` fixed in chain frame
+    ``c`` along the unit normal ``u`` — revolute joint ``a``: ``uᵀ (z_a × (p − o_a))``,
+    prismatic: ``uᵀ z_a`` (frames ``R_f``, ``p_f`` of :func:`K.chain_frames`)."""
+    for a in range(c + 1):  # the joints before the geometry move it
+        z0 = R_f[a, 0, 0] * axis[a, 0] + R_f[a, 0, 1] * axis[a, 1] + R_f[a, 0, 2] * axis[a, 2]
+        z1 = R_f[a, 1, 0] * axis[a, 0] + R_f[a, 1, 1] * axis[a, 1] + R_f[a, 1, 2] * axis[a, 2]
+        z2 = R_f[a, 2, 0] * axis[a, 0] + R_f[a, 2, 1] * axis[a, 1] + R_f[a, 2, 2] * axis[a, 2]
+        if kind[a] == K.REVOLUTE:
+            r0, r1, r2 = cp[0] - p_f[a, 0], cp[1] - p_f[a, 1], cp[2] - p_f[a, 2]
+            v0, v1, v2 = z1 * r2 - z2 * r1, z2 * r0 - z0 * r2, z0 * r1 - z1 * r0
+        else:
+            v0, v1, v2 = z0, z1, z2
+        row[qi[a]] += u0 * v0 + u1 * v1 + u2 * v2
+
+
+@njit(cache=True)
+def _witness_gradient_kernel(Q, Rj, pj, axis, kind, qi, Re, pe, g_chain, samples, geoms,
+                             points, normals, grad):  # fmt: skip
+    """``grad (P, dof)``: the normal velocity gradient (:func:`_add_normal_velocity`) of
+    witness point ``points[t]`` on geometry ``geoms[t]`` at sample ``samples[t]`` along
+    ``normals[t]`` (pairs sorted by sample)."""
+    k = Rj.shape[0]
+    R_f = np.empty((k + 1, 3, 3))
+    p_f = np.empty((k + 1, 3))
+    last = -1
+    for t in range(samples.shape[0]):
+        if samples[t] != last:
+            last = samples[t]
+            K.chain_frames(Q[last], Rj, pj, axis, kind, qi, Re, pe, R_f, p_f)
+        u = normals[t]
+        c = g_chain[geoms[t]]
+        _add_normal_velocity(R_f, p_f, axis, kind, qi, c, points[t], u[0], u[1], u[2], grad[t])
 
 
 @njit(cache=True)
@@ -812,11 +1173,13 @@ def _quaternion_kernel(R, out):
 
 @njit(cache=True)
 def _candidate_pairs_kernel(
-    Rw, pw, seg_a, seg_b, radius, link_of, n_links, centers, radii, slack, need
-):
+    Rw, pw, seg_a, seg_b, radius, link_of, n_links, centers, radii, radii_out, ob_kind, ob_par,
+    ob_R, slack, need,
+):  # fmt: skip
     """``need (n, G, m)``: pairs not proven farther than the closest link (or than another
     geometry of the same link) by bounding capsules; see ``CollisionChecker._candidate_pairs``.
     """
+    x = np.empty(3)
     n, G = pw.shape[0], pw.shape[1]
     m = centers.shape[0]
     lower = np.empty(G)
@@ -853,7 +1216,17 @@ def _candidate_pairs_kernel(
                 d1 = ac1 - t * ab[g, 1]
                 d2 = ac2 - t * ab[g, 2]
                 upper[g] = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - radii[j]
-                lower[g] = upper[g] - radius[g]
+                lower[g] = upper[g] - radius[g] - (radii_out[j] - radii[j])
+                if ob_kind[j] >= 0:  # a box, capsule, cylinder: its closed-form distance
+                    for r in range(3):
+                        x[r] = a[g, r] + t * ab[g, r]
+                    sx = _sphere_signed_distance(ob_kind[j], ob_par[j], ob_R[j], centers[j], x, 0.0)
+                    upper[g] = min(upper[g], sx)  # x lies inside the link
+                    # every segment point is within `reach` of x (distance is 1-Lipschitz);
+                    # a positive bound proves the segment clear, then the capsule's bound holds
+                    reach = max(t, 1.0 - t) * math.sqrt(ab2)
+                    if sx - reach > 0.0:
+                        lower[g] = max(lower[g], sx - reach - radius[g])
                 best = min(best, upper[g])
                 link = link_of[g]
                 link_lo[link] = min(link_lo[link], lower[g])

@@ -27,7 +27,8 @@ from wamopt.errors import InfeasibleError, InputError
 from wamopt.io import write_csv_to, write_json_to
 from wamopt.jit import CompileMonitor, KernelSpec
 from wamopt.outputs import RUN, open_result_dir
-from wamopt.plotting import equal_aspect_3d, plot_sphere, sphere_box
+from wamopt.plotting import equal_aspect_3d
+from wamopt.robot.obstacles import obstacle_points, plot_obstacle
 from wamopt.scenario.config import ScenarioConfig
 from wamopt.scenario.path import demonstrated_path
 from wamopt.so3 import rpy_matrix
@@ -101,8 +102,8 @@ class Setup:
     times: np.ndarray
     P_world: np.ndarray
     waypoints: list  # (label, sample, world position)
-    obstacles_world: list  # (centre, radius)
-    spheres: list
+    obstacles_world: list  # robot-layer obstacles in the world frame
+    obstacles: list  # the same in the robot's base frame
     ik: IKOptions
     to_base: Callable[[np.ndarray], np.ndarray]
     to_world: Callable[[np.ndarray], np.ndarray]
@@ -111,7 +112,6 @@ class Setup:
 def prepare(cfg: ScenarioConfig) -> Setup:
     """Load the robot and the demonstrated path and build the :class:`~wamopt.optimize.Problem`."""
     from wamopt.optimize import Problem
-    from wamopt.robot import Sphere
 
     robot = load_robot(cfg)
     times, P_world = demonstrated_path(cfg)
@@ -142,8 +142,8 @@ def prepare(cfg: ScenarioConfig) -> Setup:
     idx = [k for _, k, _ in wps]
     if len(set(idx)) != len(idx):
         raise InputError("waypoints", "waypoints at distinct samples", idx)
-    obstacles_world = [(np.array(o.center), o.radius) for o in cfg.obstacles]
-    spheres = [Sphere(tuple(to_base(c[None])[0]), r) for c, r in obstacles_world]
+    obstacles_world = [o.obstacle for o in cfg.obstacles]
+    obstacles = [ob.transformed(R_base, p_base) for ob in obstacles_world]
     q0 = cfg.robot.q0 if cfg.robot.q0 else None
     ik = cfg.ik.to_options()
     d = cfg.deformation.to_options()
@@ -157,7 +157,7 @@ def prepare(cfg: ScenarioConfig) -> Setup:
         to_base(P_world),
         idx,
         to_base(np.array([p for _, _, p in wps]).reshape(-1, 3)),
-        spheres,
+        obstacles,
         margin=cfg.safety_margin,
         n_support=d.n_support,
         deformation=deformation,
@@ -167,7 +167,7 @@ def prepare(cfg: ScenarioConfig) -> Setup:
         clearance=o.clearance,
         arm_clearance=o.arm_clearance,
     )
-    return Setup(robot, problem, times, P_world, wps, obstacles_world, spheres, ik, to_base,
+    return Setup(robot, problem, times, P_world, wps, obstacles_world, obstacles, ik, to_base,
                  to_world)  # fmt: skip
 
 
@@ -234,7 +234,7 @@ def _solve(cfg: ScenarioConfig, progress: Callable[[dict], None] | None) -> Scen
     t_all = t0 = time.perf_counter()
     st = prepare(cfg)
     robot, problem, times, P_world, wps = st.robot, st.problem, st.times, st.P_world, st.waypoints
-    obstacles_world, spheres, ik = st.obstacles_world, st.spheres, st.ik
+    obstacles_world, obstacles, ik = st.obstacles_world, st.obstacles, st.ik
     to_base, to_world = st.to_base, st.to_world
     idx = [k for _, k, _ in wps]
     o = cfg.optimizer
@@ -243,13 +243,13 @@ def _solve(cfg: ScenarioConfig, progress: Callable[[dict], None] | None) -> Scen
     # --- feasibility of the fixed waypoints ---------------------------------------------------
     t0 = time.perf_counter()
     for label, k, pos in wps:
-        for j, (c, r) in enumerate(obstacles_world):
-            dist = float(np.linalg.norm(pos - c))
-            if dist <= r + cfg.safety_margin:
+        for j, ob in enumerate(obstacles_world):
+            dist = float(ob.signed_distance(pos[None])[0])
+            if dist <= cfg.safety_margin:
                 raise InfeasibleError(
                     "waypoint_in_obstacle",
-                    f"obstacle {j} (centre {c.tolist()}, radius {r} m) covers the fixed waypoint "
-                    f"{label} (sample {k}, {pos.tolist()}): the tool is {dist - r:.4f} m from its "
+                    f"obstacle {j} ({_obstacle_label(ob)}) covers the fixed waypoint "
+                    f"{label} (sample {k}, {pos.tolist()}): the tool is {dist:.4f} m from its "
                     f"surface, safety margin {cfg.safety_margin} m",
                 )
         single = track_path(robot, to_base(pos[None]), [0.0], q0=problem.q0, options=ik)
@@ -272,13 +272,23 @@ def _solve(cfg: ScenarioConfig, progress: Callable[[dict], None] | None) -> Scen
     t0 = time.perf_counter()
     final = descent.evaluation
     Q = final.tracking.q
-    if spheres:
-        fcl_checker = CollisionChecker(robot, spheres, backend="fcl")
+    if obstacles:
+        fcl_checker = CollisionChecker(
+            robot, obstacles, backend="fcl", tool_point=problem.tool_point
+        )
         min_distance = float(fcl_checker.distances(Q).min_distance.min())
         min_distance_demonstrated = float(fcl_checker.distances(initial.q).min_distance.min())
+        # the tool point itself (covered by the arm's geometry on the shipped robots)
+        tool = min(float(ob.signed_distance(final.X).min()) for ob in obstacles)
     else:
-        min_distance = min_distance_demonstrated = float("inf")
+        min_distance = min_distance_demonstrated = tool = float("inf")
     collision_free = min_distance > cfg.safety_margin
+    if tool <= cfg.safety_margin:
+        raise InfeasibleError(
+            "final_check",
+            f"the final tool path comes {tool:.4f} m close to an obstacle, below the safety "
+            f"margin {cfg.safety_margin} m",
+        )
     within_limits = bool(np.all((robot.lower <= Q) & (robot.upper >= Q)))
     wp_err = float(np.abs(final.X[idx] - problem.waypoint_positions).max()) if idx else 0.0
     if not collision_free:
@@ -319,7 +329,7 @@ def _solve(cfg: ScenarioConfig, progress: Callable[[dict], None] | None) -> Scen
         "support_indices": problem.S,
         "waypoint_indices": np.array(idx, dtype=np.int64),
         "waypoints": [{"label": lab, "index": k, "position": p} for lab, k, p in wps],
-        "obstacles": [{"center": c, "radius": r} for c, r in obstacles_world],
+        "obstacles": [ob.parameters() for ob in obstacles_world],
         "safety_margin": cfg.safety_margin,
         "cost_demonstrated": joint_velocity_cost(initial.q, times),  # colliding
         "cost_initial": start.c_tau,
@@ -355,6 +365,15 @@ def _solve(cfg: ScenarioConfig, progress: Callable[[dict], None] | None) -> Scen
     return ScenarioRun(result, initial.q, start.tracking.q, Q, X_init_world, descent.history)
 
 
+def _obstacle_label(ob: Any) -> str:
+    """``"centre [...], radius r m"`` of a ball, ``"box 'name', centre [...]"`` otherwise."""
+    c = list(ob.center)
+    if ob.shape == "sphere":
+        return f"centre {c}, radius {ob.radius} m"
+    name = f" {ob.name!r}" if ob.name else ""
+    return f"{ob.shape}{name}, centre {c}"
+
+
 def _display_path(p: Path) -> str:
     """``p`` relative to the working directory when it lies below it (portable results)."""
     try:
@@ -387,14 +406,14 @@ def optimization_figure(run: ScenarioRun) -> Any:
     ):
         ax.plot(*np.asarray(r[key]).T, style, label=label, lw=1.5)
     for ob in r["obstacles"]:
-        plot_sphere(ax, ob["center"], ob["radius"], alpha=0.35, resolution=24)
+        plot_obstacle(ax, ob, alpha=0.35, resolution=24)
     X = np.asarray(r["path_optimized"])
     W = X[np.asarray(r["waypoint_indices"], dtype=int)]
     if W.size:
         ax.scatter(*W.T, c="k", s=20, label="waypoints")
     S = X[np.asarray(r["support_indices"], dtype=int)]
     ax.scatter(*S.T, c="C0", s=6, label="support points")
-    boxes = [sphere_box(ob["center"], ob["radius"]) for ob in r["obstacles"]]
+    boxes = [obstacle_points(ob) for ob in r["obstacles"]]
     equal_aspect_3d(ax, np.vstack([*(np.asarray(r[k]) for k in paths), *boxes]))
     ax.set_title(f"{r['scenario']}: end-effector paths")
     ax.legend(loc="upper left", fontsize=7)
