@@ -448,7 +448,10 @@ def optimization_figure(run: ScenarioRun) -> Any:
     ax3.legend(fontsize=7, ncol=2)
     ax4.set(xlabel="t [s]", ylabel="joint acceleration [rad/s²]")
     peak = r["peak_joint_acceleration"]
-    ax4.set_title(f"joint accelerations, peak {peak:.2f} rad/s² (dashed: demonstrated)")
+    # a smaller title: at the default size it runs past the figure's right edge
+    ax4.set_title(
+        f"joint accelerations, peak {peak:.2f} rad/s² (dashed: demonstrated)", fontsize=10
+    )
     return fig
 
 
