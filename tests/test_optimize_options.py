@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import numpy as np
 import pytest
 
 from wamopt.deformation import MultiresOptions
@@ -87,3 +88,19 @@ def test_an_options_error_names_the_scenario_key():
         cfg.deformation.to_options()
     assert info.value.argument == "deformation.scaling"
     assert str(info.value).startswith("deformation.scaling: expected ")
+
+
+def test_problem_takes_the_deformation_options_object():
+    from _scenarios import small_problem
+
+    from wamopt.optimize import Problem
+
+    pb = small_problem()  # n_support=8, default MultiresOptions
+    args = (pb.robot, pb.times, pb.P, pb.waypoint_indices, pb.waypoint_positions, pb.obstacles)
+    same = Problem(*args, deformation=MultiresOptions(n_support=8))
+    np.testing.assert_array_equal(same.S, pb.S)
+    np.testing.assert_array_equal(same.path(pb.Y0), pb.path(pb.Y0))
+    c1 = Problem(*args, n_support=8, deformation=MultiresOptions(join="c2", n_support=30))
+    assert c1.S.size == 8 and c1.deformer.options.join == "c2"  # n_support= wins
+    with pytest.raises(InputError, match="deformation"):
+        Problem(*args, n_support=8, deformation={"join": "c2"})

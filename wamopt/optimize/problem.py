@@ -48,7 +48,7 @@ from typing import Any
 
 import numpy as np
 
-from wamopt.deformation import Deformer, downsample, multires_vjp, similarity
+from wamopt.deformation import Deformer, MultiresOptions, downsample, multires_vjp, similarity
 from wamopt.deformation.laplacian import edge_weights
 from wamopt.deformation.rings import ring_rotations
 from wamopt.errors import InputError, RobotError, SolverError
@@ -129,10 +129,12 @@ class Problem:
         Spheres, boxes, capsules, cylinders, convex meshes in the robot's base frame.
     margin : float
         Safety margin [m]: every arm–obstacle distance must exceed it.
-    n_support : int
-        Number of support points ``m`` (waypoints always are support points).
-    deformation : dict, optional
-        Further :class:`wamopt.MultiresOptions` (``omega``, ``weights``, ...).
+    n_support : int, optional
+        Number of support points ``m`` (waypoints always are support points); default
+        ``deformation.n_support``, or 20 if that is unset.
+    deformation : MultiresOptions, optional
+        The lower level's deformation (default ``MultiresOptions()``); its support points
+        are chosen here, by its ``downsample`` method with the waypoints kept.
     ik_options : IKOptions, optional
     q0 : array_like, shape (dof,), optional
         Start configuration (default ``robot.q_home``).
@@ -158,8 +160,8 @@ class Problem:
         obstacles: Sequence[Obstacle] = (),
         *,
         margin: float = 0.02,
-        n_support: int = 20,
-        deformation: dict | None = None,
+        n_support: int | None = None,
+        deformation: MultiresOptions | None = None,
         ik_options: IKOptions | None = None,
         q0: Any = None,
         penalty_weight: float = 1e3,
@@ -178,8 +180,12 @@ class Problem:
         self.waypoint_positions = wpos[order]
         if np.unique(self.waypoint_indices).size != self.waypoint_indices.size:
             raise InputError("waypoints", "distinct samples", self.waypoint_indices.tolist())
-        opts = dict(deformation or {})
-        self.weights = opts.get("weights", "uniform")
+        d = MultiresOptions() if deformation is None else deformation
+        if not isinstance(d, MultiresOptions):
+            raise InputError("deformation", "a MultiresOptions", type(d).__name__)
+        if n_support is None:
+            n_support = 20 if d.n_support is None else d.n_support
+        self.weights = d.weights
         if not 2 + self.waypoint_indices.size <= n_support <= n:
             raise InputError(
                 "deformation.n_support",
@@ -187,11 +193,10 @@ class Problem:
                 "(at least the waypoints plus 2 free points)",
                 n_support,
             )
-        method = opts.pop("downsample", "sma")
-        self.S = downsample(self.P, n_support, method=method, keep=self.waypoint_indices)
-        self.deformer = Deformer(
-            self.P, self.S, method="multires", n_support=self.S.size, downsample=method, **opts
-        )
+        self.S = downsample(self.P, n_support, method=d.downsample, keep=self.waypoint_indices)
+        options = {f.name: getattr(d, f.name) for f in dataclasses.fields(d)}
+        options["n_support"] = self.S.size
+        self.deformer = Deformer(self.P, self.S, method="multires", **options)
         self.plan = self.deformer.plan
         self.W = self.plan.support_weights()
         self.Pc = self.P[self.S].copy()

@@ -12,7 +12,6 @@ Everything is solved in the robot's base frame and reported in the world frame.
 
 from __future__ import annotations
 
-import dataclasses
 import os
 import time
 from collections.abc import Callable
@@ -146,10 +145,6 @@ def prepare(cfg: ScenarioConfig) -> Setup:
     obstacles = [ob.transformed(R_base, p_base) for ob in obstacles_world]
     q0 = cfg.robot.q0 if cfg.robot.q0 else None
     ik = cfg.ik.to_options()
-    d = cfg.deformation.to_options()
-    # Problem chooses the support points itself (n_support of them, the waypoints kept)
-    deformation = {f.name: getattr(d, f.name) for f in dataclasses.fields(d)}
-    del deformation["n_support"]
     o = cfg.optimizer
     problem = Problem(
         robot,
@@ -159,8 +154,7 @@ def prepare(cfg: ScenarioConfig) -> Setup:
         to_base(np.array([p for _, _, p in wps]).reshape(-1, 3)),
         obstacles,
         margin=cfg.safety_margin,
-        n_support=d.n_support,
-        deformation=deformation,
+        deformation=cfg.deformation.to_options(),  # its support points: chosen by Problem
         ik_options=ik,
         q0=q0,
         penalty_weight=o.penalty_weight,
