@@ -50,8 +50,9 @@ E′ = min(ε, E′ of the full step)/2ᵏ (``k = 0, 1, …``); each is screened
 ``screen_iterations`` iterations and the most promising one is run to convergence — ranked
 by its best feasible c_τ or, if smaller, c_τ at its last iterate inflated by that iterate's
 constraint violation (SLSQP's iterates become feasible only in the limit, so a short screen
-in the better basin often ends a hair outside it). That is the solve without an E′ limit
-(the free optimum). At a binding ε, a descent from the start finds the basin in front of the
+in the better basin often ends a hair outside it). That is the solve at a loose ε (twice
+the E′ of c_τ's full Gauss–Newton step from the start, :func:`_loose_limit`), whose result
+is the free optimum. At a binding ε, a descent from the start finds the basin in front of the
 ball only for ε ≳ 3e-4 (c_τ 22.4 above it at 1e-4); so the cold solve continues from the
 free optimum: the limits ``ε rᵏ, …, ε r, ε`` (``r = continuation_ratio``) are solved in
 turn, each from the previous solution pulled back onto its limit along the segment towards
@@ -608,6 +609,7 @@ def constrained_solve(
     progress: Callable[[dict], None] | None = None,
     *,
     _restart: bool = True,
+    _direct: bool = False,
 ) -> ConstrainedResult:
     """A local optimum of min c_τ subject to the constraints of the module docstring, from
     ``start`` with E′ ≤ ε: :func:`minimal_deviation_start`, or a previous solution (a warm
@@ -628,7 +630,7 @@ def constrained_solve(
             f"optimizer.e_prime_limit = {options.e_prime_limit:g} is below the start's "
             f"E' = {start.e_prime:.4g} m^2",
         )
-    if options.start_candidates > 1 and 0.0 < options.e_prime_limit < math.inf:
+    if options.start_candidates > 1 and 0.0 < options.e_prime_limit < math.inf and not _direct:
         return _continuation(problem, start, options, progress, _restart)
     model = _Model(problem, start.Y)
     y_s = model.y(start.Y)
@@ -638,11 +640,8 @@ def constrained_solve(
     H = model.gauss_newton(pt)
     starts = [y_s]
     if options.start_candidates > 1:
-        HE = problem.e_prime_hessian()[np.ix_(model.cols, model.cols)]
-        g = model.c_tau_gradient(pt)
         # E′ of the full Newton step: shorter targets than it, never the same step twice
-        full = _limit_step(problem, model, y_s, g, H, HE, math.inf)
-        newton = problem.e_prime(model.Y(y_s + full))
+        g, HE, newton = _newton(problem, model, y_s, pt, H)
         top = min(options.e_prime_limit, newton)
         for k in range(options.start_candidates - 1):
             target = max(top * 0.5**k, start.e_prime)
@@ -687,7 +686,7 @@ def constrained_solve(
         _raise_acceleration(options, a_max)
     if s.best is None:  # an infeasible warm start SLSQP could not repair
         fresh = minimal_deviation_start(problem, options, Y0=start.Y)
-        res = constrained_solve(problem, fresh, options, progress, _restart=False)
+        res = constrained_solve(problem, fresh, options, progress, _restart=False, _direct=_direct)
         res.iterations += its
         res.evaluations += model.n_eval
         return res
@@ -695,12 +694,37 @@ def constrained_solve(
     return ConstrainedResult(ev, its, reason, history, model.n_eval)
 
 
+def _newton(
+    problem: Problem, model: _Model, y_s: np.ndarray, pt: _Point, H: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """c_τ's gradient at ``y_s``, E′'s fixed-rotation Hessian on the free coordinates, and
+    the E′ [m²] of c_τ's full Gauss–Newton step from ``y_s`` (``pt`` linearised)."""
+    HE = problem.e_prime_hessian()[np.ix_(model.cols, model.cols)]
+    g = model.c_tau_gradient(pt)
+    full = _limit_step(problem, model, y_s, g, H, HE, math.inf)
+    return g, HE, problem.e_prime(model.Y(y_s + full))
+
+
+def _loose_limit(problem: Problem, start: Evaluation) -> float:
+    """A limit [m²] that does not bind where c_τ leads from ``start``: twice the E′ of c_τ's
+    full Gauss–Newton step (``inf`` if the start cannot be linearised)."""
+    model = _Model(problem, start.Y)
+    y_s = model.y(start.Y)
+    pt = model.point(y_s)
+    if not model.linearise(pt):
+        return math.inf
+    return 2.0 * _newton(problem, model, y_s, pt, model.gauss_newton(pt))[2]
+
+
 def _free_optimum(
     problem: Problem, start: Evaluation, options: ConstrainedOptions, _restart: bool = True
 ) -> ConstrainedResult:
-    """The solve without an E′ limit (screened start candidates)."""
-    free_options = dataclasses.replace(options, e_prime_limit=math.inf)
-    return constrained_solve(problem, start, free_options, None, _restart=_restart)
+    """The free optimum: the screened solve at :func:`_loose_limit`. Not without any limit:
+    SLSQP's path, and so the basin it ends in, depends on the E′ row — measured on
+    ``wam4_ball`` with the C¹ join, c_τ 20.1 at E′ 2.2e-3 without the row against 13.8 at
+    1.5e-3 with it."""
+    loose = dataclasses.replace(options, e_prime_limit=_loose_limit(problem, start))
+    return constrained_solve(problem, start, loose, None, _restart=_restart, _direct=True)
 
 
 def _descend(
@@ -737,10 +761,14 @@ def _continuation(
     progress: Callable[[dict], None] | None,
     _restart: bool,
 ) -> ConstrainedResult:
-    """The cold solve at a finite ε (module docstring, "Local optima"): the free optimum,
-    then the limits ``ε rᵏ, …, ε r, ε`` (``r = continuation_ratio``; from the largest below
-    the free optimum's E′, at most ``_MAX_RUNGS``) by :func:`_descend`."""
+    """The cold solve at a finite ε (module docstring, "Local optima"): at or above
+    :func:`_loose_limit` the screened solve at ε itself; below it the free optimum
+    (:func:`_free_optimum`), then the limits ``ε rᵏ, …, ε r, ε`` (``r =
+    continuation_ratio``; from the largest below the free optimum's E′, at most
+    ``_MAX_RUNGS``) by :func:`_descend`."""
     eps, ratio = options.e_prime_limit, options.continuation_ratio
+    if eps >= _loose_limit(problem, start):  # the limit is loose: solve at it directly
+        return constrained_solve(problem, start, options, progress, _restart=_restart, _direct=True)
     free = _free_optimum(problem, start, options, _restart)
     e_free = free.evaluation.e_prime
     if e_free <= eps:  # the limit does not bind: the free optimum is the answer
