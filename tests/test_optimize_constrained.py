@@ -318,20 +318,28 @@ def test_homotopy_pulls_back_onto_the_limit(problem, start):
     np.testing.assert_array_equal(Y, free.evaluation.Y)  # the limit holds there already
 
 
-def test_continuation_reaches_the_basin_in_front_of_the_ball_at_small_limits():
+@pytest.mark.parametrize("join", ["c2", "c1"])
+def test_continuation_reaches_the_basin_in_front_of_the_ball_at_small_limits(join):
     """At ε = 1e-4 on ``wam4_ball`` a descent from the minimal-deviation start ends above the
     ball (c_τ 22.4); continuing from the free optimum down to ε keeps the detour in front of
-    it (c_τ within 10 % of the one at 5e-4)."""
+    it (c_τ within 10 % of the one at 5e-4). The free optimum is no worse than the screened
+    solve at a limit that does not bind (2e-3) — with the C¹ join SLSQP finds it only with
+    the loose E′ row (without it, c_τ 20.1 against 13.8)."""
     from pathlib import Path
 
     from wamopt.scenario import load_scenario, prepare
 
     f = Path(__file__).resolve().parents[1] / "scenarios" / "wam4_ball.toml"
-    pb = prepare(load_scenario(f)).problem
+    pb = prepare(load_scenario(f, [f'deformation.join="{join}"'])).problem
     st = minimal_deviation_start(pb)
+    o2 = ConstrainedOptions(e_prime_limit=2e-3)
+    direct = constrained_solve(pb, st, o2, _direct=True).evaluation
+    assert direct.e_prime < 2e-3  # does not bind: a free optimum
+    free = C._free_optimum(pb, st, o2).evaluation
+    assert free.c_tau <= direct.c_tau * (1 + 1e-6)
     c1 = constrained_solve(pb, st, ConstrainedOptions(e_prime_limit=1e-4)).evaluation.c_tau
     c5 = constrained_solve(pb, st, ConstrainedOptions(e_prime_limit=5e-4)).evaluation.c_tau
-    assert c5 <= c1 <= 1.1 * c5
+    assert free.c_tau <= c5 <= c1 <= 1.1 * c5
 
 
 @pytest.mark.parametrize("ratio", [1.0, 0.5, True, "4", float("inf")])
