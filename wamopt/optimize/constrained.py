@@ -717,14 +717,20 @@ def _loose_limit(problem: Problem, start: Evaluation) -> float:
 
 
 def _free_optimum(
-    problem: Problem, start: Evaluation, options: ConstrainedOptions, _restart: bool = True
+    problem: Problem,
+    start: Evaluation,
+    options: ConstrainedOptions,
+    loose: float | None = None,
+    _restart: bool = True,
 ) -> ConstrainedResult:
-    """The free optimum: the screened solve at :func:`_loose_limit`. Not without any limit:
-    SLSQP's path, and so the basin it ends in, depends on the E′ row — measured on
-    ``wam4_ball`` with the C¹ join, c_τ 20.1 at E′ 2.2e-3 without the row against 13.8 at
-    1.5e-3 with it."""
-    loose = dataclasses.replace(options, e_prime_limit=_loose_limit(problem, start))
-    return constrained_solve(problem, start, loose, None, _restart=_restart, _direct=True)
+    """The free optimum: the screened solve at ``loose`` [m²] (default
+    :func:`_loose_limit`). Not without any limit: SLSQP's path, and so the basin it ends in,
+    depends on the E′ row — measured on ``wam4_ball`` with the C¹ join, c_τ 20.1 at E′
+    2.2e-3 without the row against 13.8 at 1.5e-3 with it."""
+    if loose is None:
+        loose = _loose_limit(problem, start)
+    at = dataclasses.replace(options, e_prime_limit=loose)
+    return constrained_solve(problem, start, at, None, _restart=_restart, _direct=True)
 
 
 def _descend(
@@ -767,9 +773,10 @@ def _continuation(
     continuation_ratio``; from the largest below the free optimum's E′, at most
     ``_MAX_RUNGS``) by :func:`_descend`."""
     eps, ratio = options.e_prime_limit, options.continuation_ratio
-    if eps >= _loose_limit(problem, start):  # the limit is loose: solve at it directly
+    loose = _loose_limit(problem, start)
+    if eps >= loose:  # the limit is loose itself: solve at it directly
         return constrained_solve(problem, start, options, progress, _restart=_restart, _direct=True)
-    free = _free_optimum(problem, start, options, _restart)
+    free = _free_optimum(problem, start, options, loose, _restart)
     e_free = free.evaluation.e_prime
     if e_free <= eps:  # the limit does not bind: the free optimum is the answer
         return free
