@@ -13,10 +13,10 @@ import pytest
 from conftest import helix, rotate_far_half
 
 from wamopt import Deformer, lte, multires, similarity
+from wamopt.deformation._multires_kernels import NO_IDX, align_unit_edges, fix_degenerate
 from wamopt.deformation.banded import banded_lstsq
 from wamopt.deformation.deformer import ADAPTIVE_CAP
 from wamopt.deformation.geometry import tangents
-from wamopt.deformation.multires import _NO_IDX, _align_unit_edges, _fix_degenerate
 from wamopt.deformation.rings import ring_rotations
 from wamopt.deformation.rotations import minimal_rotation
 from wamopt.errors import InputError
@@ -48,7 +48,7 @@ def _table1(plan, pos, u):
     shat = np.ones(m - 1)
     cond, origin = np.empty(m), np.empty(m, dtype=np.int64)
     for _ in range(u):
-        banded_lstsq(*plan.cbands, delta_hat, np.ones(m), plan.fixed, fixval, _NO_IDX,
+        banded_lstsq(*plan.cbands, delta_hat, np.ones(m), plan.fixed, fixval, NO_IDX,
                      pos[:0], 1.0, Phat)  # fmt: skip
         tangents(Phat, That)
         shat = np.linalg.norm(np.diff(Phat, axis=0), axis=1) / plan.ec
@@ -57,12 +57,12 @@ def _table1(plan, pos, u):
                 minimal_rotation(plan.Tc[k], That[k], Rhat[k])
         else:
             ring_rotations(plan.Pc, Phat, plan.wc, Rhat, cond)
-            _fix_degenerate(Rhat, cond, plan.Tc, That, origin)
+            fix_degenerate(Rhat, cond, plan.Tc, That, origin)
         # the mean stretch of the coarse edges at each support point (Scaling2 only)
         s_ext = np.r_[shat[0], shat, shat[-1]]
         f = 0.5 * (s_ext[:-1] + s_ext[1:]) if plan.scale_adapt else np.ones(m)
         delta_hat = f[:, None] * np.einsum("krc,kc->kr", Rhat, plan.delta_c)
-    _align_unit_edges(Rhat, Phat, plan.P, plan.S, np.empty(m, dtype=np.int64))
+    align_unit_edges(Rhat, Phat, plan.P, plan.S, np.empty(m, dtype=np.int64))
     return Phat, plan.reconstruct(Phat, Rhat, shat, That)
 
 

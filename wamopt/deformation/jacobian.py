@@ -42,26 +42,26 @@ import numpy as np
 import scipy.sparse as sp
 from numba import njit
 
-from wamopt.deformation.banded import banded_lstsq, banded_normal_solve
-from wamopt.deformation.geometry import tangents
-from wamopt.deformation.multires import (
+from wamopt.deformation._multires_kernels import (
     JOIN_C1,
     JOIN_C2,
     RING_FIT,
     TANGENT_ONLY,
-    MultiresPlan,
-    _align_unit_edges,
-    _c2_closed_form,
-    _fix_degenerate,
-    _mean_stretch,
-    _segment_banded,
-    _segment_closed_form,
-    _stretch,
+    align_unit_edges,
+    c2_closed_form,
+    fix_degenerate,
     join_rows,
     join_scale,
+    mean_stretch,
     mean_stretch_edges,
+    segment_banded,
+    segment_closed_form,
     slerp_apply,
+    stretch,
 )
+from wamopt.deformation.banded import banded_lstsq, banded_normal_solve
+from wamopt.deformation.geometry import tangents
+from wamopt.deformation.multires import MultiresPlan
 from wamopt.deformation.rings import ring_rotations
 from wamopt.deformation.rotations import log_rotation, matmul_into, minimal_rotation
 from wamopt.errors import InputError
@@ -192,7 +192,7 @@ def _rotation_jacobians(P, S, Pc, Y, w, Tc, ring, That, R, gidx, gblk, tidx, tbl
     origin = np.full(m, TANGENT_ONLY, dtype=np.int64)
     if ring:
         ring_rotations(Pc, Y, w, R, cond)
-        _fix_degenerate(R, cond, Tc, That, origin)
+        fix_degenerate(R, cond, Tc, That, origin)
     else:
         for k in range(m):
             minimal_rotation(Tc[k], That[k], R[k])
@@ -242,7 +242,7 @@ def _rotation_jacobians(P, S, Pc, Y, w, Tc, ring, That, R, gidx, gblk, tidx, tbl
                 _add_block(gidx, gblk, k, tidx[k, q], Jv @ tblk[k, q])
     Rfix = R.copy()
     side = np.empty(m, dtype=np.int64)
-    _align_unit_edges(R, Y, P, S, side)
+    align_unit_edges(R, Y, P, S, side)
     N = np.empty((3, 3))
     for k in range(m):  # unit coarse edges: R̂_k ← M(R̂_k e, ê) R̂_k
         j = side[k]
@@ -297,7 +297,7 @@ def _left_jacobian_into(x, inverse, out):
 
 @njit(cache=True)
 def _handle_jvp(sigma, t, sbar, dbase, dsigma, dt, dsbar, out):
-    """Derivative of :func:`wamopt.deformation.multires._handle`,
+    """Derivative of :func:`wamopt.deformation._multires_kernels.handle`,
     ``p̂ + σ + (s̄ − 1)(σ·t) t``."""
     st = sigma @ t
     dst = dsigma @ t + sigma @ dt
@@ -435,8 +435,8 @@ def _segment_response(
     for c in range(3):
         dX[0, 3 * c + c] = 1.0
         dX[ell, 3 * (3 + c) + c] = 1.0
-    sa = _mean_stretch(shat, k) if scale else 1.0
-    sb = _mean_stretch(shat, k + 1) if scale else 1.0
+    sa = mean_stretch(shat, k) if scale else 1.0
+    sb = mean_stretch(shat, k + 1) if scale else 1.0
     sig_a = R[k] @ (P[a + 1] - P[a])
     sig_b = R[k + 1] @ (P[b - 1] - P[b])
     dbase = np.zeros(3)
@@ -477,10 +477,10 @@ def _segment_response(
     dDs[: ell + 1] = 0.0
     _coordinate_response(delta, tau, S, R, shat, k, scale, JOIN_C1, dDs)
     if uniform:
-        _segment_closed_form(dX, dDs, 0, ell)
+        segment_closed_form(dX, dDs, 0, ell)
         return 0
     seg = work[: ell + 1]
-    rc = _segment_banded(
+    rc = segment_banded(
         lo[a : b + 1], di[a : b + 1], up[a : b + 1], dDs[: ell + 1], dX[: ell + 1], 0, ell, seg
     )
     for i in range(2, ell - 1):
@@ -496,7 +496,7 @@ def _adaption_jacobians(P, S, Pc, Y, w, Tc, ec, ring):
     That = np.empty((m, 3))
     tangents(Y, That)
     shat = np.empty(m - 1)
-    _stretch(Y, ec, shat)
+    stretch(Y, ec, shat)
     R = np.empty((m, 3, 3))
     gidx = np.full((m, _G), -1, dtype=np.int64)
     gblk = np.zeros((m, _G, 3, 3))
@@ -597,7 +597,7 @@ def _c2_kernel(
         for i in range(n):
             for col in range(9 * m):
                 out[i, col] = fixval[i, col]
-        _c2_closed_form(out, rhs, S)
+        c2_closed_form(out, rhs, S)
         return out, gY, 0
     rc = banded_lstsq(lo, di, up, rhs, row_w, on_support, fixval, np.zeros(0, dtype=np.int64),
                       rhs[:0], 1.0, out)  # fmt: skip
