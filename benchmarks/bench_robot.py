@@ -23,8 +23,8 @@ from pathlib import Path
 import numpy as np
 
 from wamopt.io import write_text
-from wamopt.robot import collision
 from wamopt.robot.collision import CollisionChecker, Sphere
+from wamopt.robot.collision import checker as collision
 from wamopt.robot.cost import joint_velocity_cost
 from wamopt.robot.ik import track_path
 from wamopt.robot.model import RobotModel

@@ -356,7 +356,7 @@ BRANCH_URDF = f"""<robot name="branch">
 
 def _both_fcl_paths(monkeypatch, robot, obstacles, Q):
     """Reports of the direct (bounding-capsule pruned) path and of the broad-phase path."""
-    from wamopt.robot import collision
+    from wamopt.robot.collision import checker as collision
 
     checker = CollisionChecker(robot, obstacles, backend="fcl")
     monkeypatch.setattr(collision, "_BROAD_PHASE_MIN_PAIRS", None)
@@ -438,7 +438,7 @@ def test_python_fcl_distance_return_value_ignores_result_argument():
     query and uses only fcl.distance's return value: pin that python-fcl behaviour."""
     import fcl
 
-    from wamopt.robot.collision import _NO_RESULT
+    from wamopt.robot.collision.checker import _NO_RESULT
 
     rng = np.random.default_rng(39)
     request = fcl.DistanceRequest(gjk_solver_type=fcl.GJKSolverType.GST_INDEP)

@@ -179,18 +179,22 @@ FIRST_RUN_BACKGROUND: tuple[KernelSpec, ...] = (
 FIRST_RUN_WHILE_WAITING: tuple[KernelSpec, ...] = (
     ("wamopt.robot.sensitivity", "_jvp_kernel", "F3 F3 F3 F3"),
     (
-        "wamopt.robot.collision",
-        "_distance_gradient_kernel",
+        "wamopt.robot.collision.closed_form",
+        "distance_gradient_kernel",
         "F2 F3 F2 F2 I1 I1 F2 F1 I1 F3 F2 I1 F2 F2 F1 I2 F1 F2 B1",
     ),
     ("wamopt.deformation.rings", "ring_energy", "F2 F2 F1 b"),
     (
-        "wamopt.robot.collision",
-        "_candidate_pairs_kernel",
+        "wamopt.robot.collision.closed_form",
+        "candidate_pairs_kernel",
         "F4 F3 F2A F2A F1 I1 i F2 F1 F1 I1 F2 F3 f B3",
     ),
-    ("wamopt.robot.collision", "_geometry_poses_kernel", "F2 F3 F2 F2 I1 I1 F2 F1 I1 F3 F2 F4 F3"),
-    ("wamopt.robot.collision", "_quaternion_kernel", "F3 F2"),
+    (
+        "wamopt.robot.collision.closed_form",
+        "geometry_poses_kernel",
+        "F2 F3 F2 F2 I1 I1 F2 F1 I1 F3 F2 F4 F3",
+    ),
+    ("wamopt.robot.collision.closed_form", "quaternion_kernel", "F3 F2"),
 )
 
 

@@ -1,4 +1,4 @@
-"""Arm–obstacle distances and collision checks with python-fcl (sphere obstacles).
+"""Arm–obstacle signed distances and collision checks: the :class:`CollisionChecker`.
 
 The arm's collision geometry comes from the URDF's ``<collision>`` elements (through
 Pinocchio's collision model) and is placed by forward kinematics at every sample of a joint
@@ -41,27 +41,33 @@ import coal
 import fcl
 import numpy as np
 import pinocchio as pin
-from numba import njit
 
 from wamopt._validate import as_vector
 from wamopt.errors import InputError, RobotError, UnknownNameError
-from wamopt.robot import _kernels as K
+from wamopt.robot.collision.closed_form import (
+    SPHERE,
+    candidate_pairs_kernel,
+    closed_form_kernel,
+    distance_gradient_kernel,
+    geometry_poses_kernel,
+    quaternion_kernel,
+    witness_gradient_kernel,
+)
+from wamopt.robot.collision.geometry import (
+    POINT_KIND,
+    extract_geometry,
+    primitive_arrays,
+    tool_point_geometry,
+)
 from wamopt.robot.model import RobotModel
 from wamopt.robot.obstacles import (
-    Box,
-    Capsule,
-    Cylinder,
     Obstacle,
     Sphere,
-    coal_convex,
     coal_distance,
     coal_geometry,
     coal_requests,
 )
 
-__all__ = ["CollisionChecker", "DistanceReport", "Sphere", "tool_clearance"]
-
-_SPHERE, _CYLINDER, _CAPSULE, _BOX = 0, 1, 2, 3
 _BACKENDS = ("auto", "closed_form", "fcl")
 
 #: The FCL backend uses FCL's broad-phase manager (``DynamicAABBTreeCollisionManager``)
@@ -130,22 +136,6 @@ class DistanceReport:
         ]
 
 
-@dataclass(frozen=True)
-class _Geometry:
-    name: str
-    link: int  # index into link names
-    joint: int  # Pinocchio parent joint id
-    placement: np.ndarray  # (4, 4) in the parent joint frame
-    kind: int  # _SPHERE / _CYLINDER / _CAPSULE / _BOX, or -1 (mesh/other)
-    params: tuple[float, float, float]
-    fcl_geometry: Any
-    coal_geometry: Any  # the same body for coal (meshes: the convex hull)
-    # bounding capsule in the geometry's own frame: a segment (end points a, b) lying inside
-    # the body and a radius about it that encloses the body [m]
-    bounding_segment: tuple[tuple[float, float, float], tuple[float, float, float]]
-    bounding_radius: float
-
-
 class CollisionChecker:
     """Signed distances between a robot's collision geometry and sphere obstacles.
 
@@ -194,15 +184,15 @@ class CollisionChecker:
         self._robot = robot
         self._obstacles = obs
         self._spheres = np.array([isinstance(o, Sphere) for o in obs], dtype=np.bool_)
-        self._geoms, self._link_names = _extract_geometry(robot, links)
+        self._geoms, self._link_names = extract_geometry(robot, links)
         if tool_point:
-            self._geoms.append(_tool_point_geometry(robot, len(self._link_names)))
+            self._geoms.append(tool_point_geometry(robot, len(self._link_names)))
             self._link_names = (*self._link_names, self._geoms[-1].name)
         if backend == "closed_form" and not self._spheres.all():
             raise InputError("backend", "'fcl' or 'auto' for obstacles other than spheres", backend)
         # primitive link geometry on the chain: the closed forms apply to ball obstacles
         self._primitive_chain = all(
-            g.kind >= 0 or g.kind == _POINT_KIND for g in self._geoms
+            g.kind >= 0 or g.kind == POINT_KIND for g in self._geoms
         ) and all(g.joint == 0 or g.joint in robot.chain.joint_ids for g in self._geoms)
         closed_ok = self._primitive_chain and bool(self._spheres.all())
         if backend == "closed_form" and not closed_ok:
@@ -218,14 +208,14 @@ class CollisionChecker:
         self._radii = np.array([o.inner_radius for o in obs], dtype=np.float64)
         self._radii_out = np.array([o.outer_radius for o in obs], dtype=np.float64)
         # boxes, capsules, cylinders: closed-form point distances tighten the bounds
-        # (_sphere_signed_distance with radius 0); balls and meshes: -1, the ball bounds
-        self._ob_kind, self._ob_par, self._ob_R = _primitive_arrays(obs)
+        # (sphere_signed_distance with radius 0); balls and meshes: -1, the ball bounds
+        self._ob_kind, self._ob_par, self._ob_R = primitive_arrays(obs)
         self._link_of = np.array([g.link for g in self._geoms], dtype=np.int64)
         self._gdata = pin.GeometryData(robot.collision_model)
         self._pdata = robot.model.createData()
         # -1: the tool point, not in Pinocchio's collision model
         self._gids = [
-            robot.collision_model.getGeometryId(g.name) if g.kind != _POINT_KIND else -1
+            robot.collision_model.getGeometryId(g.name) if g.kind != POINT_KIND else -1
             for g in self._geoms
         ]
         self._on_chain = all(g.joint == 0 or g.joint in robot.chain.joint_ids for g in self._geoms)
@@ -261,7 +251,7 @@ class CollisionChecker:
         n, m, L = Q.shape[0], len(self._obstacles), len(self._link_names)
         if self._backend == "closed_form":
             G = np.empty((n, len(self._geoms), m))
-            _closed_form_kernel(
+            closed_form_kernel(
                 Q, *self._robot.chain.args, self._g_chain, self._g_R, self._g_p, self._g_kind,
                 self._g_par, self._centers, self._radii, G,
             )  # fmt: skip
@@ -329,7 +319,7 @@ class CollisionChecker:
         grad = np.zeros((P, self._robot.dof))
         exact = np.zeros(P, dtype=np.bool_)
         if self._backend == "closed_form" and P:
-            _distance_gradient_kernel(
+            distance_gradient_kernel(
                 Q, *self._robot.chain.args, self._g_chain, self._g_R, self._g_p, self._g_kind,
                 self._g_par, self._centers, self._radii, pairs, dist, grad, exact,
             )  # fmt: skip
@@ -339,7 +329,7 @@ class CollisionChecker:
             d = np.full(sub.shape[0], np.nan)
             g = np.zeros((sub.shape[0], grad.shape[1]))
             ok = np.zeros(sub.shape[0], dtype=np.bool_)
-            _distance_gradient_kernel(
+            distance_gradient_kernel(
                 Q, *self._robot.chain.args, self._g_chain, self._g_R, self._g_p, self._g_kind,
                 self._g_par, self._centers, self._radii, sub, d, g, ok,
             )  # fmt: skip
@@ -386,7 +376,7 @@ class CollisionChecker:
     def _witness_batch(self, Q: np.ndarray, pairs: np.ndarray) -> list[tuple[float, np.ndarray]]:
         """:meth:`witness_gradients` of non-ball pairs, geometry on the chain: poses and
         candidate geometries for all samples in one compiled call each, coal per candidate,
-        the gradients by :func:`_witness_gradient_kernel`."""
+        the gradients by :func:`witness_gradient_kernel`."""
         if not hasattr(self, "_coal_obstacles"):
             self._setup_fcl()
         order = np.argsort(pairs[:, 0], kind="stable")
@@ -410,7 +400,7 @@ class CollisionChecker:
             points[t] = res.getNearestPoint1()
             normals[t] = -np.asarray(res.normal)  # moving the link against it grows d
         grad = np.zeros((P, self._robot.dof))
-        _witness_gradient_kernel(
+        witness_gradient_kernel(
             Q, *self._robot.chain.args, self._g_chain, pairs[order, 0], geoms, points, normals,
             grad,
         )  # fmt: skip
@@ -547,7 +537,7 @@ class CollisionChecker:
         self._contact_request = fcl.CollisionRequest(
             num_max_contacts=1, enable_contact=True, gjk_solver_type=solver
         )
-        self._exact_depth = [g.kind >= 0 or g.kind == _POINT_KIND for g in self._geoms]
+        self._exact_depth = [g.kind >= 0 or g.kind == POINT_KIND for g in self._geoms]
         # bounding capsules (segment inside the body, radius enclosing it), own frames
         seg = np.array([g.bounding_segment for g in self._geoms], dtype=np.float64)
         self._bc_a = seg[:, 0, :].reshape(-1, 3)
@@ -573,7 +563,7 @@ class CollisionChecker:
         pw = np.empty((n, G, 3))
         if self._on_chain:
             # all geometry hangs on the end-effector chain: one batched compiled FK call
-            _geometry_poses_kernel(
+            geometry_poses_kernel(
                 Q, *self._robot.chain.args, self._g_chain, self._g_R, self._g_p, Rw, pw
             )
         else:
@@ -631,7 +621,7 @@ class CollisionChecker:
         """
         n, G, m = pw.shape[0], pw.shape[1], len(self._obstacles)
         need = np.empty((n, G, m), dtype=np.bool_)
-        _candidate_pairs_kernel(
+        candidate_pairs_kernel(
             Rw, pw, self._bc_a, self._bc_b, self._bc_radius, self._link_of,
             len(self._link_names), self._centers, self._radii, self._radii_out, self._ob_kind,
             self._ob_par, self._ob_R, _BOUND_SLACK, need,
@@ -656,7 +646,7 @@ class CollisionChecker:
             # quaternion (as Python floats) + translation setters: ~3x cheaper than building
             # an fcl.Transform; setQuatRotation takes any indexable
             q = np.empty((n * G, 4))
-            _quaternion_kernel(Rw.reshape(-1, 3, 3), q)
+            quaternion_kernel(Rw.reshape(-1, 3, 3), q)
             quat = q.tolist()
         out: list[float] = []
         append = out.append
@@ -716,7 +706,7 @@ class CollisionChecker:
         objects = self._objects
         if self._on_chain:
             quat = np.empty((n, G, 4))
-            _quaternion_kernel(Rw.reshape(-1, 3, 3), quat.reshape(-1, 4))
+            quaternion_kernel(Rw.reshape(-1, 3, 3), quat.reshape(-1, 4))
         for i in range(n):
             for k, obj in enumerate(objects):
                 if self._on_chain:
@@ -762,477 +752,9 @@ class CollisionChecker:
         self._g_R = np.ascontiguousarray(np.array([g.placement[:3, :3] for g in self._geoms]))
         self._g_p = np.ascontiguousarray(np.array([g.placement[:3, 3] for g in self._geoms]))
         self._g_kind = np.array(
-            [_SPHERE if g.kind == _POINT_KIND else g.kind for g in self._geoms], dtype=np.int64
+            [SPHERE if g.kind == POINT_KIND else g.kind for g in self._geoms], dtype=np.int64
         )
         self._g_par = np.array([g.params for g in self._geoms], dtype=np.float64)
         self._g_R = self._g_R.reshape(-1, 3, 3)
         self._g_p = self._g_p.reshape(-1, 3)
         self._g_par = self._g_par.reshape(-1, 3)
-
-
-def _primitive_arrays(obs: tuple[Obstacle, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Closed-form kind (or -1), parameters (as for link geometry: radius and half length,
-    or half sizes) and rotation of each obstacle, for the compiled kernels."""
-    m = len(obs)
-    kind = np.full(m, -1, dtype=np.int64)
-    par = np.zeros((m, 3))
-    R = np.zeros((m, 3, 3))
-    for j, o in enumerate(obs):
-        R[j] = o.rotation
-        if isinstance(o, Box):
-            kind[j], par[j] = _BOX, o.half
-        elif isinstance(o, Capsule | Cylinder):
-            kind[j] = _CAPSULE if isinstance(o, Capsule) else _CYLINDER
-            par[j] = (o.radius, 0.5 * o.length, 0.0)
-    return kind, par, R
-
-
-_TOOL_RADIUS = 1e-9  # [m]: the tool point as a ball FCL and coal accept
-_POINT_KIND = -2  # marks the tool point among the geometries (a ball of _TOOL_RADIUS)
-
-
-def _hull_capsule(V: np.ndarray, planes: np.ndarray) -> tuple[tuple, float]:
-    """A bounding capsule of the convex hull of ``V (k, 3)`` (facets ``planes (f, 4)``,
-    ``n·x + d <= 0`` inside): the segment of the hull's longest principal axis through the
-    centroid that lies inside the hull, and the largest distance of a vertex to it (1e-12
-    relative slack for rounding)."""
-    c = V.mean(axis=0)  # inside the convex hull
-    e = np.linalg.svd(V - c, full_matrices=False)[2][0]  # the longest principal axis
-    # c + t e stays inside every facet n·x + d <= 0 for t in [lo, hi]
-    ne = planes[:, :3] @ e
-    slack = -(planes[:, :3] @ c + planes[:, 3])  # >= 0 at an inner point
-    lo = max([-s / -n for n, s in zip(ne, slack, strict=True) if n < -1e-15], default=0.0)
-    hi = min([s / n for n, s in zip(ne, slack, strict=True) if n > 1e-15], default=0.0)
-    lo, hi = 0.999 * lo, 0.999 * hi  # strictly inside
-    a, b = c + lo * e, c + hi * e
-    ab = b - a
-    t = np.clip((V - a) @ ab / max(float(ab @ ab), 1e-300), 0.0, 1.0)
-    radius = float(np.linalg.norm(V - (a + t[:, None] * ab), axis=1).max())
-    return (tuple(map(float, a)), tuple(map(float, b))), radius * (1 + 1e-12) + 1e-12
-
-
-def _tool_point_geometry(robot: RobotModel, link: int) -> _Geometry:
-    frame = robot.model.frames[robot.model.getFrameId(robot.ee_frame)]
-    r = _TOOL_RADIUS
-    return _Geometry(
-        name=f"{robot.ee_frame} (tool point)",
-        link=link,
-        joint=int(frame.parentJoint),
-        placement=np.array(frame.placement.homogeneous),
-        kind=_POINT_KIND,
-        params=(r, 0.0, 0.0),
-        fcl_geometry=fcl.Sphere(r),
-        coal_geometry=coal.Sphere(r),
-        bounding_segment=((0.0, 0.0, 0.0),) * 2,
-        bounding_radius=r,
-    )
-
-
-def tool_clearance(robot: RobotModel) -> float:
-    """Signed distance [m] of the end-effector frame's origin to the collision geometry
-    fixed to the same joint (``inf`` if there is none): configuration-independent. At or
-    below 0 the arm's own geometry covers the tool point, so that an arm kept ``margin``
-    clear keeps the tool point clear too; above ``margin`` it does not
-    (:class:`CollisionChecker`'s ``tool_point``)."""
-    model, gm = robot.model, robot.collision_model
-    frame = model.frames[model.getFrameId(robot.ee_frame)]
-    point = coal.Sphere(_TOOL_RADIUS)
-    tip = coal.Transform3s(frame.placement.rotation, frame.placement.translation)
-    best = math.inf
-    for o in gm.geometryObjects:
-        if int(o.parentJoint) != int(frame.parentJoint):
-            continue
-        g = coal_convex(np.asarray(o.geometry.vertices())) if _is_mesh(o.geometry) else o.geometry
-        T = coal.Transform3s(o.placement.rotation, o.placement.translation)
-        best = min(best, coal_distance(g, T, point, tip, coal_requests())[0] + _TOOL_RADIUS)
-    return best
-
-
-def _is_mesh(g: Any) -> bool:
-    return hasattr(g, "vertices") and hasattr(g, "num_vertices")
-
-
-def _extract_geometry(
-    robot: RobotModel, links: Sequence[str] | None
-) -> tuple[list[_Geometry], tuple[str, ...]]:
-    gm = robot.collision_model
-    model = robot.model
-    objs = list(gm.geometryObjects)
-    if not objs:
-        raise RobotError(f"robot {robot.name!r} has no collision geometry")
-    all_links = []
-    for o in objs:
-        name = model.frames[o.parentFrame].name
-        if name not in all_links:
-            all_links.append(name)
-    if links is not None:
-        wanted = list(links)
-        for name in wanted:
-            if name not in all_links:
-                raise UnknownNameError("links", name, all_links)
-        all_links = [name for name in all_links if name in wanted]
-    geoms = []
-    for o in objs:
-        link = model.frames[o.parentFrame].name
-        if link not in all_links:
-            continue
-        kind, params, fg, cg, segment, radius = _convert(o)
-        geoms.append(
-            _Geometry(
-                name=o.name,
-                link=all_links.index(link),
-                joint=int(o.parentJoint),
-                placement=np.array(o.placement.homogeneous),
-                kind=kind,
-                params=params,
-                fcl_geometry=fg,
-                coal_geometry=cg,
-                bounding_segment=segment,
-                bounding_radius=radius,
-            )
-        )
-    return geoms, tuple(all_links)
-
-
-def _convert(obj: Any) -> tuple[int, tuple[float, float, float], Any, Any, Any, float]:
-    """(closed-form kind, parameters, python-fcl geometry, coal geometry, bounding-capsule
-    segment and radius in the geometry's frame) of a Pinocchio/coal geometry."""
-    g = obj.geometry
-    t = type(g).__name__
-    if t == "Sphere":
-        r = float(g.radius)
-        return _SPHERE, (r, 0.0, 0.0), fcl.Sphere(r), g, ((0.0, 0.0, 0.0),) * 2, r
-    if t in ("Cylinder", "Capsule"):
-        r, h = float(g.radius), float(g.halfLength)
-        segment = ((0.0, 0.0, -h), (0.0, 0.0, h))  # the axis; radius r encloses both shapes
-        if t == "Cylinder":
-            return _CYLINDER, (r, h, 0.0), fcl.Cylinder(r, 2 * h), g, segment, r
-        return _CAPSULE, (r, h, 0.0), fcl.Capsule(r, 2 * h), g, segment, r
-    if t == "Box":
-        half = [float(v) for v in g.halfSide]
-        box = fcl.Box(*(2 * v for v in half))
-        axis = int(np.argmax(half))  # segment along the longest axis
-        a = [0.0, 0.0, 0.0]
-        a[axis] = half[axis]
-        b = [0.0, 0.0, 0.0]
-        b[axis] = -half[axis]
-        radius = math.hypot(*(v for i, v in enumerate(half) if i != axis))
-        return _BOX, tuple(half), box, g, (tuple(a), tuple(b)), radius
-    if _is_mesh(g):
-        from scipy.spatial import ConvexHull
-
-        v = np.asarray(g.vertices(), dtype=np.float64).reshape(-1, 3)
-        hull = ConvexHull(v)
-        remap = {int(a): i for i, a in enumerate(hull.vertices)}
-        faces = np.array([[3, remap[a], remap[b], remap[c]] for a, b, c in hull.simplices])
-        hv = v[hull.vertices]
-        segment, radius = _hull_capsule(hv, hull.equations)
-        fg = fcl.Convex(hv, len(faces), faces.ravel())
-        return -1, (0.0, 0.0, 0.0), fg, coal_convex(hv), segment, radius
-    raise RobotError(f"collision geometry {obj.name!r} has unsupported type {t}")
-
-
-@njit(cache=True)
-def _sphere_signed_distance(kind, par, R, p, c, r):
-    """Signed distance between a sphere (center ``c``, radius ``r``) and a primitive with pose
-    ``(R, p)``: the centre's signed distance to the primitive minus ``r`` (exact for convex
-    primitives, also in penetration)."""
-    x0 = c[0] - p[0]
-    x1 = c[1] - p[1]
-    x2 = c[2] - p[2]
-    # local coordinates: Rᵀ (c − p)
-    lx = R[0, 0] * x0 + R[1, 0] * x1 + R[2, 0] * x2
-    ly = R[0, 1] * x0 + R[1, 1] * x1 + R[2, 1] * x2
-    lz = R[0, 2] * x0 + R[1, 2] * x1 + R[2, 2] * x2
-    if kind == _SPHERE:
-        return math.sqrt(lx * lx + ly * ly + lz * lz) - par[0] - r
-    if kind == _CAPSULE:
-        z = min(par[1], max(-par[1], lz))
-        dz = lz - z
-        return math.sqrt(lx * lx + ly * ly + dz * dz) - par[0] - r
-    if kind == _CYLINDER:
-        dr = math.sqrt(lx * lx + ly * ly) - par[0]
-        dz = abs(lz) - par[1]
-        if dr <= 0.0 and dz <= 0.0:
-            return max(dr, dz) - r
-        a = max(dr, 0.0)
-        b = max(dz, 0.0)
-        return math.sqrt(a * a + b * b) - r
-    # box
-    qx = abs(lx) - par[0]
-    qy = abs(ly) - par[1]
-    qz = abs(lz) - par[2]
-    ax = max(qx, 0.0)
-    ay = max(qy, 0.0)
-    az = max(qz, 0.0)
-    return math.sqrt(ax * ax + ay * ay + az * az) + min(max(qx, max(qy, qz)), 0.0) - r
-
-
-@njit(cache=True)
-def _place_geometry(R_f, p_f, c, gR, gp, R_out, p_out):
-    """World pose of a geometry fixed in chain frame ``c`` (``c < 0``: the world) at local
-    pose ``(gR, gp)``: ``R_out = R_f[c] gR``, ``p_out = p_f[c] + R_f[c] gp``."""
-    for a in range(3):
-        if c < 0:
-            p_out[a] = gp[a]
-            for b in range(3):
-                R_out[a, b] = gR[a, b]
-        else:
-            s = p_f[c, a]
-            for t in range(3):
-                s += R_f[c, a, t] * gp[t]
-            p_out[a] = s
-            for b in range(3):
-                s = 0.0
-                for t in range(3):
-                    s += R_f[c, a, t] * gR[t, b]
-                R_out[a, b] = s
-
-
-@njit(cache=True)
-def _geometry_poses_kernel(Q, Rj, pj, axis, kind, qi, Re, pe, g_chain, g_R, g_p, R_out, p_out):
-    """World poses ``R_out (n, G, 3, 3)``, ``p_out (n, G, 3)`` of the collision geometries."""
-    k = Rj.shape[0]
-    G = g_chain.shape[0]
-    R_f = np.empty((k + 1, 3, 3))
-    p_f = np.empty((k + 1, 3))
-    for i in range(Q.shape[0]):
-        K.chain_frames(Q[i], Rj, pj, axis, kind, qi, Re, pe, R_f, p_f)
-        for g in range(G):
-            _place_geometry(R_f, p_f, g_chain[g], g_R[g], g_p[g], R_out[i, g], p_out[i, g])
-
-
-@njit(cache=True)
-def _closed_form_kernel(
-    Q, Rj, pj, axis, kind, qi, Re, pe, g_chain, g_R, g_p, g_kind, g_par, centers, radii, out
-):
-    """``out (n, G, m)``: signed distance of geometry ``g`` to sphere ``j`` at sample ``i``."""
-    k = Rj.shape[0]
-    G = g_chain.shape[0]
-    m = centers.shape[0]
-    R_f = np.empty((k + 1, 3, 3))
-    p_f = np.empty((k + 1, 3))
-    Rw = np.empty((3, 3))
-    pw = np.empty(3)
-    for i in range(Q.shape[0]):
-        K.chain_frames(Q[i], Rj, pj, axis, kind, qi, Re, pe, R_f, p_f)
-        for g in range(G):
-            _place_geometry(R_f, p_f, g_chain[g], g_R[g], g_p[g], Rw, pw)
-            for j in range(m):
-                out[i, g, j] = _sphere_signed_distance(
-                    g_kind[g], g_par[g], Rw, pw, centers[j], radii[j]
-                )
-
-
-@njit(cache=True)
-def _closest_point(kind, par, R, p, c, out):
-    """Closest point ``out (3,)`` (world) of a sphere/capsule/cylinder at pose ``(R, p)`` to
-    an outside point ``c``; False if ``c`` is inside or the geometry is another kind."""
-    x = np.empty(3)
-    for a in range(3):
-        x[a] = R[0, a] * (c[0] - p[0]) + R[1, a] * (c[1] - p[1]) + R[2, a] * (c[2] - p[2])
-    loc = np.zeros(3)
-    if kind in (_SPHERE, _CAPSULE):
-        if kind == _CAPSULE:
-            loc[2] = min(par[1], max(-par[1], x[2]))
-        dx, dy, dz = x[0] - loc[0], x[1] - loc[1], x[2] - loc[2]
-        nd = math.sqrt(dx * dx + dy * dy + dz * dz)
-        if nd <= par[0]:
-            return False
-        loc[0] += par[0] * dx / nd
-        loc[1] += par[0] * dy / nd
-        loc[2] += par[0] * dz / nd
-    elif kind == _CYLINDER:
-        rho = math.sqrt(x[0] * x[0] + x[1] * x[1])
-        inside_r = rho <= par[0]
-        inside_z = abs(x[2]) <= par[1]
-        if inside_r and inside_z:
-            return False
-        if inside_r:
-            loc[0], loc[1] = x[0], x[1]
-        else:
-            loc[0], loc[1] = par[0] * x[0] / rho, par[0] * x[1] / rho
-        loc[2] = min(par[1], max(-par[1], x[2]))
-    else:
-        return False
-    for a in range(3):
-        out[a] = p[a] + R[a, 0] * loc[0] + R[a, 1] * loc[1] + R[a, 2] * loc[2]
-    return True
-
-
-@njit(cache=True)
-def _distance_gradient_kernel(
-    Q, Rj, pj, axis, kind, qi, Re, pe, g_chain, g_R, g_p, g_kind, g_par, centers, radii,
-    pairs, dist, grad, exact,
-):  # fmt: skip
-    """:meth:`CollisionChecker.distance_gradients` for the closed-form backend."""
-    k = Rj.shape[0]
-    G = g_chain.shape[0]
-    R_f = np.empty((k + 1, 3, 3))
-    p_f = np.empty((k + 1, 3))
-    Rw = np.empty((3, 3))
-    pw = np.empty(3)
-    best_R = np.empty((3, 3))
-    best_p = np.empty(3)
-    cp = np.empty(3)
-    for t in range(pairs.shape[0]):
-        i, j = pairs[t, 0], pairs[t, 1]
-        K.chain_frames(Q[i], Rj, pj, axis, kind, qi, Re, pe, R_f, p_f)
-        best = np.inf
-        bg = -1
-        for g in range(G):
-            _place_geometry(R_f, p_f, g_chain[g], g_R[g], g_p[g], Rw, pw)
-            d = _sphere_signed_distance(g_kind[g], g_par[g], Rw, pw, centers[j], radii[j])
-            if d < best:
-                best = d
-                bg = g
-                for r in range(3):  # loops: a slice assignment compiles numba's shape checks
-                    best_p[r] = pw[r]
-                    for c in range(3):
-                        best_R[r, c] = Rw[r, c]
-        dist[t] = best
-        if bg < 0 or best <= 0.0:
-            continue
-        if not _closest_point(g_kind[bg], g_par[bg], best_R, best_p, centers[j], cp):
-            continue
-        u0, u1, u2 = cp[0] - centers[j, 0], cp[1] - centers[j, 1], cp[2] - centers[j, 2]
-        nu = math.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
-        u0, u1, u2 = u0 / nu, u1 / nu, u2 / nu
-        _add_normal_velocity(R_f, p_f, axis, kind, qi, g_chain[bg], cp, u0, u1, u2, grad[t])
-        exact[t] = True
-
-
-@njit(cache=True, inline="always")
-def _add_normal_velocity(R_f, p_f, axis, kind, qi, c, cp, u0, u1, u2, row):
-    """``row (dof,) += ∂(uᵀ p)/∂q``: the velocity of the point ``cp`` fixed in chain frame
-    ``c`` along the unit normal ``u`` — revolute joint ``a``: ``uᵀ (z_a × (p − o_a))``,
-    prismatic: ``uᵀ z_a`` (frames ``R_f``, ``p_f`` of :func:`K.chain_frames`)."""
-    for a in range(c + 1):  # the joints before the geometry move it
-        z0 = R_f[a, 0, 0] * axis[a, 0] + R_f[a, 0, 1] * axis[a, 1] + R_f[a, 0, 2] * axis[a, 2]
-        z1 = R_f[a, 1, 0] * axis[a, 0] + R_f[a, 1, 1] * axis[a, 1] + R_f[a, 1, 2] * axis[a, 2]
-        z2 = R_f[a, 2, 0] * axis[a, 0] + R_f[a, 2, 1] * axis[a, 1] + R_f[a, 2, 2] * axis[a, 2]
-        if kind[a] == K.REVOLUTE:
-            r0, r1, r2 = cp[0] - p_f[a, 0], cp[1] - p_f[a, 1], cp[2] - p_f[a, 2]
-            v0, v1, v2 = z1 * r2 - z2 * r1, z2 * r0 - z0 * r2, z0 * r1 - z1 * r0
-        else:
-            v0, v1, v2 = z0, z1, z2
-        row[qi[a]] += u0 * v0 + u1 * v1 + u2 * v2
-
-
-@njit(cache=True)
-def _witness_gradient_kernel(Q, Rj, pj, axis, kind, qi, Re, pe, g_chain, samples, geoms,
-                             points, normals, grad):  # fmt: skip
-    """``grad (P, dof)``: the normal velocity gradient (:func:`_add_normal_velocity`) of
-    witness point ``points[t]`` on geometry ``geoms[t]`` at sample ``samples[t]`` along
-    ``normals[t]`` (pairs sorted by sample)."""
-    k = Rj.shape[0]
-    R_f = np.empty((k + 1, 3, 3))
-    p_f = np.empty((k + 1, 3))
-    last = -1
-    for t in range(samples.shape[0]):
-        if samples[t] != last:
-            last = samples[t]
-            K.chain_frames(Q[last], Rj, pj, axis, kind, qi, Re, pe, R_f, p_f)
-        u = normals[t]
-        c = g_chain[geoms[t]]
-        _add_normal_velocity(R_f, p_f, axis, kind, qi, c, points[t], u[0], u[1], u[2], grad[t])
-
-
-@njit(cache=True)
-def _quaternion_kernel(R, out):
-    """Unit quaternions ``out (N, 4)`` as ``(w, x, y, z)`` (python-fcl's order) of rotations
-    ``R (N, 3, 3)``. Shepperd's method: pick the largest of ``w², x², y², z²``."""
-    q = np.empty(4)
-    for n in range(R.shape[0]):
-        tr = R[n, 0, 0] + R[n, 1, 1] + R[n, 2, 2]
-        c = 0
-        best = tr
-        for a in range(3):
-            if R[n, a, a] > best:
-                best = R[n, a, a]
-                c = a + 1
-        if c == 0:
-            s = 2.0 * math.sqrt(1.0 + tr)
-            q[0] = 0.25 * s
-            q[1] = (R[n, 2, 1] - R[n, 1, 2]) / s
-            q[2] = (R[n, 0, 2] - R[n, 2, 0]) / s
-            q[3] = (R[n, 1, 0] - R[n, 0, 1]) / s
-        else:
-            i = c - 1
-            j = (i + 1) % 3
-            k = (i + 2) % 3
-            s = 2.0 * math.sqrt(max(1.0 + R[n, i, i] - R[n, j, j] - R[n, k, k], 1e-300))
-            q[0] = (R[n, k, j] - R[n, j, k]) / s
-            q[1 + i] = 0.25 * s
-            q[1 + j] = (R[n, j, i] + R[n, i, j]) / s
-            q[1 + k] = (R[n, k, i] + R[n, i, k]) / s
-        norm = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
-        for a in range(4):
-            out[n, a] = q[a] / norm
-
-
-@njit(cache=True)
-def _candidate_pairs_kernel(
-    Rw, pw, seg_a, seg_b, radius, link_of, n_links, centers, radii, radii_out, ob_kind, ob_par,
-    ob_R, slack, need,
-):  # fmt: skip
-    """``need (n, G, m)``: pairs not proven farther than the closest link (or than another
-    geometry of the same link) by bounding capsules; see ``CollisionChecker._candidate_pairs``.
-    """
-    x = np.empty(3)
-    n, G = pw.shape[0], pw.shape[1]
-    m = centers.shape[0]
-    lower = np.empty(G)
-    upper = np.empty(G)
-    a = np.empty((G, 3))
-    ab = np.empty((G, 3))
-    link_lo = np.empty(n_links)
-    link_up = np.empty(n_links)
-    for i in range(n):
-        for g in range(G):
-            for r in range(3):
-                sa = pw[i, g, r]
-                sab = 0.0
-                for t in range(3):
-                    sa += Rw[i, g, r, t] * seg_a[g, t]
-                    sab += Rw[i, g, r, t] * (seg_b[g, t] - seg_a[g, t])
-                a[g, r] = sa
-                ab[g, r] = sab
-        for j in range(m):
-            best = np.inf
-            for link in range(n_links):
-                link_lo[link] = np.inf
-                link_up[link] = np.inf
-            for g in range(G):
-                ac0 = centers[j, 0] - a[g, 0]
-                ac1 = centers[j, 1] - a[g, 1]
-                ac2 = centers[j, 2] - a[g, 2]
-                ab2 = ab[g, 0] * ab[g, 0] + ab[g, 1] * ab[g, 1] + ab[g, 2] * ab[g, 2]
-                t = 0.0
-                if ab2 > 0.0:
-                    t = (ac0 * ab[g, 0] + ac1 * ab[g, 1] + ac2 * ab[g, 2]) / ab2
-                    t = min(1.0, max(0.0, t))
-                d0 = ac0 - t * ab[g, 0]
-                d1 = ac1 - t * ab[g, 1]
-                d2 = ac2 - t * ab[g, 2]
-                upper[g] = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - radii[j]
-                lower[g] = upper[g] - radius[g] - (radii_out[j] - radii[j])
-                if ob_kind[j] >= 0:  # a box, capsule, cylinder: its closed-form distance
-                    for r in range(3):
-                        x[r] = a[g, r] + t * ab[g, r]
-                    sx = _sphere_signed_distance(ob_kind[j], ob_par[j], ob_R[j], centers[j], x, 0.0)
-                    upper[g] = min(upper[g], sx)  # x lies inside the link
-                    # every segment point is within `reach` of x (distance is 1-Lipschitz);
-                    # a positive bound proves the segment clear, then the capsule's bound holds
-                    reach = max(t, 1.0 - t) * math.sqrt(ab2)
-                    if sx - reach > 0.0:
-                        lower[g] = max(lower[g], sx - reach - radius[g])
-                best = min(best, upper[g])
-                link = link_of[g]
-                link_lo[link] = min(link_lo[link], lower[g])
-                link_up[link] = min(link_up[link], upper[g])
-            for g in range(G):
-                link = link_of[g]
-                need[i, g, j] = (link_lo[link] <= best + slack) and (
-                    lower[g] <= link_up[link] + slack
-                )
