@@ -140,7 +140,16 @@ def banded_lstsq(lo, di, up, rhs, row_w, fixed, fixval, cidx, cval, cw, out):
             scale = max(scale, cw)
             _push_row(R, z, has, cidx[kc], cw, 0.0, 0.0, b, n)
             kc += 1
-    tol = 1e-13 * scale
+    return _back_substitute(R, has, fixed, fixval, z, 1e-13 * scale, out)
+
+
+@njit(cache=True)
+def _back_substitute(R, has, fixed, fixval, rhs, tol, out):
+    """Solve ``R x = rhs`` (``R`` upper triangular of bandwidth 3, rows ``R[j] = (R_jj,
+    R_j,j+1, R_j,j+2)``) for the free unknowns into ``out`` (n, d), with ``out[j] =
+    fixval[j]`` at fixed ones. Returns 0, or :data:`SINGULAR` if a free unknown's pivot is
+    missing or at most ``tol``."""
+    n, d = out.shape
     for j in range(n - 1, -1, -1):
         if fixed[j]:
             for k in range(d):
@@ -149,7 +158,7 @@ def banded_lstsq(lo, di, up, rhs, row_w, fixed, fixval, cidx, cval, cw, out):
         if not has[j] or abs(R[j, 0]) <= tol:
             return SINGULAR
         for k in range(d):
-            acc = z[j, k]
+            acc = rhs[j, k]
             if j + 1 < n:
                 acc -= R[j, 1] * out[j + 1, k]
             if j + 2 < n:
@@ -202,15 +211,5 @@ def banded_normal_solve(lo, di, up, row_w, fixed, g, out):
             if j >= 2:
                 acc -= R[j - 2, 2] * y[j - 2, k]
             y[j, k] = acc / R[j, 0]
-    for j in range(n - 1, -1, -1):  # R z = y
-        for k in range(d):
-            if fixed[j]:
-                out[j, k] = 0.0
-                continue
-            acc = y[j, k]
-            if j + 1 < n:
-                acc -= R[j, 1] * out[j + 1, k]
-            if j + 2 < n:
-                acc -= R[j, 2] * out[j + 2, k]
-            out[j, k] = acc / R[j, 0]
-    return 0
+    # R z = y; y is 0 at the fixed unknowns, and so is z there
+    return _back_substitute(R, has, fixed, y, y, tol, out)
