@@ -62,3 +62,26 @@ def test_decorator_keeps_the_function():
     value, inside = f(1, y=2)
     assert value == 3 and set(inside) == {1}
     assert f.__name__ == "f" and f.__doc__ == "doc"
+
+
+def test_cli_thread_settings_start_openblas_with_one_thread_and_leave_a_users_own_alone():
+    import json
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import json; from wamopt._blas import use_cli_thread_settings as u; applied = u(); "
+        "import numpy, scipy.optimize; from threadpoolctl import threadpool_info; "
+        "print(json.dumps([applied, sorted({i['num_threads'] for i in threadpool_info() "
+        "if i['user_api'] == 'blas'}), u()]))"
+    )
+
+    def run(**extra: str) -> list:
+        env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"} | extra
+        out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                             text=True, check=True)  # fmt: skip
+        return json.loads(out.stdout)
+
+    assert run() == [True, [1], False]  # before numpy's import; a second call changes nothing
+    assert run(OPENBLAS_NUM_THREADS="2")[1] == [2]

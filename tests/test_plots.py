@@ -51,3 +51,51 @@ def test_run_figure_panels(tmp_path: Path):
     assert len(vel.lines) == len(acc.lines) == 2 * 4  # optimised and demonstrated per joint
     fig.savefig(tmp_path / "a.png")
     assert (tmp_path / "a.png").stat().st_size > 10_000
+
+
+def _figure_drawn_in(process: str, parent: int):
+    """A small figure, drawn only in the ``process`` ("helper" or "parent"); elsewhere raises."""
+    import os
+
+    from matplotlib.figure import Figure
+
+    if (os.getpid() == parent) != (process == "parent"):
+        raise RuntimeError("drawn in the wrong process")
+    fig = Figure(figsize=(2, 1))
+    fig.add_subplot().plot([0, 1], [1, 0])
+    return fig
+
+
+def test_figure_process_draws_in_its_helper():
+    import os
+
+    from wamopt.plotting import FigureProcess, figure_png
+
+    expected = figure_png(_figure_drawn_in, "parent", os.getpid())
+    with FigureProcess() as figures:
+        figures.submit(_figure_drawn_in, "helper", os.getpid())
+        assert figures.png() == expected  # the same bytes, and not drawn here
+
+
+def test_figure_process_draws_here_when_its_helper_fails():
+    import os
+
+    from wamopt.plotting import FigureProcess, figure_png
+
+    expected = figure_png(_figure_drawn_in, "parent", os.getpid())
+    with FigureProcess() as figures:
+        figures.submit(_figure_drawn_in, "parent", os.getpid())  # raises in the helper
+        assert figures.png() == expected
+
+
+def test_figure_process_ends_its_helper():
+    import os
+
+    from wamopt.plotting import FigureProcess
+
+    figures = FigureProcess()
+    pid = figures._pid
+    assert pid > 0
+    figures.close()  # nothing submitted
+    with pytest.raises(ChildProcessError):  # reaped: no zombie left
+        os.waitpid(pid, os.WNOHANG)

@@ -10,17 +10,25 @@ measured on ``wam4_ball`` on 2 cores shared with other work: a constrained solve
 thread for the duration of a block and restores the previous limits after it. Blocks nest
 and may run in several threads at once: the limit is set by the first block to enter and
 restored by the last to leave (thread counts are per process).
+
+The command line goes further (:func:`use_cli_thread_settings`): its processes start
+OpenBLAS with one thread. Each loaded OpenBLAS (numpy's and scipy's) otherwise starts a
+thread that spins for about 0.1 s of CPU before it sleeps, taking the second core from the
+work and the plot's helper process (:class:`wamopt.plotting.FigureProcess`) for nothing —
+no wamopt computation is large enough to gain from a second BLAS thread.
 """
 
 from __future__ import annotations
 
 import contextlib
 import functools
+import os
+import sys
 import threading
 from collections.abc import Callable, Iterator
 from typing import Any, TypeVar
 
-__all__ = ["single_blas_thread", "with_single_blas_thread"]
+__all__ = ["single_blas_thread", "use_cli_thread_settings", "with_single_blas_thread"]
 
 _F = TypeVar("_F", bound=Callable[..., Any])
 
@@ -79,3 +87,14 @@ def with_single_blas_thread(fn: _F) -> _F:
             return fn(*args, **kwargs)
 
     return wrapper  # type: ignore[return-value]
+
+
+def use_cli_thread_settings() -> bool:
+    """Start OpenBLAS with one thread (module docstring) where the environment does not set
+    ``OPENBLAS_NUM_THREADS`` already (a user's own value wins); an environment variable, so
+    that spawned sweep workers inherit it. OpenBLAS reads it once, when numpy loads it:
+    returns False, changing nothing, if numpy has been imported already."""
+    if "numpy" in sys.modules:
+        return False
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    return True

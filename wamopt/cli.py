@@ -40,6 +40,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 def _cmd_run(args: argparse.Namespace) -> int:
     from wamopt.outputs import RUN, check_output_dir
+    from wamopt.plotting import FigureProcess
     from wamopt.scenario import (
         describe,
         format_summary,
@@ -77,16 +78,18 @@ def _cmd_run(args: argparse.Namespace) -> int:
         )
 
     print(f"scenario {cfg.name}: {cfg.description}".rstrip(": "), flush=True)
-    # a first run compiles kernels: on a terminal say so, and never be silent for long
-    run = run_scenario(
-        cfg,
-        progress=None if args.quiet else progress,
-        compile_stream=sys.stderr if sys.stderr.isatty() else None,
-        background_compile=True,
-    )
-    print()
-    print(format_summary(run.result), flush=True)  # at once: the files take a moment
-    write_results(run, out, plot=not args.no_plot)
+    # the plot's helper process imports matplotlib during the run (before its threads start)
+    with FigureProcess(helper=not args.no_plot) as figures:
+        # a first run compiles kernels: on a terminal say so, and never be silent for long
+        run = run_scenario(
+            cfg,
+            progress=None if args.quiet else progress,
+            compile_stream=sys.stderr if sys.stderr.isatty() else None,
+            background_compile=True,
+        )
+        print()
+        print(format_summary(run.result), flush=True)  # at once: the files take a moment
+        write_results(run, out, plot=not args.no_plot, figures=figures)
     print(f"results written to {out}/")
     if args.view:
         from wamopt.viz.cli import show_result
@@ -255,9 +258,11 @@ def _raise_terminated(signum: int, frame: object) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run one ``wamopt`` command; returns its exit status (see the module docstring)."""
+    from wamopt._blas import use_cli_thread_settings
     from wamopt.jit import use_cli_compile_settings
 
     use_cli_compile_settings()  # before any command imports numba
+    use_cli_thread_settings()  # and numpy
     main_thread = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGTERM, _raise_terminated) if main_thread else None
     try:

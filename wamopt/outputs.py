@@ -55,6 +55,7 @@ __all__ = [
     "mark_html",
     "mark_png",
     "open_result_dir",
+    "signals_held",
 ]
 
 
@@ -264,7 +265,7 @@ def check_output_file(path: str | os.PathLike, *, argument: str) -> Path:
 
 
 @contextlib.contextmanager
-def _signals_held() -> Iterator[None]:
+def signals_held() -> Iterator[None]:
     """Hold off SIGINT and SIGTERM (delivered right after) while the block runs."""
     if threading.current_thread() is not threading.main_thread():
         yield
@@ -293,7 +294,7 @@ class ResultWriter:
 
     def _commit(self) -> None:
         names = sorted(self._staged, key=lambda n: n == self.kind.manifest)  # manifest last
-        with _signals_held():
+        with signals_held():
             for name in names:
                 os.replace(self._staged.pop(name), self.folder / name)
             for stale in self.kind.files - set(names):  # e.g. the plot of an earlier run

@@ -2,15 +2,161 @@
 
 Every 3-D panel wamopt draws has true proportions (a ball is round), a few readable ticks
 per axis and labelled axes with units: :func:`equal_aspect_3d`.
+
+A figure can be drawn in a helper process while this one still computes its data
+(:class:`FigureProcess`): importing matplotlib and drawing are pure Python, so a thread
+would only take turns with the work for the interpreter lock, while a process forked after
+the command's own imports imports matplotlib on the second core, in parallel.
 """
 
 from __future__ import annotations
 
+import contextlib
+import io
+import os
+import pickle
+import signal
+import sys
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
-__all__ = ["equal_aspect_3d", "plot_sphere", "sphere_box"]
+from wamopt.outputs import signals_held
+
+__all__ = ["FigureProcess", "equal_aspect_3d", "figure_png", "plot_sphere", "sphere_box"]
+
+#: What a helper process imports before it is asked for a figure.
+_MATPLOTLIB = ("matplotlib.figure", "matplotlib.backends.backend_agg", "mpl_toolkits.mplot3d")
+
+
+def figure_png(make: Callable[..., Any], *args: Any, dpi: int = 100) -> bytes:
+    """The PNG file of the figure ``make(*args)`` (a :class:`matplotlib.figure.Figure`)."""
+    buf = io.BytesIO()
+    make(*args).savefig(buf, format="png", dpi=dpi)
+    return buf.getvalue()
+
+
+class FigureProcess:
+    """One figure, drawn as PNG in a helper process (module docstring).
+
+    Create it once this process has imported the modules of the figure's function (the
+    helper, forked, shares them), then :meth:`submit` the function and its (picklable)
+    arguments when the data is ready and take the file's bytes from :meth:`png`;
+    :meth:`close` ends the helper. The helper only computes bytes: every file is written
+    by this process. Should the helper be missing (no ``fork``) or fail, :meth:`png` draws
+    the figure here: the same bytes, later. :meth:`here` makes one without a helper.
+    """
+
+    def __init__(self, *, helper: bool = True) -> None:
+        self._pid = 0
+        self._job: tuple[Callable[..., Any], tuple, int] | None = None
+        self._send = self._receive = -1
+        if not helper or not hasattr(os, "fork"):
+            return
+        job_r, self._send = os.pipe()
+        self._receive, png_w = os.pipe()
+        for stream in (sys.stdout, sys.stderr):  # nothing buffered is written twice
+            stream.flush()
+        pid = -1
+        try:
+            # a Ctrl-C or SIGTERM raised in one of fork's own hooks would be lost: held off
+            with signals_held():
+                pid = os.fork()
+                if pid == 0:
+                    # Ctrl-C reaches the whole process group: the command reports it, the
+                    # helper ends when its pipes close
+                    signal.signal(signal.SIGINT, signal.SIG_IGN)
+                    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        except BaseException as exc:  # no process, or the signal, delivered after the fork
+            self._pid = max(pid, 0)
+            os.close(job_r)
+            os.close(png_w)
+            self.close()
+            if isinstance(exc, OSError):  # no helper: drawn here
+                return
+            raise
+        if pid == 0:
+            os.close(self._send)  # the parent's ends of the pipes
+            os.close(self._receive)
+            _serve(job_r, png_w)  # never returns
+        self._pid = pid
+        os.close(job_r)
+        os.close(png_w)
+
+    @classmethod
+    def here(cls) -> FigureProcess:
+        """One that draws in this process, when :meth:`png` is called."""
+        return cls(helper=False)
+
+    def submit(self, make: Callable[..., Any], *args: Any, dpi: int = 100) -> None:
+        """Start drawing ``make(*args)`` (the helper is asked once)."""
+        self._job = (make, args, dpi)
+        if self._send < 0:
+            return
+        try:
+            with os.fdopen(self._send, "wb") as fh:  # blocks while the helper still imports
+                pickle.dump(self._job, fh, protocol=pickle.HIGHEST_PROTOCOL)
+        except (OSError, pickle.PicklingError):  # a dead helper: drawn here instead
+            pass
+        self._send = -1
+
+    def png(self) -> bytes:
+        """The submitted figure's PNG file."""
+        if self._job is None:
+            raise RuntimeError("no figure was submitted")
+        if self._receive >= 0:
+            fd, self._receive = self._receive, -1
+            try:
+                with os.fdopen(fd, "rb") as fh:
+                    data = fh.read()
+                # the pipe is closed: the helper is ending; its status says if data is whole
+                status = os.waitpid(self._pid, 0)[1]
+                self._pid = 0
+                ok = os.waitstatus_to_exitcode(status) == 0
+            finally:
+                self.close()
+            if ok:
+                return data
+        make, args, dpi = self._job
+        return figure_png(make, *args, dpi=dpi)
+
+    def close(self) -> None:
+        """End the helper (at once if it is still drawing) and reap it."""
+        for fd in (self._send, self._receive):
+            if fd >= 0:
+                os.close(fd)
+        self._send = self._receive = -1
+        if self._pid > 0:
+            pid, self._pid = self._pid, 0
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(pid, signal.SIGKILL)  # it may be drawing still
+            os.waitpid(pid, 0)
+
+    def __enter__(self) -> FigureProcess:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def _serve(job_r: int, png_w: int) -> None:
+    """The helper: import matplotlib, wait for the job, write the PNG's bytes (nothing on a
+    failure), exit without running this process's clean-up code (it is the parent's)."""
+    code = 1
+    try:
+        import importlib
+
+        for module in _MATPLOTLIB:
+            importlib.import_module(module)
+        with os.fdopen(job_r, "rb") as fh:
+            make, args, dpi = pickle.load(fh)
+        data = figure_png(make, *args, dpi=dpi)
+        with os.fdopen(png_w, "wb") as fh:
+            fh.write(data)
+        code = 0
+    finally:  # on a failure, nothing was written: the parent draws the figure itself
+        os._exit(code)
 
 
 def plot_sphere(ax: Any, center: Any, radius: float, *, alpha: float, resolution: int = 24) -> None:

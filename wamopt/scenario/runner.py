@@ -18,7 +18,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
-from typing import IO, TYPE_CHECKING, Any, TextIO
+from typing import TYPE_CHECKING, Any, TextIO
 
 import numpy as np
 
@@ -26,7 +26,7 @@ from wamopt.errors import InfeasibleError, InputError
 from wamopt.io import write_csv_to, write_json_to
 from wamopt.jit import CompileMonitor, KernelSpec
 from wamopt.outputs import RUN, open_result_dir
-from wamopt.plotting import equal_aspect_3d
+from wamopt.plotting import FigureProcess, equal_aspect_3d
 from wamopt.robot.obstacles import obstacle_points, plot_obstacle
 from wamopt.scenario.config import ScenarioConfig
 from wamopt.scenario.path import demonstrated_path
@@ -453,21 +453,27 @@ def optimization_figure(run: ScenarioRun) -> Any:
     return fig
 
 
-def _plot(run: ScenarioRun, fh: IO[bytes]) -> None:
-    """Write :func:`optimization_figure` as PNG to ``fh``."""
-    optimization_figure(run).savefig(fh, format="png", dpi=100)
-
-
-def write_results(run: ScenarioRun, out_dir: str | os.PathLike, *, plot: bool = True) -> Path:
+def write_results(
+    run: ScenarioRun,
+    out_dir: str | os.PathLike,
+    *,
+    plot: bool = True,
+    figures: FigureProcess | None = None,
+) -> Path:
     """Write ``result.json``, the CSVs and the plot into ``out_dir`` under the output-safety
     rule of :mod:`wamopt.outputs`: only a new or empty folder or an earlier run result is
     written, only a result's own files are replaced, and a failed or killed write leaves the
-    folder as it was. Returns the absolute folder path."""
+    folder as it was. With ``figures`` (a :class:`~wamopt.plotting.FigureProcess` started
+    before the run), the plot is drawn there while this process writes the CSVs. Returns
+    the absolute folder path."""
     t_write = time.perf_counter()
     r = run.result
     t = np.asarray(r["times"])[:, None]
     xyz = ["t", "x", "y", "z"]
     names = ["t", *r["joint_names"]]
+    if plot:
+        figures = figures or FigureProcess.here()
+        figures.submit(optimization_figure, run)
     with open_result_dir(out_dir, RUN) as w:
         for name, table, header in (
             ("path_initial.csv", r["path_initial"], xyz),
@@ -478,7 +484,8 @@ def write_results(run: ScenarioRun, out_dir: str | os.PathLike, *, plot: bool = 
         ):
             w.write(name, partial(write_csv_to, array=np.hstack([t, table]), header=header))
         if plot:
-            w.write("optimization.png", partial(_plot, run), binary=True)
+            png = figures.png()
+            w.write("optimization.png", lambda fh: fh.write(png), binary=True)
         r["timing"]["writing_s"] = time.perf_counter() - t_write
         w.write("result.json", partial(write_json_to, data=r))
     return w.folder
