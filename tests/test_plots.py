@@ -54,27 +54,41 @@ def test_run_figure_panels(tmp_path: Path):
 
 
 def _figure_drawn_in(process: str, parent: int):
-    """A small figure, drawn only in the ``process`` ("helper" or "parent"); elsewhere raises."""
+    """Two panels, drawn only in the ``process`` ("helper" or "parent"); elsewhere raises."""
     import os
 
     from matplotlib.figure import Figure
 
     if (os.getpid() == parent) != (process == "parent"):
         raise RuntimeError("drawn in the wrong process")
-    fig = Figure(figsize=(2, 1))
-    fig.add_subplot().plot([0, 1], [1, 0])
+    fig = Figure(figsize=(4, 2))
+    for k in (1, 2):
+        ax = fig.add_subplot(1, 2, k, projection="3d" if k == 1 else None)
+        ax.plot([0, 1], [1, 0], lw=3)
+        ax.set_title(f"panel {k}")
     return fig
 
 
-def test_figure_process_draws_in_its_helper():
+def _pixels(png: bytes) -> np.ndarray:
+    import io
+
+    from matplotlib.image import imread
+
+    return imread(io.BytesIO(png), format="png")
+
+
+def test_figure_process_draws_in_its_helpers():
+    """The helpers draw one half of the panels each: the picture drawn here, to rounding."""
     import os
 
     from wamopt.plotting import FigureProcess, figure_png
 
-    expected = figure_png(_figure_drawn_in, "parent", os.getpid())
+    expected = _pixels(figure_png(_figure_drawn_in, "parent", os.getpid()))
     with FigureProcess() as figures:
         figures.submit(_figure_drawn_in, "helper", os.getpid())
-        assert figures.png() == expected  # the same bytes, and not drawn here
+        got = _pixels(figures.png())  # not drawn here: that raises
+    assert got.shape == expected.shape
+    assert np.abs(got - expected).max() <= 2 / 255
 
 
 def test_figure_process_draws_here_when_its_helper_fails():

@@ -30,10 +30,14 @@ __all__ = ["FigureProcess", "equal_aspect_3d", "figure_png", "plot_sphere", "sph
 _MATPLOTLIB = ("matplotlib.figure", "matplotlib.backends.backend_agg", "mpl_toolkits.mplot3d")
 
 
+#: zlib's fastest level: a third of the default's time for a 2 % larger file of plots.
+_PNG_OPTIONS = {"compress_level": 1}  # imsave copies it
+
+
 def figure_png(make: Callable[..., Any], *args: Any, dpi: int = 100) -> bytes:
     """The PNG file of the figure ``make(*args)`` (a :class:`matplotlib.figure.Figure`)."""
     buf = io.BytesIO()
-    make(*args).savefig(buf, format="png", dpi=dpi)
+    make(*args).savefig(buf, format="png", dpi=dpi, pil_kwargs=_PNG_OPTIONS)
     return buf.getvalue()
 
 
@@ -141,22 +145,95 @@ class FigureProcess:
 
 
 def _serve(job_r: int, png_w: int) -> None:
-    """The helper: import matplotlib, wait for the job, write the PNG's bytes (nothing on a
-    failure), exit without running this process's clean-up code (it is the parent's)."""
+    """The helper: import matplotlib, fork a second helper, wait for the job, draw the first
+    half of the figure's axes while the second draws the rest (the parent waits for the
+    drawing, so both cores draw), lay the second half over the first, write the PNG's bytes
+    (nothing on a failure), and exit without running the parent's clean-up code."""
     code = 1
     try:
         import importlib
 
         for module in _MATPLOTLIB:
             importlib.import_module(module)
+        half_job_r, half_job_w = os.pipe()
+        half_px_r, half_px_w = os.pipe()
+        half = os.fork()
+        if half == 0:
+            os.close(half_job_w)
+            os.close(half_px_r)
+            _serve_half(half_job_r, half_px_w)  # never returns
+        os.close(half_job_r)
+        os.close(half_px_w)
         with os.fdopen(job_r, "rb") as fh:
-            make, args, dpi = pickle.load(fh)
-        data = figure_png(make, *args, dpi=dpi)
+            job = fh.read()
+        # a dead second helper: this one draws it all
+        with contextlib.suppress(OSError), os.fdopen(half_job_w, "wb") as fh:
+            fh.write(job)
+        make, args, dpi = pickle.loads(job)
+        bottom = _draw_half(make, args, dpi, 0)
+        with os.fdopen(half_px_r, "rb") as fh:
+            top = fh.read()
+        whole = os.waitstatus_to_exitcode(os.waitpid(half, 0)[1]) == 0
+        if whole and len(top) == bottom.nbytes:
+            data = _png(_over(np.frombuffer(top, np.uint8).reshape(bottom.shape), bottom), dpi)
+        else:
+            data = figure_png(make, *args, dpi=dpi)
         with os.fdopen(png_w, "wb") as fh:
             fh.write(data)
         code = 0
     finally:  # on a failure, nothing was written: the parent draws the figure itself
         os._exit(code)
+
+
+def _serve_half(job_r: int, px_w: int) -> None:
+    """The second helper: the pixels of the second half of the figure's axes."""
+    code = 1
+    try:
+        with os.fdopen(job_r, "rb") as fh:
+            make, args, dpi = pickle.loads(fh.read())
+        with os.fdopen(px_w, "wb") as fh:
+            fh.write(_draw_half(make, args, dpi, 1).tobytes())
+        code = 0
+    finally:
+        os._exit(code)
+
+
+def _draw_half(make: Callable[..., Any], args: tuple, dpi: int, half: int) -> np.ndarray:
+    """RGBA pixels ``(h, w, 4)`` of the figure ``make(*args)`` with only its first (``half``
+    0, with the figure's own artists and background) or second half of axes (1, on a
+    transparent background)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    fig = make(*args)
+    fig.set_dpi(dpi)
+    first = fig.axes[: (len(fig.axes) + 1) // 2]
+    for artist in fig.get_children():
+        in_first = artist in first if artist in fig.axes else True
+        artist.set_visible(in_first == (half == 0))
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    return np.asarray(canvas.buffer_rgba())
+
+
+def _over(top: np.ndarray, bottom: np.ndarray) -> np.ndarray:
+    """The RGBA image ``top`` (straight alpha, as Agg draws) laid over the opaque ``bottom``."""
+    rows = np.flatnonzero(top[..., 3].any(axis=1))  # the second half's axes: a band
+    out = bottom.copy()
+    if rows.size:
+        band = slice(rows[0], rows[-1] + 1)
+        alpha = top[band, :, 3:].astype(np.uint16)
+        t = top[band, :, :3] * alpha + bottom[band, :, :3] * (255 - alpha) + 128
+        out[band, :, :3] = (t + (t >> 8)) >> 8  # t / 255, rounded, exactly
+    return out
+
+
+def _png(rgba: np.ndarray, dpi: int) -> bytes:
+    """PNG file of RGBA pixels, written as ``savefig`` writes a figure."""
+    from matplotlib.image import imsave
+
+    buf = io.BytesIO()
+    imsave(buf, rgba, format="png", dpi=dpi, pil_kwargs=_PNG_OPTIONS)
+    return buf.getvalue()
 
 
 def plot_sphere(ax: Any, center: Any, radius: float, *, alpha: float, resolution: int = 24) -> None:
