@@ -62,6 +62,23 @@ def test_success_writes_every_result(small_run, capsys):
     assert not list(out.parent.glob(".out.*"))  # no temporary folders left
 
 
+def test_the_garbage_collector_is_back_on_after_a_run(tmp_path):
+    """``wamopt run`` turns Python's cyclic collector off while it runs, not for its caller."""
+    import gc
+
+    f = _write(tmp_path, SMALL)
+    args = ["run", str(f), "--out", str(tmp_path / "o"), "--no-plot", "--quiet"]
+    assert gc.isenabled()
+    assert main([*args, "--set", "optimizer.max_iterations=2"]) == 0
+    assert gc.isenabled() and gc.get_freeze_count() == 0
+    gc.disable()  # a caller's own choice stays
+    try:
+        assert main([*args, "--set", "optimizer.max_iterations=2"]) == 0
+        assert not gc.isenabled()
+    finally:
+        gc.enable()
+
+
 def test_progress_and_summary_are_printed(tmp_path, capsys):
     f = _write(tmp_path, SMALL)
     rc = main(["run", str(f), "--out", str(tmp_path / "o"), "--no-plot",

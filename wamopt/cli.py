@@ -18,11 +18,13 @@ Errors end the command with one clear line on stderr, never a traceback. Exit st
 from __future__ import annotations
 
 import argparse
+import contextlib
+import gc
 import os
 import signal
 import sys
 import threading
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 
 from wamopt.errors import InputError, WamoptError
 
@@ -38,7 +40,37 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+@contextlib.contextmanager
+def _without_cyclic_gc() -> Iterator[None]:
+    """Run the block with Python's cyclic garbage collector off. Its passes over the objects
+    the imports leave (numba, SciPy, Pinocchio) took 0.1 s of a warm run's 1.3 s CPU, whose
+    solve leaves a few dozen cyclic objects; a first run's compiles, which make cyclic
+    garbage by the ton, spent 4 s of 23 s in it (peak memory 0.6 GB instead of 0.4)."""
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if enabled:
+            # the objects made meanwhile join the oldest generation at once, not in a pass
+            # over all of them at the next allocation (a tenth of a second)
+            gc.freeze()
+            gc.unfreeze()
+            gc.enable()
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
+    with _without_cyclic_gc():
+        out = _run(args)
+    if out is not None and args.view:
+        from wamopt.viz.cli import show_result
+
+        show_result(out, host=args.host)  # serves until Ctrl-C: with the collector on
+    return 0
+
+
+def _run(args: argparse.Namespace) -> str | None:
+    """``wamopt run`` up to its result folder (returned; None after ``--options``)."""
     from wamopt.outputs import RUN, check_output_dir
     from wamopt.plotting import FigureProcess
     from wamopt.scenario import (
@@ -51,7 +83,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     if args.options:
         print(describe())
-        return 0
+        return None
     if args.scenario is None:
         raise InputError("SCENARIO", "a scenario TOML file (or --options)", detail="missing")
     cfg = load_scenario(args.scenario, args.set or [])
@@ -91,11 +123,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print(format_summary(run.result), flush=True)  # at once: the files take a moment
         write_results(run, out, plot=not args.no_plot, figures=figures)
     print(f"results written to {out}/")
-    if args.view:
-        from wamopt.viz.cli import show_result
-
-        show_result(out, host=args.host)
-    return 0
+    return out
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:

@@ -133,7 +133,12 @@ def await_background(timeout: float = 600.0) -> None:
 
 def _compile_background_kernels(specs: list[str]) -> None:
     """The second process: compile the kernels ``module:name:codes`` into numba's cache.
-    Not niced: the first process waits for it at the end of its own compiles."""
+    Not niced: the first process waits for it at the end of its own compiles. Without the
+    cyclic garbage collector, as the command's own process (:mod:`wamopt.cli`): its passes
+    over a compile's garbage cost more than the memory, freed when this process ends."""
+    import gc
+
+    gc.disable()
     for _ in _compile(specs):
         pass
 
