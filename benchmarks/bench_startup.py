@@ -8,7 +8,11 @@ Measured, each as its own process, as a user would start it:
 * the **first** ``wamopt run scenarios/wam4_ball.toml`` on an empty kernel cache
   (``NUMBA_CACHE_DIR`` pointed at a fresh folder): wall time, and the longest time with no
   output (the first run compiles the numba kernels);
-* the **warm** ``wamopt run`` process, end to end, on that now filled cache;
+* the **warm** ``wamopt run`` process, end to end, on that now filled cache; these runs,
+  like the first, have no Python bytecode cache of wamopt's modules (removed at the start,
+  ``PYTHONDONTWRITEBYTECODE=1``: as in the sandbox these numbers were first taken in), so
+  they compile wamopt's sources each time — and, for comparison, the same runs with the
+  bytecode cache a user's first run (or a pip install) writes;
 * ``wamopt --help`` and ``python -c "import wamopt"``;
 * a 12-point sweep of ``wam4_ball`` (``optimizer.e_prime_limit``) with ``--workers 1`` and
   with the default number of workers, interleaved.
@@ -70,6 +74,12 @@ def timed_process(
     return end - t0, max(gap, end - last), code, usage.ru_utime + usage.ru_stime
 
 
+def _remove_bytecode() -> None:
+    """Remove the Python bytecode cache of wamopt's modules (numba's cache files stay)."""
+    for pyc in (ROOT / "wamopt").rglob("__pycache__/*.pyc"):
+        pyc.unlink(missing_ok=True)
+
+
 def median_time(cmd: list[str], env: dict[str, str], cwd: Path, repeats: int) -> float:
     return statistics.median(timed_process(cmd, env, cwd)[0] for _ in range(repeats))
 
@@ -95,7 +105,13 @@ def main(quick: bool = False) -> str:
     ]
     with tempfile.TemporaryDirectory(prefix="wamopt-startup-") as tmp:
         tmp = Path(tmp)
-        env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp / "numba-cache"), "PYTHONUNBUFFERED": "1"}
+        env = {
+            **os.environ,
+            "NUMBA_CACHE_DIR": str(tmp / "numba-cache"),
+            "PYTHONUNBUFFERED": "1",
+            "PYTHONDONTWRITEBYTECODE": "1",
+        }
+        _remove_bytecode()
         run = [*WAMOPT, "run", str(SCENARIO), "--out"]
         wall, gap, code, cpu = timed_process([*run, str(tmp / "first")], env, ROOT)
         lines += [
@@ -106,6 +122,14 @@ def main(quick: bool = False) -> str:
         lines.append(
             f"warm run process                   {statistics.median(w[0] for w in warm):7.2f} s"
             f"   (CPU {statistics.median(w[3] for w in warm):.2f} s; target <= 1.2 s)"
+        )
+        cached = {k: v for k, v in env.items() if k != "PYTHONDONTWRITEBYTECODE"}
+        timed_process([*run, str(tmp / "pyc")], cached, ROOT)  # writes the bytecode cache
+        warm = [timed_process([*run, str(tmp / f"pyc{k}")], cached, ROOT) for k in range(repeats)]
+        _remove_bytecode()
+        lines.append(
+            f"  the same, bytecode cached        {statistics.median(w[0] for w in warm):7.2f} s"
+            f"   (CPU {statistics.median(w[3] for w in warm):.2f} s)"
         )
         t_help = median_time([*WAMOPT, "--help"], env, ROOT, 5)
         lines.append(f"wamopt --help                      {t_help:7.3f} s   (target <= 0.3 s)")
