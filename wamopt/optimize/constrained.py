@@ -65,13 +65,13 @@ point).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.optimize as so
-import scipy.sparse as sp
 
 from wamopt._blas import with_single_blas_thread
 from wamopt._validate import as_int
@@ -178,7 +178,6 @@ class _Model:
         self.base = np.array(Y_base, dtype=np.float64)
         self.D = velocity_operator(problem.times)
         self.A = problem.joint_acceleration_operator  # q̈ = A Q
-        self._A_sparse: sp.csr_array | None = None
         self.n_eval = 0
         self._cache: dict[bytes, _Point] = {}
         # ‖fk(q)‖ ≤ Σ‖p_j‖ + ‖p_e‖ (+ prismatic travel): beyond it the IK must fail, so a
@@ -241,12 +240,18 @@ class _Model:
         pt.dQ = sens.jvp(pt.dX)
         return True
 
-    @property
-    def A_sparse(self) -> sp.csr_array:
-        """``A`` as a sparse matrix (it is pentadiagonal), for its rows in Jacobians."""
-        if self._A_sparse is None:
-            self._A_sparse = sp.csr_array(self.A)
-        return self._A_sparse
+    @functools.cached_property
+    def A_band(self) -> tuple[np.ndarray, np.ndarray]:
+        """``A``'s rows as their non-zeros (it is pentadiagonal): columns and weights,
+        ``(n, b)`` each (zero-padded), so that ``A_i · v = Σ_b w[i, b] v[cols[i, b]]``."""
+        nz = self.A != 0.0
+        b = int(nz.sum(axis=1).max())
+        cols = np.zeros((self.A.shape[0], b), dtype=np.int64)
+        w = np.zeros((self.A.shape[0], b))
+        for r in range(self.A.shape[0]):
+            c = np.flatnonzero(nz[r])
+            cols[r, : c.size], w[r, : c.size] = c, self.A[r, c]
+        return cols, w
 
     def c_tau_gradient(self, pt: _Point) -> np.ndarray:
         V = self.D @ pt.ev.tracking.q  # (n, dof)
@@ -421,14 +426,14 @@ class _Solve:
             return np.vstack(rows) @ self.T
         if self.pairs.size:
             grads = pb.distance_gradients(pt.ev.tracking.q, self.pairs, exact=True)
-            G = np.array([gq @ pt.dQ[i] for (i, _), (_, gq) in zip(self.pairs, grads, strict=True)])
-            rows.append(G / 0.01)
+            gq = np.array([g for _, g in grads]).reshape(-1, pt.dQ.shape[1])  # (P, dof)
+            # ∂d/∂y = ∂d/∂q_i · ∂q_i/∂y for each pair's sample i
+            rows.append(np.einsum("pd,pdk->pk", gq, pt.dQ[self.pairs[:, 0]]) / 0.01)
         if self.acc.size:
             i, j, sg = self.acc.T
-            # ∂q̈_ij/∂y = A_i · ∂Q_j/∂y (A is banded: a sparse row times dQ)
-            n, dof, K = pt.dQ.shape
-            G = (self.m.A_sparse[i] @ pt.dQ.reshape(n, dof * K)).reshape(-1, dof, K)
-            G = G[np.arange(i.size), j]
+            # ∂q̈_ij/∂y = A_i · ∂Q_j/∂y, A banded: its few non-zeros of row i times dQ
+            cols, w = self.m.A_band
+            G = np.einsum("rb,rbk->rk", w[i], pt.dQ[cols[i], j[:, None]])
             rows.append(-sg[:, None] * G / self.a_max)
         if self.tube.size:
             r = pt.ev.X[self.tube] - pb.P[self.tube]
