@@ -1,4 +1,5 @@
-"""Shared fixtures: the paper's spatial-comparison problem and random helpers."""
+"""Shared fixtures: the paper's spatial-comparison problem, the small WAM4 problem of the
+constrained optimiser's tests, and random helpers."""
 
 from __future__ import annotations
 
@@ -27,3 +28,19 @@ def rotate_far_half(P: np.ndarray, angle: float = np.pi / 3):
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(20261214)
+
+
+@pytest.fixture(scope="module")
+def problem():
+    """The small WAM4 ball problem (``_scenarios.small_problem``); a module may define its own."""
+    from _scenarios import small_problem
+
+    return small_problem()
+
+
+@pytest.fixture(scope="module")
+def start(problem):
+    """The minimal-deviation start of ``problem`` (the constrained method's)."""
+    from wamopt.optimize import minimal_deviation_start
+
+    return minimal_deviation_start(problem)

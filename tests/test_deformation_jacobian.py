@@ -22,18 +22,13 @@ from wamopt.deformation import (
     multires_vjp,
 )
 from wamopt.errors import InputError
+from wamopt.optimize import central_differences
 
 
 def _fd_jacobian(deformer, Y, h=1e-6):
-    n = deformer.path.shape[0]
-    F = np.zeros((3 * n, Y.size))
-    for k in range(Y.shape[0]):
-        for c in range(3):
-            Yp, Ym = Y.copy(), Y.copy()
-            Yp[k, c] += h
-            Ym[k, c] -= h
-            F[:, 3 * k + c] = ((deformer.deform(Yp) - deformer.deform(Ym)) / (2 * h)).ravel()
-    return F
+    """``(3n, 3m)``: column ``3k + c`` the central difference along ``Y[k, c]``."""
+    fd = central_differences(lambda Z: deformer.deform(Z).ravel(), Y, h)
+    return fd.reshape(Y.size, -1).T
 
 
 def _rel(a, b):

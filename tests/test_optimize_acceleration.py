@@ -9,22 +9,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from _scenarios import rel, small_problem
+from _scenarios import rel
 
 from wamopt.errors import InfeasibleError
-from wamopt.optimize import ConstrainedOptions, constrained_solve, minimal_deviation_start
+from wamopt.optimize import ConstrainedOptions, constrained_solve
 from wamopt.optimize import constrained as C
 from wamopt.optimize.quality import peak_joint_acceleration
-
-
-@pytest.fixture(scope="module")
-def problem():
-    return small_problem()
-
-
-@pytest.fixture(scope="module")
-def start(problem):
-    return minimal_deviation_start(problem)
 
 
 def test_operator_is_numpy_gradient_twice(problem, rng):

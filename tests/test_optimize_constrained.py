@@ -10,12 +10,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from _scenarios import SMALL_WORLD, rel, small_problem
+from _scenarios import SMALL_WORLD, rel
 
 from wamopt.errors import InfeasibleError
 from wamopt.optimize import (
     ConstrainedOptions,
     Problem,
+    central_differences,
     constrained_solve,
     frontier,
     minimal_deviation_start,
@@ -25,28 +26,11 @@ from wamopt.optimize import constrained as C
 from wamopt.robot import CollisionChecker, Sphere
 
 
-@pytest.fixture(scope="module")
-def problem():
-    return small_problem()
-
-
-@pytest.fixture(scope="module")
-def start(problem):
-    return minimal_deviation_start(problem)
-
-
 def test_e_prime_gradient_is_exact(problem, rng):
     Y = problem.Y0 + rng.normal(scale=0.03, size=problem.Y0.shape)
     value, g = problem.e_prime_and_gradient(Y)
     assert value == pytest.approx(problem.e_prime(Y), rel=1e-12)
-    fd = np.zeros_like(Y)
-    h = 1e-6
-    for i in range(Y.shape[0]):
-        for c in range(3):
-            Yp, Ym = Y.copy(), Y.copy()
-            Yp[i, c] += h
-            Ym[i, c] -= h
-            fd[i, c] = (problem.e_prime(Yp) - problem.e_prime(Ym)) / (2 * h)
+    fd = central_differences(problem.e_prime, Y, 1e-6)
     assert rel(g, fd) < 1e-7
 
 

@@ -14,6 +14,7 @@ import pytest
 from wamopt.optimize import (
     DescentOptions,
     Problem,
+    central_differences,
     collision_free_start,
     finite_difference_gradient,
     gradient_descent,
@@ -59,14 +60,7 @@ def test_penalty_gradient_is_exact(problem, rng):
     X[20:40] = problem.centers[0] + rng.normal(scale=0.05, size=(20, 3))  # inside the zone
     val, g = problem.penalty(X, gradient=True)
     assert val > 0
-    fd = np.zeros_like(X)
-    h = 1e-6
-    for i in range(X.shape[0]):
-        for c in range(3):
-            Xp, Xm = X.copy(), X.copy()
-            Xp[i, c] += h
-            Xm[i, c] -= h
-            fd[i, c] = (problem.penalty(Xp)[0] - problem.penalty(Xm)[0]) / (2 * h)
+    fd = central_differences(lambda Z: problem.penalty(Z)[0], X, 1e-6)
     assert _rel(g, fd) < 1e-5
 
 
@@ -91,14 +85,7 @@ def test_gradient_is_exact_for_frozen_rotations(problem, start):
         return joint_velocity_cost(q, problem.times) + problem.penalty(X)[0]
 
     assert np.allclose(plan.reconstruct(start.Y, R, s, T), start.X)
-    fd = np.zeros_like(start.Y)
-    h = 1e-5
-    for i in np.flatnonzero(problem.free):
-        for c in range(3):
-            Yp, Ym = start.Y.copy(), start.Y.copy()
-            Yp[i, c] += h
-            Ym[i, c] -= h
-            fd[i, c] = (f_frozen(Yp) - f_frozen(Ym)) / (2 * h)
+    fd = central_differences(f_frozen, start.Y, 1e-5, np.flatnonzero(problem.free))
     free = problem.free
     assert _rel(g_frozen[free], fd[free]) < 1e-5
     # the rotations' share is what the full gradient adds: not negligible here

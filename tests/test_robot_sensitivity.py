@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from wamopt.errors import RobotError, ShapeError, SolverError
+from wamopt.optimize import central_differences
 from wamopt.robot.cost import joint_velocity_cost
 from wamopt.robot.ik import IKOptions, track_path
 from wamopt.robot.model import WAM4_URDF, RobotModel
@@ -31,28 +32,16 @@ def path_for(robot: RobotModel, n: int, amp: float = 1.0) -> tuple[np.ndarray, n
 
 
 def fd_jacobian(robot, P, t, q0=None):
-    n = P.shape[0]
-    fd = np.zeros((n, robot.dof, n, 3))
-    for k in range(n):
-        for c in range(3):
-            dP = np.zeros_like(P)
-            dP[k, c] = H
-            qp = track_path(robot, P + dP, t, q0=q0, options=TIGHT).q
-            qm = track_path(robot, P - dP, t, q0=q0, options=TIGHT).q
-            fd[:, :, k, c] = (qp - qm) / (2 * H)
-    return fd
+    """``∂q_i/∂p_k`` by central differences, ``(n, dof, n, 3)``."""
+    fd = central_differences(lambda X: track_path(robot, X, t, q0=q0, options=TIGHT).q, P, H)
+    return fd.transpose(2, 3, 0, 1)
 
 
 def fd_cost_gradient(robot, P, t):
-    g = np.zeros_like(P)
-    for k in range(P.shape[0]):
-        for c in range(3):
-            dP = np.zeros_like(P)
-            dP[k, c] = H
-            cp = joint_velocity_cost(track_path(robot, P + dP, t, options=TIGHT).q, t)
-            cm = joint_velocity_cost(track_path(robot, P - dP, t, options=TIGHT).q, t)
-            g[k, c] = (cp - cm) / (2 * H)
-    return g
+    def cost(X):
+        return joint_velocity_cost(track_path(robot, X, t, options=TIGHT).q, t)
+
+    return central_differences(cost, P, H)
 
 
 def rel_err(a, b):

@@ -22,7 +22,12 @@ from wamopt.optimize.constrained import (
 from wamopt.optimize.descent import DescentOptions, DescentResult, gradient_descent
 from wamopt.optimize.init import collision_free_start, repulsion_field
 from wamopt.optimize.methods import METHODS, Solution
-from wamopt.optimize.problem import Evaluation, Problem, finite_difference_gradient
+from wamopt.optimize.problem import (
+    Evaluation,
+    Problem,
+    central_differences,
+    finite_difference_gradient,
+)
 from wamopt.optimize.quality import (
     QUALITY_FIELDS,
     jerk_integral,
@@ -43,6 +48,7 @@ __all__ = [
     "Evaluation",
     "Problem",
     "Solution",
+    "central_differences",
     "collision_free_start",
     "constrained_solve",
     "finite_difference_gradient",

@@ -42,7 +42,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import functools
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -66,7 +66,7 @@ from wamopt.robot import (
 )
 from wamopt.robot.collision import tool_clearance
 
-__all__ = ["Evaluation", "Problem", "finite_difference_gradient"]
+__all__ = ["Evaluation", "Problem", "central_differences", "finite_difference_gradient"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -439,15 +439,27 @@ class Problem:
         return joint_velocity_cost(tr.q, self.times) + pen
 
 
+def central_differences(
+    f: Callable[[np.ndarray], Any], X: np.ndarray, h: float = 1e-6, rows: Any = None
+) -> np.ndarray:
+    """Central finite differences ``(f(X + h e_ic) − f(X − h e_ic)) / 2h`` of any function of
+    a point array ``X (r, c)``, ``array, shape (r, c) + shape(f(X))`` (rows outside ``rows``
+    zero; default all): the reference the exact gradients are tested against. Costs
+    ``2 · len(rows) · c`` calls of ``f``."""
+    X = np.asarray(X, dtype=np.float64)
+    f0 = np.asarray(f(X), dtype=np.float64)
+    out = np.zeros(X.shape + f0.shape)
+    for i in range(X.shape[0]) if rows is None else np.asarray(rows).tolist():
+        for c in range(X.shape[1]):
+            Xp, Xm = X.copy(), X.copy()
+            Xp[i, c] += h
+            Xm[i, c] -= h
+            out[i, c] = (np.asarray(f(Xp)) - np.asarray(f(Xm))) / (2 * h)
+    return out
+
+
 def finite_difference_gradient(problem: Problem, Y: np.ndarray, h: float = 1e-6) -> np.ndarray:
     """Central finite differences of :meth:`Problem.value` w.r.t. the free rows of ``Y``,
     ``array, shape (m, 3)`` (fixed rows zero). For tests and the benchmark only: it costs
     ``6 · m_free`` lower-level evaluations."""
-    g = np.zeros_like(Y)
-    for i in np.flatnonzero(problem.free):
-        for c in range(3):
-            Yp, Ym = Y.copy(), Y.copy()
-            Yp[i, c] += h
-            Ym[i, c] -= h
-            g[i, c] = (problem.value(Yp) - problem.value(Ym)) / (2 * h)
-    return g
+    return central_differences(problem.value, Y, h, np.flatnonzero(problem.free))
