@@ -3,10 +3,11 @@
 Every 3-D panel wamopt draws has true proportions (a ball is round), a few readable ticks
 per axis and labelled axes with units: :func:`equal_aspect_3d`.
 
-A figure can be drawn in a helper process while this one still computes its data
+A figure can be drawn in helper processes while this one still computes its data
 (:class:`FigureProcess`): importing matplotlib and drawing are pure Python, so a thread
 would only take turns with the work for the interpreter lock, while a process forked after
-the command's own imports imports matplotlib on the second core, in parallel.
+the command's own imports imports matplotlib on the second core, in parallel; once the
+data is there, two of them draw half of the panels each.
 """
 
 from __future__ import annotations
@@ -29,7 +30,6 @@ __all__ = ["FigureProcess", "equal_aspect_3d", "figure_png", "plot_sphere", "sph
 #: What a helper process imports before it is asked for a figure.
 _MATPLOTLIB = ("matplotlib.figure", "matplotlib.backends.backend_agg", "mpl_toolkits.mplot3d")
 
-
 #: zlib's fastest level: a third of the default's time for a 2 % larger file of plots.
 _PNG_OPTIONS = {"compress_level": 1}  # imsave copies it
 
@@ -42,14 +42,15 @@ def figure_png(make: Callable[..., Any], *args: Any, dpi: int = 100) -> bytes:
 
 
 class FigureProcess:
-    """One figure, drawn as PNG in a helper process (module docstring).
+    """One figure, drawn as PNG in helper processes (module docstring).
 
     Create it once this process has imported the modules of the figure's function (the
-    helper, forked, shares them), then :meth:`submit` the function and its (picklable)
+    helpers, forked, share them), then :meth:`submit` the function and its (picklable)
     arguments when the data is ready and take the file's bytes from :meth:`png`;
-    :meth:`close` ends the helper. The helper only computes bytes: every file is written
-    by this process. Should the helper be missing (no ``fork``) or fail, :meth:`png` draws
-    the figure here: the same bytes, later. :meth:`here` makes one without a helper.
+    :meth:`close` ends the helpers. They only compute bytes: every file is written by this
+    process. Should they be missing (no ``fork``) or fail, :meth:`png` draws the figure
+    here, later: the same picture (to rounding where two panels' pixels overlap).
+    :meth:`here` makes one without helpers.
     """
 
     def __init__(self, *, helper: bool = True) -> None:
