@@ -62,7 +62,8 @@ class FigureProcess:
         job_r, self._send = os.pipe()
         self._receive, png_w = os.pipe()
         for stream in (sys.stdout, sys.stderr):  # nothing buffered is written twice
-            stream.flush()
+            with contextlib.suppress(OSError, ValueError):  # a closed pipe: the run's own
+                stream.flush()
         pid = -1
         try:
             # a Ctrl-C or SIGTERM raised in one of fork's own hooks would be lost: held off
