@@ -46,16 +46,17 @@ def _without_cyclic_gc() -> Iterator[None]:
     the imports leave (numba, SciPy, Pinocchio) took 0.1 s of a warm run's 1.3 s CPU, whose
     solve leaves a few dozen cyclic objects; a first run's compiles, which make cyclic
     garbage by the ton, spent 4 s of 23 s in it (peak memory 0.6 GB instead of 0.4)."""
-    enabled = gc.isenabled()
+    enabled, frozen = gc.isenabled(), gc.get_freeze_count()
     gc.disable()
     try:
         yield
     finally:
         if enabled:
-            # the objects made meanwhile join the oldest generation at once, not in a pass
-            # over all of them at the next allocation (a tenth of a second)
-            gc.freeze()
-            gc.unfreeze()
+            if not frozen:  # (a caller's frozen objects stay frozen)
+                # the objects made meanwhile join the oldest generation at once, not in a
+                # pass over all of them at the next allocation (a tenth of a second)
+                gc.freeze()
+                gc.unfreeze()
             gc.enable()
 
 
