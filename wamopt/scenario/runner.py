@@ -428,7 +428,9 @@ def optimization_figure(run: ScenarioRun) -> Any:
     ):
         ax2.plot(t, summed_abs_joint_velocity(q, t), style, label=label)
     ax2.set(xlabel="t [s]", ylabel="Σ_j |joint velocity| [rad/s]")
-    ax2.set_title("summed absolute joint velocity (c: Eq. 19)")
+    # titles at a fixed height (y): else every draw measures the tick labels to lift them
+    # clear of top ticks, which these panels have none of (the same picture, sooner)
+    ax2.set_title("summed absolute joint velocity (c: Eq. 19)", y=1.0)
     ax2.legend(fontsize=8)
 
     # per joint: optimised solid, demonstrated dashed, one colour per joint
@@ -442,13 +444,13 @@ def optimization_figure(run: ScenarioRun) -> Any:
         ax4.plot(t, np.gradient(dq[:, j], t), color=c, label=name)
         ax4.plot(t, np.gradient(dq_demo[:, j], t), color=c, ls="--", lw=0.8)
     ax3.set(xlabel="t [s]", ylabel="joint velocity [rad/s]")
-    ax3.set_title("joint velocities (dashed: demonstrated)")
+    ax3.set_title("joint velocities (dashed: demonstrated)", y=1.0)
     ax3.legend(fontsize=7, ncol=2)
     ax4.set(xlabel="t [s]", ylabel="joint acceleration [rad/s²]")
     peak = r["peak_joint_acceleration"]
     # a smaller title: at the default size it runs past the figure's right edge
     ax4.set_title(
-        f"joint accelerations, peak {peak:.2f} rad/s² (dashed: demonstrated)", fontsize=10
+        f"joint accelerations, peak {peak:.2f} rad/s² (dashed: demonstrated)", fontsize=10, y=1.0
     )
     return fig
 
