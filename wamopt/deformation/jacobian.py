@@ -66,7 +66,7 @@ from wamopt.deformation.rings import ring_rotations
 from wamopt.deformation.rotations import log_rotation, matmul_into, minimal_rotation
 from wamopt.errors import InputError
 from wamopt.jit import await_background
-from wamopt.so3 import rodrigues_into
+from wamopt.so3 import rodrigues_into, skew_into
 
 __all__ = ["multires_jacobian", "multires_jacobian_dense", "multires_vjp"]
 
@@ -81,19 +81,6 @@ def _cross_into(a, b, out):
     out[0] = a[1] * b[2] - a[2] * b[1]
     out[1] = a[2] * b[0] - a[0] * b[2]
     out[2] = a[0] * b[1] - a[1] * b[0]
-
-
-@njit(cache=True)
-def _skew_into(a, out):
-    out[0, 0] = 0.0
-    out[0, 1] = -a[2]
-    out[0, 2] = a[1]
-    out[1, 0] = a[2]
-    out[1, 1] = 0.0
-    out[1, 2] = -a[0]
-    out[2, 0] = -a[1]
-    out[2, 1] = a[0]
-    out[2, 2] = 0.0
 
 
 @njit(cache=True)
@@ -216,7 +203,7 @@ def _rotation_jacobians(P, S, Pc, Y, w, Tc, ring, That, R, gidx, gblk, tidx, tbl
         Ainv = np.linalg.inv(A)
         for j in (k - 1, k + 1):
             r = R[k] @ (Pc[j] - Pc[k])
-            _skew_into(r, K)
+            skew_into(r, K)
             B = -w[min(j, k)] * (Ainv @ K)
             _add_block(gidx, gblk, k, j, B)
             _add_block(gidx, gblk, k, k, -B)
@@ -232,7 +219,7 @@ def _rotation_jacobians(P, S, Pc, Y, w, Tc, ring, That, R, gidx, gblk, tidx, tbl
         minimal_rotation(u, That[k], M)
         _minimal_rotation_jacobians(u, That[k], M, Ju, Jv)
         if j != TANGENT_ONLY:
-            _skew_into(u, K)
+            skew_into(u, K)
             C = M - Ju @ K  # d(R̂_j t'_k) = ξ_j × u
             for q in range(gidx.shape[1]):
                 if gidx[j, q] >= 0:
@@ -253,7 +240,7 @@ def _rotation_jacobians(P, S, Pc, Y, w, Tc, ring, That, R, gidx, gblk, tidx, tbl
         v = _unit_jacobian(Y[j] - Y[k], N)
         minimal_rotation(u, v, M)
         _minimal_rotation_jacobians(u, v, M, Ju, Jv)
-        _skew_into(u, K)
+        skew_into(u, K)
         C = M - Ju @ K
         for q in range(gidx.shape[1]):
             if gidx[k, q] >= 0:

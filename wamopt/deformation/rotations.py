@@ -19,7 +19,7 @@ import math
 import numpy as np
 from numba import njit
 
-from wamopt.so3 import rodrigues_into
+from wamopt.so3 import log_axis_angle, rodrigues_into
 
 __all__ = ["arun", "arun_batch", "arun_work", "minimal_rotation", "slerp"]
 
@@ -256,46 +256,12 @@ def minimal_rotation(a, b, R):
 
 @njit(cache=True)
 def log_rotation(Rr, axis):
-    """Axis (written into ``axis``, unit) and angle ∈ [0, π] of a rotation ``Rr``.
-
-    In 2-D ``axis`` is unused and the signed angle is returned.
-    """
-    d = Rr.shape[0]
-    if d == 2:
+    """Axis (written into ``axis``, unit) and angle ∈ [0, π] of a rotation ``Rr``
+    (:func:`wamopt.so3.log_axis_angle`). In 2-D ``axis`` is unused and the signed angle is
+    returned."""
+    if Rr.shape[0] == 2:
         return math.atan2(Rr[1, 0], Rr[0, 0])
-    tr = Rr[0, 0] + Rr[1, 1] + Rr[2, 2]
-    c = min(1.0, max(-1.0, 0.5 * (tr - 1.0)))
-    x = Rr[2, 1] - Rr[1, 2]
-    y = Rr[0, 2] - Rr[2, 0]
-    z = Rr[1, 0] - Rr[0, 1]
-    s2 = math.sqrt(x * x + y * y + z * z)  # = 2 sin θ
-    th = math.atan2(0.5 * s2, c)
-    if th < 1e-12:
-        axis[0] = 1.0
-        axis[1] = 0.0
-        axis[2] = 0.0
-        return 0.0
-    if th < math.pi - 1e-6:
-        axis[0] = x / s2
-        axis[1] = y / s2
-        axis[2] = z / s2
-        return th
-    # Near a half turn the skew part vanishes: axis from R + I = 2 a aᵀ (+ O(π − θ)).
-    k = 0
-    for i in range(3):
-        if Rr[i, i] > Rr[k, k]:
-            k = i
-    nrm = 0.0
-    for i in range(3):
-        axis[i] = Rr[i, k] + (1.0 if i == k else 0.0)
-        nrm += axis[i] ** 2
-    nrm = math.sqrt(nrm)
-    sg = 1.0
-    if x * axis[0] + y * axis[1] + z * axis[2] < 0:
-        sg = -1.0
-    for i in range(3):
-        axis[i] *= sg / nrm
-    return th
+    return log_axis_angle(Rr, axis)
 
 
 @njit(cache=True)

@@ -22,7 +22,7 @@ import math
 import numpy as np
 from numba import njit
 
-from wamopt.so3 import rodrigues_into
+from wamopt.so3 import log_into, rodrigues_into
 
 REVOLUTE = 0
 PRISMATIC = 1
@@ -172,46 +172,6 @@ def batch_positions(Q, Rj, pj, axis, kind, qi, Re, pe, out):
 
 
 @njit(cache=True)
-def _log3(R, out):
-    """Rotation vector of ``R`` (axis × angle), written into ``out (3,)``."""
-    tr = R[0, 0] + R[1, 1] + R[2, 2]
-    c = 0.5 * (tr - 1.0)
-    c = min(1.0, max(-1.0, c))
-    th = math.acos(c)
-    v0 = R[2, 1] - R[1, 2]
-    v1 = R[0, 2] - R[2, 0]
-    v2 = R[1, 0] - R[0, 1]
-    if th < 1e-6:
-        f = 0.5 + th * th / 12.0  # th / (2 sin th) to second order
-        out[0] = f * v0
-        out[1] = f * v1
-        out[2] = f * v2
-    elif th > math.pi - 1e-4:
-        # near pi: axis from the largest diagonal entry of (R + I) / 2 = a aᵀ
-        i = 0
-        if R[1, 1] > R[i, i]:
-            i = 1
-        if R[2, 2] > R[i, i]:
-            i = 2
-        a = np.empty(3)
-        a[i] = math.sqrt(max(0.0, 0.5 * (R[i, i] + 1.0)))
-        for m in range(3):
-            if m != i:
-                a[m] = 0.5 * (R[m, i] + R[i, m]) / (2.0 * a[i])
-        nrm = math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
-        sgn = 1.0
-        if a[0] * v0 + a[1] * v1 + a[2] * v2 < 0.0:
-            sgn = -1.0
-        for m in range(3):
-            out[m] = sgn * th * a[m] / nrm
-    else:
-        f = th / (2.0 * math.sin(th))
-        out[0] = f * v0
-        out[1] = f * v1
-        out[2] = f * v2
-
-
-@njit(cache=True)
 def _orientation_error(R_target, R_now, Rerr, w):
     """World-frame orientation error ``w = log(R_target R_nowᵀ)`` (axis-angle, (3,))."""
     for a in range(3):
@@ -220,7 +180,7 @@ def _orientation_error(R_target, R_now, Rerr, w):
             for c in range(3):
                 s += R_target[a, c] * R_now[b, c]
             Rerr[a, b] = s
-    _log3(Rerr, w)
+    log_into(Rerr, w)
 
 
 @njit(cache=True)
