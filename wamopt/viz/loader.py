@@ -207,103 +207,133 @@ def _shaped_obstacle(o: Any, key: str, err: Any, array: Any) -> ObstacleData:
     return ObstacleData(c, radius, o["shape"], V, F, dict(o))
 
 
-def parse_result(doc: Any, source: str | os.PathLike[str] = RESULT_FILE) -> ResultData:
-    """Validate a parsed ``result.json`` document; ``source`` names it in error messages."""
-    src = Path(source)
+class _Reader:
+    """Reads keys of a parsed ``result.json`` (``doc``) from file ``src``: every error names
+    the file, then the key, as a :class:`ResultFormatError`."""
 
-    def where(key: str) -> str:  # how errors name a key: the file, then the key
-        return f"{src}: {key}"
+    def __init__(self, doc: dict, src: Path) -> None:
+        self.doc = doc
+        self.src = src
 
-    def err(key: str, expected: str, value: Any = None, detail: str | None = None) -> Exception:
-        return ResultFormatError(where(key), expected, value, detail=detail)
+    def where(self, key: str) -> str:
+        return f"{self.src}: {key}"
 
-    if not isinstance(doc, dict):
-        raise err("<document>", "a JSON object", type(doc).__name__)
-    fmt = doc.get("format")
+    def err(self, key: str, expected: str, value: Any = None, detail: str | None = None):
+        return ResultFormatError(self.where(key), expected, value, detail=detail)
+
+    def string(self, key: str) -> str:
+        return as_str(self.doc[key], self.where(key), nonempty=True, error=ResultFormatError)
+
+    def array(self, key: str, shape: tuple[int | None, ...], value: Any = None) -> np.ndarray:
+        v = self.doc[key] if value is None else value
+        return as_array(v, self.where(key), shape, error=ResultFormatError)
+
+    def indices(self, key: str, n: int) -> np.ndarray:
+        """Sample indices in ``[0, n)``, ``array of int64, shape (m,)``."""
+        v = self.doc[key]
+        a = np.asarray(v)
+        if a.size == 0:
+            return np.zeros(0, dtype=np.int64)
+        if a.ndim != 1 or not np.issubdtype(a.dtype, np.integer):
+            raise self.err(key, "a list of sample indices (integers)", json_summary(v))
+        bad = np.flatnonzero((a < 0) | (a >= n))
+        if bad.size:
+            raise self.err(key, f"indices in [0, {n - 1}]", int(a[bad[0]]))
+        return a.astype(np.int64)
+
+
+def _check_header(rd: _Reader) -> None:
+    """The document's ``format`` (if any) is one this viewer reads and no key it needs is
+    missing."""
+    fmt = rd.doc.get("format")
     if fmt is not None and fmt not in SUPPORTED_FORMATS:
-        raise err(
+        raise rd.err(
             "format",
             " or ".join(repr(f) for f in SUPPORTED_FORMATS),
             fmt,
             detail="written by another wamopt version; re-run the scenario",
         )
-    missing = [k for k in _REQUIRED if k not in doc]
+    missing = [k for k in _REQUIRED if k not in rd.doc]
     if missing:
-        raise err(
+        raise rd.err(
             missing[0],
             "a result.json written by `wamopt run`",
             detail="missing key" + ("s " + ", ".join(missing) if len(missing) > 1 else ""),
         )
 
-    def string(key: str) -> str:
-        return as_str(doc[key], where(key), nonempty=True, error=ResultFormatError)
 
-    def array(key: str, shape: tuple[int | None, ...], value: Any = None) -> np.ndarray:
-        v = doc[key] if value is None else value
-        return as_array(v, where(key), shape, error=ResultFormatError)
-
-    scenario = string("scenario")
-    urdf = Path(string("urdf"))
-    ee_frame = string("ee_frame")
-    robot = doc.get("robot")
-    if robot is not None:
-        as_str(robot, where("robot"), error=ResultFormatError)
-
-    times = array("times", (None,))
-    n = times.shape[0]
-    if n < 1:
-        raise err("times", "at least one sample", "[]")
+def _times(rd: _Reader) -> np.ndarray:
+    """The sample times [s], ``array, shape (n,)``: at least one, non-decreasing."""
+    times = rd.array("times", (None,))
+    if times.shape[0] < 1:
+        raise rd.err("times", "at least one sample", "[]")
     if np.any(np.diff(times) < 0):
-        raise err("times", "non-decreasing sample times [s]")
-    path_initial = array("path_initial", (n, 3))
-    path_optimized = array("path_optimized", (n, 3))
-    q_optimized = array("q_optimized", (n, None))
-    dof = q_optimized.shape[1]
-    if dof < 1:
-        raise err("q_optimized", "at least one joint column", f"shape {q_optimized.shape}")
-    q_initial = array("q_initial", (n, dof))
+        raise rd.err("times", "non-decreasing sample times [s]")
+    return times
 
-    def indices(key: str) -> np.ndarray:
-        v = doc[key]
-        a = np.asarray(v)
-        if a.size == 0:
-            return np.zeros(0, dtype=np.int64)
-        if a.ndim != 1 or not np.issubdtype(a.dtype, np.integer):
-            raise err(key, "a list of sample indices (integers)", json_summary(v))
-        bad = np.flatnonzero((a < 0) | (a >= n))
-        if bad.size:
-            raise err(key, f"indices in [0, {n - 1}]", int(a[bad[0]]))
-        return a.astype(np.int64)
 
-    support = indices("support_indices")
-    waypoints = indices("waypoint_indices")
-
-    obs_doc = doc["obstacles"]
+def _obstacles(rd: _Reader) -> tuple[ObstacleData, ...]:
+    """The ``obstacles`` list: balls (``center``, ``radius`` [m]) and shaped obstacles."""
+    obs_doc = rd.doc["obstacles"]
     if not isinstance(obs_doc, list):
-        raise err("obstacles", "a list of {center, radius} objects", json_summary(obs_doc))
+        raise rd.err("obstacles", "a list of {center, radius} objects", json_summary(obs_doc))
     obstacles = []
     for i, o in enumerate(obs_doc):
         key = f"obstacles[{i}]"
         if isinstance(o, dict) and o.get("shape", "sphere") != "sphere":
-            obstacles.append(_shaped_obstacle(o, key, err, array))
+            obstacles.append(_shaped_obstacle(o, key, rd.err, rd.array))
             continue
         if not isinstance(o, dict) or "center" not in o or "radius" not in o:
-            raise err(key, "an object with keys center and radius", json_summary(o))
-        c = array(f"{key}.center", (3,), o["center"])
-        r = as_float(o["radius"], where(f"{key}.radius"), lo=0.0, lo_open=True, finite=True,
-                     unit="m", error=ResultFormatError)  # fmt: skip
+            raise rd.err(key, "an object with keys center and radius", json_summary(o))
+        c = rd.array(f"{key}.center", (3,), o["center"])
+        r = as_float(o["radius"], rd.where(f"{key}.radius"), lo=0.0, lo_open=True,
+                     finite=True, unit="m", error=ResultFormatError)  # fmt: skip
         obstacles.append(ObstacleData(c, r))
+    return tuple(obstacles)
 
+
+def _base(rd: _Reader) -> np.ndarray:
+    """World pose of the robot base, ``array, shape (4, 4)`` (identity without ``base_*``)."""
     base = np.eye(4)
-    if "base_position" in doc:
-        base[:3, 3] = array("base_position", (3,))
-    if "base_rpy" in doc:
-        base[:3, :3] = rpy_matrix(array("base_rpy", (3,)))
+    if "base_position" in rd.doc:
+        base[:3, 3] = rd.array("base_position", (3,))
+    if "base_rpy" in rd.doc:
+        base[:3, :3] = rpy_matrix(rd.array("base_rpy", (3,)))
+    return base
+
+
+def parse_result(doc: Any, source: str | os.PathLike[str] = RESULT_FILE) -> ResultData:
+    """Validate a parsed ``result.json`` document; ``source`` names it in error messages."""
+    src = Path(source)
+    if not isinstance(doc, dict):
+        raise ResultFormatError(f"{src}: <document>", "a JSON object", type(doc).__name__)
+    rd = _Reader(doc, src)
+    _check_header(rd)
+    scenario = rd.string("scenario")
+    urdf = Path(rd.string("urdf"))
+    ee_frame = rd.string("ee_frame")
+    robot = doc.get("robot")
+    if robot is not None:
+        as_str(robot, rd.where("robot"), error=ResultFormatError)
+
+    times = _times(rd)
+    n = times.shape[0]
+    path_initial = rd.array("path_initial", (n, 3))
+    path_optimized = rd.array("path_optimized", (n, 3))
+    q_optimized = rd.array("q_optimized", (n, None))
+    dof = q_optimized.shape[1]
+    if dof < 1:
+        raise rd.err("q_optimized", "at least one joint column", f"shape {q_optimized.shape}")
+    q_initial = rd.array("q_initial", (n, dof))
+    support = rd.indices("support_indices", n)
+    waypoints = rd.indices("waypoint_indices", n)
+    obstacles = _obstacles(rd)
+    base = _base(rd)
 
     path_start = q_start = None
     if "path_collision_free_start" in doc and "q_collision_free_start" in doc:
-        path_start = array("path_collision_free_start", (n, 3))
-        q_start = array("q_collision_free_start", (n, dof))
+        path_start = rd.array("path_collision_free_start", (n, 3))
+        q_start = rd.array("q_collision_free_start", (n, dof))
 
     metrics = {k: doc[k] for k in _METRICS if k in doc and _is_scalar(doc[k])}
     for a in (times, path_initial, path_optimized, q_initial, q_optimized, base, support):
@@ -322,7 +352,7 @@ def parse_result(doc: Any, source: str | os.PathLike[str] = RESULT_FILE) -> Resu
         q_optimized=q_optimized,
         support_indices=support,
         waypoint_indices=waypoints,
-        obstacles=tuple(obstacles),
+        obstacles=obstacles,
         path_start=path_start,
         q_start=q_start,
         metrics=metrics,

@@ -192,10 +192,37 @@ def build_scene(
     options : SceneOptions, optional
     """
     o = options or SceneOptions()
-    c = o.colors
     vis[ROOT].delete()
-    nodes = {}
+    k0 = 0
+    if o.still_time is not None:
+        k0 = int(np.argmin(np.abs(data.times - data.times[0] - o.still_time)))
+    motions, vizs = _draw_robots(vis, data, robot, o, k0)
+    nodes = {key: NODES[key] for key in vizs}
+    nodes.update(_draw_obstacles(vis, data, o.colors))
+    nodes.update(_draw_paths(vis, data, o))
+    nodes.update(_draw_markers(vis, data, o))
 
+    keys = _key_indices(data.times, o.fps)
+    t0 = float(data.times[0])
+    R = _load_animation(vis, data, o, keys, motions, vizs)
+    target, position = _camera(vis, data, o, R)
+    return Scene(
+        nodes=nodes,
+        key_times=data.times[keys] - t0,
+        duration=float(data.times[-1] - t0),
+        camera_target=target,
+        camera_position=position,
+        visualizers=vizs,
+    )
+
+
+def _draw_robots(
+    vis: meshcat.Visualizer, data: ResultData, robot: DisplayRobot, o: SceneOptions, k0: int
+) -> tuple[dict[str, tuple[np.ndarray, RGBA]], dict[str, MeshcatVisualizer]]:
+    """One robot per motion (optimised, initial, the collision-free start if recorded),
+    posed at sample ``k0``; returns the motions (joint trajectory ``(n, dof)``, colour) and
+    their visualizers, by node key."""
+    c = o.colors
     motions = {"robot_optimized": (data.q_optimized, c.robot_optimized)}
     motions["robot_initial"] = (data.q_initial, c.robot_initial)
     if data.q_start is not None:
@@ -205,9 +232,6 @@ def build_scene(
         "robot_initial": o.motion in ("initial", "both"),
         "robot_start": False,
     }
-    k0 = 0
-    if o.still_time is not None:
-        k0 = int(np.argmin(np.abs(data.times - data.times[0] - o.still_time)))
     vizs: dict[str, MeshcatVisualizer] = {}
     for key, (Q, color) in motions.items():
         rgba = None if (o.urdf_colors and key == "robot_optimized") else list(color)
@@ -231,8 +255,11 @@ def build_scene(
             vis[name].set_transform(T)
         vis[NODES[key]].set_property("visible", visible[key])
         vizs[key] = v
-        nodes[key] = NODES[key]
+    return motions, vizs
 
+
+def _draw_obstacles(vis: meshcat.Visualizer, data: ResultData, c: Colors) -> dict[str, str]:
+    """The obstacles: a ball as a sphere, any other shape as its surface triangles."""
     for i, ob in enumerate(data.obstacles):
         node = vis[f"{NODES['obstacles']}/obstacle_{i}"]
         if ob.vertices is None:  # a ball
@@ -241,8 +268,13 @@ def build_scene(
         else:  # its true shape and pose: the surface triangles, in the world
             mesh = g.TriangularMeshGeometry(ob.vertices, ob.faces)
             node.set_object(mesh, _mesh_material(c.obstacle))
-    nodes["obstacles"] = NODES["obstacles"]
+    return {"obstacles": NODES["obstacles"]}
 
+
+def _draw_paths(vis: meshcat.Visualizer, data: ResultData, o: SceneOptions) -> dict[str, str]:
+    """The demonstrated, optimised and (hidden) start paths: tubes, or lines for
+    ``path_radius = 0``."""
+    c = o.colors
     lines = {
         "path_demonstrated": (data.path_initial, c.path_demonstrated, True),
         "path_optimized": (data.path_optimized, c.path_optimized, True),
@@ -261,8 +293,14 @@ def build_scene(
                 )
             )
         vis[NODES[key]].set_property("visible", shown)
-        nodes[key] = NODES[key]
+    return {key: NODES[key] for key in lines}
 
+
+def _draw_markers(vis: meshcat.Visualizer, data: ResultData, o: SceneOptions) -> dict[str, str]:
+    """The support points (as points) and fixed waypoints (as spheres drawn on top) on the
+    optimised path."""
+    c = o.colors
+    nodes = {}
     S = data.path_optimized[data.support_indices]
     if S.shape[0]:
         pts = np.ascontiguousarray(S.T, dtype=np.float32)
@@ -280,11 +318,22 @@ def build_scene(
         node.set_transform(tf.translation_matrix(data.path_optimized[k]))
     if data.waypoint_indices.size:
         nodes["waypoints"] = NODES["waypoints"]
+    return nodes
 
-    keys = _key_indices(data.times, o.fps)
+
+def _load_animation(
+    vis: meshcat.Visualizer,
+    data: ResultData,
+    o: SceneOptions,
+    keys: np.ndarray,
+    motions: dict[str, tuple[np.ndarray, RGBA]],
+    vizs: dict[str, MeshcatVisualizer],
+) -> np.ndarray:
+    """Load the robots' animation at the key samples ``keys``; returns the geometry origins
+    along the motions, ``array, shape (k, 3)`` [m], world frame (for the camera)."""
     t0 = float(data.times[0])
     anim = Animation(default_framerate=o.fps)
-    robot_points = []  # geometry origins along the motions (world frame), for the camera
+    robot_points = []
     for k in keys:
         frame = anim.at_frame(vis, (float(data.times[k]) - t0) * o.fps)
         for key, v in vizs.items():
@@ -295,17 +344,7 @@ def build_scene(
         # meshcat's player resets a clip it loads without playing it, which leaves the
         # robots at the static poses set above (the first sample, or the still time)
         vis.set_animation(anim, play=o.autoplay and o.still_time is None, repetitions=o.repetitions)
-
-    R = np.asarray(robot_points).reshape(-1, 3) @ data.base[:3, :3].T + data.base[:3, 3]
-    target, position = _camera(vis, data, o, R)
-    return Scene(
-        nodes=nodes,
-        key_times=data.times[keys] - t0,
-        duration=float(data.times[-1] - t0),
-        camera_target=target,
-        camera_position=position,
-        visualizers=vizs,
-    )
+    return np.asarray(robot_points).reshape(-1, 3) @ data.base[:3, :3].T + data.base[:3, 3]
 
 
 def set_motion(vis: meshcat.Visualizer, motion: Motion) -> None:
