@@ -211,6 +211,58 @@ def _cholesky_solve(A, r, m, y, L):
     return True
 
 
+#: What the anchored iteration of :func:`track_kernel` does next (:func:`_next_action`).
+_STEP = 0  # take the step
+_STOP = 1  # the sample is done: converged, stalled, or phase 1 only and the target reached
+_PHASE2 = 2  # the first sample reached its target: re-solve anchored at q0 (phase 2)
+
+
+@njit(cache=True, inline="always")
+def _start_sample(i, q_init, qa, q_out, free_out):
+    """Start sample ``i`` at ``q_init`` (``i = 0``) or at the anchor ``qa``, written into
+    ``q_out``, every joint free; returns whether ``q_out`` changed (its fk is stale)."""
+    changed = False
+    for c in range(q_out.shape[0]):
+        v = q_init[c] if i == 0 else qa[c]
+        if v != q_out[c]:
+            changed = True
+        q_out[c] = v
+        free_out[c] = True
+    return changed
+
+
+@njit(cache=True, inline="always")
+def _next_action(phase1, first_mode, en, rn, stepmax, tol, rot_tol, step_tol):
+    """:data:`_STEP`, :data:`_STOP` or :data:`_PHASE2`, from the errors ``en`` [m] and
+    ``rn`` [rad] before the step and its largest joint component ``stepmax``. Phase 1 ends
+    once the target is met to 1e-6 (or the step stalls): ``first_mode`` 1 stops there (any
+    solution reachable from ``q_init``), else phase 2 starts. Phase 2 stops at the KKT point
+    to tolerance. Both stop when the step stalls (the residual cannot be reduced further)."""
+    if phase1:
+        if (en <= 1e-6 and rn <= 1e-6) or stepmax <= step_tol:
+            if first_mode == 1 and ((en <= tol and rn <= rot_tol) or stepmax <= step_tol):
+                return _STOP
+            if first_mode != 1:
+                return _PHASE2
+    elif en <= tol and rn <= rot_tol and stepmax <= step_tol:
+        return _STOP
+    if stepmax <= step_tol:
+        return _STOP
+    return _STEP
+
+
+@njit(cache=True, inline="always")
+def _record_sample(i, q, free, lower, upper, met, qa_out, Q_out, active_out):
+    """Write sample ``i``'s solution ``q`` and its joints held at a limit; a solution that
+    met its target (and the first, whatever it met) becomes the anchor ``qa_out`` of the
+    next sample, so one unreachable sample does not drag the rest along."""
+    for c in range(q.shape[0]):
+        Q_out[i, c] = q[c]
+        if met or i == 0:
+            qa_out[c] = q[c]
+        active_out[i, c] = (not free[c]) and (q[c] <= lower[c] or q[c] >= upper[c])
+
+
 @njit(cache=True)
 def track_kernel(
     X,
@@ -295,12 +347,8 @@ def track_kernel(
     anc = np.empty(dof)
     fk_valid = False  # R_f, p_f hold fk(q): the accepted line-search trial is the next q
     for i in range(n):
-        for c in range(dof):
-            v = q_init[c] if i == 0 else qa[c]
-            if v != q[c]:
-                fk_valid = False
-            q[c] = v
-            free[c] = True
+        if _start_sample(i, q_init, qa, q, free):
+            fk_valid = False
         limit = max_iter_first if i == 0 else max_iter
         if i == 0 and first_mode == 2:
             # the first sample was solved outside (q_init): only evaluate it
@@ -417,17 +465,12 @@ def track_kernel(
                 d = qn[c] + scale * dq[c] - q[c]
                 stepmax = max(stepmax, abs(d))
                 dq[c] = d
-            if phase1:
-                if (en <= 1e-6 and rn <= 1e-6) or stepmax <= step_tol:
-                    if first_mode == 1 and ((en <= tol and rn <= rot_tol) or stepmax <= step_tol):
-                        break  # phase 1 only: any solution reached from q_init
-                    if first_mode != 1:
-                        phase1 = False
-                        continue
-            elif en <= tol and rn <= rot_tol and stepmax <= step_tol:
-                break  # KKT point to tolerance
-            if stepmax <= step_tol:
-                break  # stalled: the residual cannot be reduced further
+            action = _next_action(phase1, first_mode, en, rn, stepmax, tol, rot_tol, step_tol)
+            if action == _STOP:
+                break
+            if action == _PHASE2:
+                phase1 = False
+                continue
             if not phase1:
                 # Globalisation of the anchored step: a long pull towards a far anchor can
                 # leave the solution set (and run into limits); halve the step until the
@@ -459,12 +502,7 @@ def track_kernel(
             fk_valid = False
             for c in range(dof):
                 q[c] = min(upper[c], max(lower[c], q[c] + dq[c]))
-        met = en <= tol and rn <= rot_tol
-        for c in range(dof):
-            Q_out[i, c] = q[c]
-            if met or i == 0:
-                qa[c] = q[c]  # anchor the next sample on the last solution that met its target
-            active_out[i, c] = (not free[c]) and (q[c] <= lower[c] or q[c] >= upper[c])
+        _record_sample(i, q, free, lower, upper, en <= tol and rn <= rot_tol, qa, Q_out, active_out)
         perr_out[i] = en
         rerr_out[i] = rn
         iters_out[i] = it
