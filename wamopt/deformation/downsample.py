@@ -116,25 +116,20 @@ def _fft(P: np.ndarray, n_support: int) -> tuple[np.ndarray, np.ndarray]:
     return _param_dist(P, trend + scipy.fft.idct(coef, type=2, axis=0, norm="ortho"))
 
 
-@njit(cache=True)
-def _select(param, dist, anchors, m):
-    """Choose ``m`` sorted indices containing ``anchors`` (see module docstring)."""
-    na = anchors.shape[0]
-    gaps = na - 1
-    extra = m - na
+@njit(cache=True, inline="always")
+def _allocate(param, anchors, m):
+    """How many of the ``m − len(anchors)`` free points each gap between consecutive anchors
+    gets: largest-remainder allocation proportional to its length ``param[b] − param[a]``,
+    limited by its capacity (the samples strictly inside), ``array of int64, shape (gaps,)``."""
+    gaps = anchors.shape[0] - 1
     cap = np.empty(gaps, dtype=np.int64)
     length = np.empty(gaps)
     for g in range(gaps):
         cap[g] = anchors[g + 1] - anchors[g] - 1
         length[g] = max(param[anchors[g + 1]] - param[anchors[g]], 0.0)
-    # Largest-remainder allocation proportional to length, limited by capacity.
     alloc = np.zeros(gaps, dtype=np.int64)
-    left = extra
+    left = m - anchors.shape[0]
     while left > 0:
-        total = 0.0
-        for g in range(gaps):
-            if alloc[g] < cap[g]:
-                total += length[g] if length[g] > 0 else 1e-300
         best = -1
         best_score = -1.0
         for g in range(gaps):
@@ -149,41 +144,53 @@ def _select(param, dist, anchors, m):
             break
         alloc[best] += 1
         left -= 1
+    return alloc
+
+
+@njit(cache=True, inline="always")
+def _pick_in_gap(param, dist, a, b, q, k, out):
+    """The ``q`` points of the gap between anchors ``a < b``, written into ``out[k:k + q]``:
+    target ``j`` is ``j/(q + 1)`` of the way along ``param``, and the sample of smallest
+    ``dist`` within its window (ties: the nearest to the target) is taken. Returns
+    ``k + q``."""
+    s0 = param[a]
+    s1 = param[b]
+    lo_idx = a + 1
+    for j in range(1, q + 1):
+        # Window of target j: ±WINDOW of a spacing around it (so spacings stay within
+        # 1 ± 2·WINDOW of even), leaving room for the q − j targets still to come.
+        t_lo = s0 + (s1 - s0) * (j - WINDOW) / (q + 1)
+        t_hi = s0 + (s1 - s0) * (j + WINDOW) / (q + 1)
+        target = s0 + (s1 - s0) * j / (q + 1)
+        hi_idx = b - 1 - (q - j)
+        i0 = lo_idx
+        while i0 < hi_idx and param[i0] < t_lo:
+            i0 += 1
+        i1 = i0
+        while i1 < hi_idx and param[i1 + 1] <= t_hi:
+            i1 += 1
+        best = i0
+        for i in range(i0, i1 + 1):
+            if dist[i] < dist[best] or (
+                dist[i] == dist[best] and abs(param[i] - target) < abs(param[best] - target)
+            ):
+                best = i
+        out[k] = best
+        k += 1
+        lo_idx = best + 1
+    return k
+
+
+@njit(cache=True)
+def _select(param, dist, anchors, m):
+    """Choose ``m`` sorted indices containing ``anchors`` (see module docstring)."""
+    gaps = anchors.shape[0] - 1
+    alloc = _allocate(param, anchors, m)
     out = np.empty(m, dtype=np.int64)
     k = 0
     for g in range(gaps):
-        a = anchors[g]
-        b = anchors[g + 1]
-        out[k] = a
-        k += 1
-        q = alloc[g]
-        if q == 0:
-            continue
-        s0 = param[a]
-        s1 = param[b]
-        lo_idx = a + 1
-        for j in range(1, q + 1):
-            # Window of target j: ±WINDOW of a spacing around it (so spacings stay within
-            # 1 ± 2·WINDOW of even), leaving room for the q − j targets still to come.
-            t_lo = s0 + (s1 - s0) * (j - WINDOW) / (q + 1)
-            t_hi = s0 + (s1 - s0) * (j + WINDOW) / (q + 1)
-            target = s0 + (s1 - s0) * j / (q + 1)
-            hi_idx = b - 1 - (q - j)
-            i0 = lo_idx
-            while i0 < hi_idx and param[i0] < t_lo:
-                i0 += 1
-            i1 = i0
-            while i1 < hi_idx and param[i1 + 1] <= t_hi:
-                i1 += 1
-            best = i0
-            for i in range(i0, i1 + 1):
-                if dist[i] < dist[best] or (
-                    dist[i] == dist[best] and abs(param[i] - target) < abs(param[best] - target)
-                ):
-                    best = i
-            out[k] = best
-            k += 1
-            lo_idx = best + 1
+        out[k] = anchors[g]
+        k = _pick_in_gap(param, dist, anchors[g], anchors[g + 1], alloc[g], k + 1, out)
     out[k] = anchors[gaps]
     return out[: k + 1]
 

@@ -149,6 +149,78 @@ def _max_move(p: np.ndarray) -> float:
     return float(np.linalg.norm(p, axis=1).max())
 
 
+def _direction(
+    g: np.ndarray,
+    free: np.ndarray,
+    pairs: list[tuple[np.ndarray, np.ndarray]],
+    s: float,
+    options: DescentOptions,
+) -> tuple[np.ndarray, float]:
+    """Search direction ``p`` (shape of ``g``) and first trial step ``t`` (module
+    docstring): L-BFGS if chosen and it has pairs (``pairs`` is cleared when its direction
+    does not descend), else the gradient rule with step length ``s`` [m]."""
+    if options.direction == "lbfgs" and pairs:
+        p = np.zeros_like(g)
+        p[free] = _lbfgs_direction(g[free], pairs)
+        if float(np.sum(p * g)) >= 0.0:  # not a descent direction: restart
+            pairs.clear()
+        else:
+            return p, min(1.0, options.max_move / _max_move(p))
+    return -g / _max_move(g), s
+
+
+def _backtrack(
+    problem: Problem,
+    Y: np.ndarray,
+    p: np.ndarray,
+    t: float,
+    options: DescentOptions,
+    f0: float,
+    slope: float | None,
+) -> tuple[Evaluation | None, float, int]:
+    """Shrink ``t`` by ``options.shrink`` until ``Y + t p`` is feasible with a cost below
+    ``f0`` — by the Armijo condition ``f ≤ f0 + c t slope`` given the ``slope`` ``gᵀp``, or
+    strictly if ``slope`` is None — while the largest move ``t · max_k ‖p_k‖`` is at least
+    ``min_step``. Returns the accepted evaluation (``None`` if none), its ``t`` and the
+    evaluations made."""
+    pmax = _max_move(p)
+    n_eval = 0
+    while t * pmax >= options.min_step:
+        trial = problem.evaluate(Y + t * p, gradient=False)
+        n_eval += 1
+        if slope is None:
+            decrease = trial.value < f0
+        else:
+            decrease = trial.value <= f0 + options.armijo * t * slope
+        if _feasible(problem, trial) and decrease:
+            return trial, t, n_eval
+        t *= options.shrink
+    return None, t, n_eval
+
+
+def _next_step_length(
+    ev: Evaluation,
+    prev: Evaluation,
+    free: np.ndarray,
+    pairs: list[tuple[np.ndarray, np.ndarray]],
+    move: float,
+    options: DescentOptions,
+) -> float:
+    """After an accepted step of largest move ``move`` [m]: keep its curvature pair (if
+    ``ΔYᵀΔg > 0`` to rounding) and return the gradient rule's next step length — the
+    Barzilai–Borwein one, else ``move · growth`` — capped at ``max_move``."""
+    dY = (ev.Y - prev.Y)[free]
+    dg = (ev.grad - prev.grad)[free]
+    curv = float(np.sum(dY * dg))
+    if curv > 1e-12 * float(np.linalg.norm(dY) * np.linalg.norm(dg)):
+        pairs.append((dY, dg))
+        del pairs[: -options.memory]
+        s = float(np.sum(dY * dY)) / curv * _max_move(ev.grad)
+    else:
+        s = move * options.growth
+    return min(s, options.max_move)
+
+
 def gradient_descent(
     problem: Problem,
     start: Evaluation,
@@ -172,28 +244,10 @@ def gradient_descent(
         if g is None or not np.any(g):
             reason = "zero gradient"
             break
-        p = None
-        if options.direction == "lbfgs" and pairs:
-            p = np.zeros_like(g)
-            p[free] = _lbfgs_direction(g[free], pairs)
-            if float(np.sum(p * g)) >= 0.0:  # not a descent direction: restart
-                pairs.clear()
-                p = None
-            else:
-                t = min(1.0, options.max_move / _max_move(p))
-        if p is None:
-            p = -g / _max_move(g)
-            t = s
+        p, t = _direction(g, free, pairs, s, options)
         slope = float(np.sum(p * g))  # < 0
-        pmax = _max_move(p)
-        accepted = None
-        while t * pmax >= options.min_step:
-            trial = problem.evaluate(ev.Y + t * p, gradient=False)
-            n_eval += 1
-            if _feasible(problem, trial) and trial.value <= ev.value + options.armijo * t * slope:
-                accepted = trial
-                break
-            t *= options.shrink
+        accepted, t, n = _backtrack(problem, ev.Y, p, t, options, ev.value, slope)
+        n_eval += n
         if accepted is None:
             reason = "step below min_step"
             break
@@ -201,14 +255,8 @@ def gradient_descent(
         if crossed:
             # the breaking criterion: go along the accepted step only up to E' = limit
             t = _to_limit(problem, ev.Y, p, t, options.e_prime_limit)
-            accepted = None
-            while t * pmax >= options.min_step:
-                trial = problem.evaluate(ev.Y + t * p, gradient=False)
-                n_eval += 1
-                if _feasible(problem, trial) and trial.value < ev.value:
-                    accepted = trial
-                    break
-                t *= options.shrink
+            accepted, t, n = _backtrack(problem, ev.Y, p, t, options, ev.value, None)
+            n_eval += n
             if accepted is None:
                 reason = "E' limit reached"
                 break
@@ -219,7 +267,8 @@ def gradient_descent(
             ev = accepted
             reason = "tracking sensitivity unavailable (singular KKT system)"
             break
-        history.append(_row(it, ev, t * pmax))
+        move = t * _max_move(p)
+        history.append(_row(it, ev, move))
         if progress:
             progress(history[-1])
         if crossed:
@@ -230,14 +279,5 @@ def gradient_descent(
         ):
             reason = "converged (relative decrease below tolerance)"
             break
-        dY = (ev.Y - prev.Y)[free]
-        dg = (ev.grad - prev.grad)[free]
-        curv = float(np.sum(dY * dg))
-        if curv > 1e-12 * float(np.linalg.norm(dY) * np.linalg.norm(dg)):
-            pairs.append((dY, dg))
-            del pairs[: -options.memory]
-            s = float(np.sum(dY * dY)) / curv * _max_move(ev.grad)
-        else:
-            s = t * pmax * options.growth
-        s = min(s, options.max_move)
+        s = _next_step_length(ev, prev, free, pairs, move, options)
     return DescentResult(ev, it, reason, history, n_eval)
