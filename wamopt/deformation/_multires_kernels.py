@@ -156,7 +156,7 @@ def mean_stretch(shat, k):
 
 
 @njit(cache=True)
-def adapt_kernel(
+def adapt_kernel(  # noqa: C901 - a compiled kernel (pyproject.toml, [tool.ruff.lint.mccabe])
     Pc,
     wc,
     wa,

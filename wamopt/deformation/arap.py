@@ -73,7 +73,7 @@ def arap_factor(w, fixed, soft_w2):
 
 
 @njit(cache=True)
-def arap_kernel(P, w, fixed, fixval, soft_w2, soft_val, iterations, X, R, warm=False):
+def arap_kernel(P, w, fixed, fixval, soft_w2, soft_val, iterations, X, R, warm=False):  # noqa: C901 - a compiled kernel (pyproject.toml, [tool.ruff.lint.mccabe])
     """Run ARAP; writes the result into ``X`` (n, d) and the last rotations into ``R``.
 
     ``soft_val`` (n, d) holds soft targets where ``soft_w2 > 0``. With ``warm`` the initial

@@ -170,7 +170,7 @@ def _tangent_jacobians(Y, T, tidx, tblk):
 
 
 @njit(cache=True)
-def _rotation_jacobians(P, S, Pc, Y, w, Tc, ring, That, R, gidx, gblk, tidx, tblk):
+def _rotation_jacobians(P, S, Pc, Y, w, Tc, ring, That, R, gidx, gblk, tidx, tblk):  # noqa: C901 - a compiled kernel (pyproject.toml, [tool.ruff.lint.mccabe])
     """Adaption rotations ``R̂`` (m, 3, 3) at ``P̂ = Y`` and their derivatives,
     ``ξ_k = Σ_q gblk[k, q] dY_{gidx[k, q]}`` (module docstring). ``ring`` selects the
     1-ring fits ("arun"/"arap", weights ``w``) over the tangent rotations ("tangent")."""
@@ -305,7 +305,7 @@ def _slot(U, nU, j):
 
 
 @njit(cache=True)
-def _segment_parameters(P, S, Y, R, That, ec, k, scale, gidx, gblk, tidx, tblk, U, D):
+def _segment_parameters(P, S, Y, R, That, ec, k, scale, gidx, gblk, tidx, tblk, U, D):  # noqa: C901 - a compiled kernel (pyproject.toml, [tool.ruff.lint.mccabe])
     """The local parameters θ of segment ``k`` and ``D = ∂θ/∂Y`` over the support points
     ``U``: θ = (p̂_k, p̂_{k+1}, ξ_k, ξ_{k+1}[, t̂_k, t̂_{k+1}, s̄_k, s̄_{k+1}, ŝ_k]).
     Returns ``len(U)``."""
@@ -495,7 +495,7 @@ def _adaption_jacobians(P, S, Pc, Y, w, Tc, ec, ring):
 
 
 @njit(cache=True)
-def _c2_kernel(
+def _c2_kernel(  # noqa: C901 - a compiled kernel (pyproject.toml, [tool.ruff.lint.mccabe])
     P, S, delta, tau, Pc, Y, w, Tc, ec, ring, scale, uniform, lo, di, up, row_w, on_support, gX
 ):
     """The c2 join's Jacobian as a dense ``(n, 9m)`` array ``out`` with

@@ -82,7 +82,7 @@ def arun_work():
 
 
 @njit(cache=True)
-def arun(H, R, work, lam):
+def arun(H, R, work, lam):  # noqa: C901 - a compiled kernel (pyproject.toml, [tool.ruff.lint.mccabe])
     """Proper rotation ``R`` (written in place) maximising ``tr(R H)``.
 
     Parameters

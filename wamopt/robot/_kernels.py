@@ -35,7 +35,7 @@ def _axis_rotation(axis, angle, out):
 
 
 @njit(cache=True)
-def chain_frames(q, Rj, pj, axis, kind, qi, Re, pe, R_out, p_out):
+def chain_frames(q, Rj, pj, axis, kind, qi, Re, pe, R_out, p_out):  # noqa: C901 - a compiled kernel (pyproject.toml, [tool.ruff.lint.mccabe])
     """World poses of every chain joint (after its motion) and of the end-effector.
 
     ``R_out (k+1, 3, 3)``, ``p_out (k+1, 3)``: entry ``j < k`` is chain joint ``j``, entry
@@ -264,7 +264,7 @@ def _record_sample(i, q, free, lower, upper, met, qa_out, Q_out, active_out):
 
 
 @njit(cache=True)
-def track_kernel(
+def track_kernel(  # noqa: C901 - a compiled kernel (pyproject.toml, [tool.ruff.lint.mccabe])
     X,
     Rt,
     use_rot,

@@ -189,7 +189,7 @@ def _lu_solve(M, R, m, nc):
 
 
 @njit(cache=True)
-def _sensitivity_kernel(Q, q_start, at_limit, curvature, Rj, pj, axis, kind, qi, Re, pe, A, B):
+def _sensitivity_kernel(Q, q_start, at_limit, curvature, Rj, pj, axis, kind, qi, Re, pe, A, B):  # noqa: C901 - a compiled kernel (pyproject.toml, [tool.ruff.lint.mccabe])
     """``A (n, dof, 3)``, ``B (n, dof, dof)`` of the module docstring, sample by sample: the
     kinematics at ``q_i``, the multiplier ``ν = (J_F J_Fᵀ)⁻¹ J_F (q_i − q_{i−1})_F`` (exact
     at a KKT point), then one solve of the KKT matrix for the ``3 + dof`` unit right-hand
