@@ -58,35 +58,35 @@ def skew_into(a, out):
 
 
 @njit(cache=True)
-def _half_turn_axis(R, c, v0, v1, v2, axis):
+def _half_turn_axis(R, c, v0, v1, v2, axis_out):
     """Unit axis of a rotation near a half turn from its symmetric part: for a rotation
     ``sym(R) − c I = (1 − c) a aᵀ`` holds exactly, so the column of largest diagonal,
     normalised, is ``±a`` to rounding (its norm is at least ``(1 − c)/√3``); the sign is that
-    of ``v = (v0, v1, v2) = 2 sin θ a``. Writes ``axis (3,)``."""
+    of ``v = (v0, v1, v2) = 2 sin θ a``. Writes ``axis_out (3,)``."""
     k = 0
     for i in range(1, 3):
         if R[i, i] > R[k, k]:
             k = i
     nrm = 0.0
     for i in range(3):
-        axis[i] = 0.5 * (R[i, k] + R[k, i]) - (c if i == k else 0.0)
-        nrm += axis[i] * axis[i]
+        axis_out[i] = 0.5 * (R[i, k] + R[k, i]) - (c if i == k else 0.0)
+        nrm += axis_out[i] * axis_out[i]
     nrm = math.sqrt(nrm)
-    if v0 * axis[0] + v1 * axis[1] + v2 * axis[2] < 0.0:
+    if v0 * axis_out[0] + v1 * axis_out[1] + v2 * axis_out[2] < 0.0:
         nrm = -nrm
     for i in range(3):
-        axis[i] /= nrm
+        axis_out[i] /= nrm
 
 
 @njit(cache=True)
-def log_axis_angle(R, axis):
-    """The logarithm of SO(3) as a unit axis (written into ``axis (3,)``) and an angle
-    ``θ ∈ [0, π]`` [rad] (returned), ``log R = θ [axis]×``, for ``R, shape (3, 3)``.
+def log_axis_angle(R, axis_out):
+    """The logarithm of SO(3) as a unit axis ``a`` (written into ``axis_out (3,)``) and an angle
+    ``θ ∈ [0, π]`` [rad] (returned), ``log R = θ [a]×``, for ``R, shape (3, 3)``.
 
     ``θ = atan2(‖v‖/2, (tr R − 1)/2)`` with ``v = vee(R − Rᵀ) = 2 sin θ a`` is accurate to
     rounding at every angle (``acos`` of the trace loses half the digits near 0 and π).
     The axis is ``v/‖v‖`` while ``‖v‖ ≥ 1 − cos θ`` (θ up to 2 atan 2 ≈ 127°), else
-    :func:`_half_turn_axis`: each divides by the larger of the two, so the axis keeps full
+    :func:`_half_turn_axis`: each divides by the larger of the two, so the axis_out keeps full
     precision up to and at the half turn. For ``R = I`` the axis is ``(1, 0, 0)``.
     """
     c = min(1.0, max(-1.0, 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)))
@@ -97,15 +97,15 @@ def log_axis_angle(R, axis):
     th = math.atan2(0.5 * s2, c)
     if s2 >= 1.0 - c:
         if s2 == 0.0:
-            axis[0] = 1.0
-            axis[1] = 0.0
-            axis[2] = 0.0
+            axis_out[0] = 1.0
+            axis_out[1] = 0.0
+            axis_out[2] = 0.0
             return 0.0
-        axis[0] = v0 / s2
-        axis[1] = v1 / s2
-        axis[2] = v2 / s2
+        axis_out[0] = v0 / s2
+        axis_out[1] = v1 / s2
+        axis_out[2] = v2 / s2
         return th
-    _half_turn_axis(R, c, v0, v1, v2, axis)
+    _half_turn_axis(R, c, v0, v1, v2, axis_out)
     return th
 
 

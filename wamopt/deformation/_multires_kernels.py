@@ -37,10 +37,10 @@ TANGENT_ONLY = -1
 
 
 @njit(cache=True)
-def fix_degenerate(R, cond, Tc, That, origin):
+def fix_degenerate(R_out, cond, Tc, That, origin_out):
     """Replace rotations whose 1-ring fit is rank-deficient (see module docstring).
 
-    Records in ``origin`` (m,) where each rotation came from: :data:`RING_FIT` (kept),
+    Records in ``origin_out`` (m,) where each rotation came from: :data:`RING_FIT` (kept),
     the index of the neighbour it was taken from, or :data:`TANGENT_ONLY` (no neighbour has
     a well-determined fit: the minimal rotation ``t'_k → t̂_k``).
     """
@@ -48,12 +48,12 @@ def fix_degenerate(R, cond, Tc, That, origin):
     good = np.empty(m, dtype=np.bool_)
     for k in range(m):
         good[k] = cond[k] >= RANK1_TOL
-    src = R.copy()
+    src = R_out.copy()
     v = np.empty(d)
     M = np.empty((d, d))
     for k in range(m):
         if good[k]:
-            origin[k] = RING_FIT
+            origin_out[k] = RING_FIT
             continue
         j = -1
         for off in range(1, m):
@@ -64,10 +64,10 @@ def fix_degenerate(R, cond, Tc, That, origin):
                 j = k + off
                 break
         if j < 0:
-            origin[k] = TANGENT_ONLY
-            minimal_rotation(Tc[k], That[k], R[k])
+            origin_out[k] = TANGENT_ONLY
+            minimal_rotation(Tc[k], That[k], R_out[k])
             continue
-        origin[k] = j
+        origin_out[k] = j
         nrm = 0.0
         for r in range(d):
             acc = 0.0
@@ -79,18 +79,18 @@ def fix_degenerate(R, cond, Tc, That, origin):
         for r in range(d):
             v[r] /= nrm
         minimal_rotation(v, That[k], M)
-        matmul_into(M, src[j], R[k])
+        matmul_into(M, src[j], R_out[k])
 
 
 @njit(cache=True)
-def align_unit_edges(Rhat, Phat, P, S, side):
+def align_unit_edges(Rhat_out, Phat, P, S, side_out):
     """Make ``R̂_k`` honour a coarse edge that is a single fine edge (C¹ at support ``k``).
 
     Where the neighbouring support point is the adjacent sample, no handle of Eq. (18) is
     free on that side: the fine edge is the coarse edge ``p̂_{k±1} − p̂_k`` itself. The C¹
     handle on the other side uses ``R̂_k``, so ``R̂_k`` must map the original edge onto it;
     the minimal correction does that (left edge first, as both sides cannot be honoured).
-    Records in ``side`` (m,) the neighbour whose edge was honoured, or −1.
+    Records in ``side_out`` (m,) the neighbour whose edge was honoured, or −1.
     """
     m, d = Phat.shape
     u = np.empty(d)
@@ -98,7 +98,7 @@ def align_unit_edges(Rhat, Phat, P, S, side):
     M = np.empty((d, d))
     tmp = np.empty((d, d))
     for k in range(m):
-        side[k] = -1
+        side_out[k] = -1
         if k > 0 and S[k] - S[k - 1] == 1:
             j = k - 1
         elif k < m - 1 and S[k + 1] - S[k] == 1:
@@ -110,31 +110,31 @@ def align_unit_edges(Rhat, Phat, P, S, side):
         for r in range(d):
             acc = 0.0
             for c in range(d):
-                acc += Rhat[k, r, c] * (P[S[j], c] - P[S[k], c])
+                acc += Rhat_out[k, r, c] * (P[S[j], c] - P[S[k], c])
             u[r] = acc
             v[r] = Phat[j, r] - Phat[k, r]
             nu += u[r] * u[r]
             nv += v[r] * v[r]
         if nu == 0.0 or nv == 0.0:
             continue
-        side[k] = j
+        side_out[k] = j
         nu = math.sqrt(nu)
         nv = math.sqrt(nv)
         for r in range(d):
             u[r] /= nu
             v[r] /= nv
         minimal_rotation(u, v, M)
-        matmul_into(M, Rhat[k], tmp)
+        matmul_into(M, Rhat_out[k], tmp)
         for r in range(d):  # element loops: a slice assignment compiles numba's shape checks
             for c in range(d):
-                Rhat[k, r, c] = tmp[r, c]
+                Rhat_out[k, r, c] = tmp[r, c]
 
 
 @njit(cache=True)
-def stretch(Phat, ec, shat):
+def stretch(Phat, ec, shat_out):
     eh = edge_lengths(Phat)
     for k in range(ec.shape[0]):
-        shat[k] = eh[k] / ec[k]
+        shat_out[k] = eh[k] / ec[k]
 
 
 @njit(cache=True, inline="always")
@@ -176,11 +176,11 @@ def adapt_kernel(  # noqa: C901 - a compiled kernel (pyproject.toml, [tool.ruff.
     adaptive,
     scale_adaption,
     warm_start,
-    Phat,
-    Rhat,
-    shat,
-    That,
-    taken,
+    Phat_out,
+    Rhat_out,
+    shat_out,
+    That_out,
+    taken_out,
 ):
     """Trajectory adaption of §3.4 (Table 1) on the support points.
 
@@ -189,7 +189,7 @@ def adapt_kernel(  # noqa: C901 - a compiled kernel (pyproject.toml, [tool.ruff.
     Laplacian bands ``lo, di, up`` and coordinates ``delta_c`` (Eq. (9)), tangents ``Tc``,
     edge lengths ``ec`` and the constraints (hard: ``fixed``/``fixval``; soft: ``cidx``,
     ``cval`` with weight ``cw``). Writes ``P̂``, ``R̂``, ``ŝ`` and ``T̂``, and into
-    ``taken`` (1,) the number of iterations whose result they are. Returns 0 or
+    ``taken_out`` (1,) the number of iterations whose result they are. Returns 0 or
     :data:`~wamopt.deformation.banded.SINGULAR`.
 
     ``iterations`` is ``u`` for ARAP and for the two Laplacian-coordinate variants with
@@ -210,19 +210,19 @@ def adapt_kernel(  # noqa: C901 - a compiled kernel (pyproject.toml, [tool.ruff.
                 soft_val[cidx[k], c] = cval[k, c]
         # Warm start from the coarse LTE solution: it already bends the right way, where
         # ARAP's own membrane start does not, so far fewer local/global rounds are needed.
-        rc = banded_lstsq(lo, di, up, delta_c, np.ones(m), fixed, fixval, cidx, cval, cw, Phat)
+        rc = banded_lstsq(lo, di, up, delta_c, np.ones(m), fixed, fixval, cidx, cval, cw, Phat_out)
         if rc != 0:
             return rc
         rc = arap_kernel(
-            Pc, wa, fixed, fixval, soft_w2, soft_val, iterations, Phat, Rhat, warm_start
+            Pc, wa, fixed, fixval, soft_w2, soft_val, iterations, Phat_out, Rhat_out, warm_start
         )
         if rc != 0:
             return SINGULAR
-        taken[0] = iterations
-        tangents(Phat, That)
-        ring_rotations(Pc, Phat, wa, Rhat, cond)
-        fix_degenerate(Rhat, cond, Tc, That, origin)
-        stretch(Phat, ec, shat)
+        taken_out[0] = iterations
+        tangents(Phat_out, That_out)
+        ring_rotations(Pc, Phat_out, wa, Rhat_out, cond)
+        fix_degenerate(Rhat_out, cond, Tc, That_out, origin)
+        stretch(Phat_out, ec, shat_out)
         return 0
     delta_hat = delta_c.copy()
     ones = np.ones(m)
@@ -240,22 +240,22 @@ def adapt_kernel(  # noqa: C901 - a compiled kernel (pyproject.toml, [tool.ruff.
             best = e2
         for k in range(m):  # element loops: a slice assignment compiles numba's shape checks
             for c in range(d):
-                Phat[k, c] = trial[k, c]
-        taken[0] = it + 1
-        tangents(Phat, That)
-        stretch(Phat, ec, shat)
+                Phat_out[k, c] = trial[k, c]
+        taken_out[0] = it + 1
+        tangents(Phat_out, That_out)
+        stretch(Phat_out, ec, shat_out)
         if variant == 0:
             for k in range(m):
-                minimal_rotation(Tc[k], That[k], Rhat[k])
+                minimal_rotation(Tc[k], That_out[k], Rhat_out[k])
         else:
-            ring_rotations(Pc, Phat, wc, Rhat, cond)
-            fix_degenerate(Rhat, cond, Tc, That, origin)
+            ring_rotations(Pc, Phat_out, wc, Rhat_out, cond)
+            fix_degenerate(Rhat_out, cond, Tc, That_out, origin)
         for k in range(m):
-            f = mean_stretch(shat, k) if scale_adaption else 1.0
+            f = mean_stretch(shat_out, k) if scale_adaption else 1.0
             for r in range(d):
                 acc = 0.0
                 for c in range(d):
-                    acc += Rhat[k, r, c] * delta_c[k, c]
+                    acc += Rhat_out[k, r, c] * delta_c[k, c]
                 delta_hat[k, r] = f * acc
     return 0
 
@@ -300,7 +300,7 @@ def handle(R, e, t, sbar, base, out):
 
 
 @njit(cache=True)
-def segment_closed_form(X, Ds, a, b):
+def segment_closed_form(X_out, Ds, a, b):
     """Uniform-weight segment solve in closed form (exactly Eq. (5) on the segment).
 
     With uniform weights row ``i`` of ``L`` is ``−h_i/2`` for the second difference
@@ -310,17 +310,17 @@ def segment_closed_form(X, Ds, a, b):
     ``c_i = b − i``, with ``λ`` in closed form; cumulative sums give ``x``. O(ℓ), no
     factorisation, and accurate for any segment length (checked against the banded QR).
     """
-    d = X.shape[1]
+    d = X_out.shape[1]
     ell = b - a
     N = ell - 1
     C1 = 0.5 * N * (N + 1)
     cbar = 0.5 * (N + 1)
     var = N * (N * N - 1) / 12.0
     for c in range(d):
-        ga = X[a + 1, c] - X[a, c]
-        gb = X[b, c] - X[b - 1, c]
+        ga = X_out[a + 1, c] - X_out[a, c]
+        gb = X_out[b, c] - X_out[b - 1, c]
         alpha = gb - ga
-        beta = (X[b, c] - X[a, c]) - ell * ga
+        beta = (X_out[b, c] - X_out[a, c]) - ell * ga
         sd = 0.0
         scd = 0.0
         for i in range(a + 1, b):
@@ -329,15 +329,15 @@ def segment_closed_form(X, Ds, a, b):
         lam1 = (alpha + 2.0 * sd) / N
         lam2 = (beta + 2.0 * scd - lam1 * C1) / var
         g = ga
-        x = X[a + 1, c]
+        x = X_out[a + 1, c]
         for i in range(a + 1, b - 2):
             g += -2.0 * Ds[i, c] + lam1 + lam2 * ((b - i) - cbar)
             x += g
-            X[i + 1, c] = x
+            X_out[i + 1, c] = x
 
 
 @njit(cache=True)
-def c2_closed_form(X, Ds, S):
+def c2_closed_form(X_out, Ds, S):
     """Uniform-weight c2 solve in closed form (exactly the banded solve of the c2 join).
 
     With uniform weights row ``i`` of ``L`` is ``−h_i/2`` (``h_i`` the second difference),
@@ -346,10 +346,10 @@ def c2_closed_form(X, Ds, S):
     segment's fixed ends give its first difference ``g`` in terms of ``ρ_k, ρ_{k+1}``; equal
     first differences at every interior support point (``g_out = g_in + h``) are a
     tridiagonal system in ``ρ`` — the moment equations of a cubic spline — solved by
-    elimination, then cumulative sums give ``X`` (n, d) between the support samples set in
-    ``X``. O(n), no factorisation of the n × n system.
+    elimination, then cumulative sums give ``X_out`` (n, d) between the support samples set in
+    ``X_out``. O(n), no factorisation of the n × n system.
     """
-    d = X.shape[1]
+    d = X_out.shape[1]
     m = S.shape[0]
     # coefficients of the moment equations at support points q = 1 … m − 2
     lo = np.zeros(m)
@@ -377,7 +377,7 @@ def c2_closed_form(X, Ds, S):
                 ck[c] -= 2.0 * (b - i) * Ds[i, c]
                 sumh[k, c] -= 2.0 * Ds[i, c]
         for c in range(d):
-            gfree[k, c] = (X[b, c] - X[a, c] - ck[c]) / ell
+            gfree[k, c] = (X_out[b, c] - X_out[a, c] - ck[c]) / ell
     for q in range(1, m - 1):
         k = q - 1
         lk = S[q] - S[k]
@@ -406,11 +406,11 @@ def c2_closed_form(X, Ds, S):
         ell = b - a
         for c in range(d):
             g[c] = gfree[k, c] + cA[k] * rho[k, c] + cB[k] * rho[k + 1, c]
-            x[c] = X[a, c]
+            x[c] = X_out[a, c]
         for i in range(a + 1, b):
             for c in range(d):
                 x[c] += g[c]
-                X[i, c] = x[c]
+                X_out[i, c] = x[c]
                 r = (rho[k, c] * (b - i) + rho[k + 1, c] * (i - a)) / ell
                 g[c] += -2.0 * (Ds[i, c] + r)
 
@@ -469,15 +469,15 @@ def join_rows(S, k, join):
 
 
 @njit(cache=True)
-def rotated_coordinates(delta, tau, S, Rhat, shat, scale, join, Ds):
-    """Rotated (and stretched) Laplacian coordinates of §3.5 into ``Ds`` (n, d).
+def rotated_coordinates(delta, tau, S, Rhat, shat, scale, join, Ds_out):
+    """Rotated (and stretched) Laplacian coordinates of §3.5 into ``Ds_out`` (n, d).
 
     Rotations are SLERPed along each segment, ``R_i δ_i = R̂_k exp(τ_i θ [a]×) δ_i`` (the
     exponential applied by Rodrigues), so they are continuous across support points. The
     stretch is ``ŝ_k`` per segment for c1 (only interior rows of segments with ℓ ≥ 4 are
     written) and :func:`join_scale` for c2 (every row is written).
     """
-    d = Ds.shape[1]
+    d = Ds_out.shape[1]
     m = S.shape[0]
     axis = np.zeros(3)
     Rr = np.empty((d, d))
@@ -494,16 +494,16 @@ def rotated_coordinates(delta, tau, S, Rhat, shat, scale, join, Ds):
             slerp_apply(Rhat[k], axis, t * th, delta[i], v)
             f = join_scale(shat, k, t, scale, join)
             for r in range(d):
-                Ds[i, r] = f * v[r]
+                Ds_out[i, r] = f * v[r]
 
 
 @njit(cache=True)
 def reconstruct_c2_kernel(
     P, S, delta, tau, Phat, Rhat, shat, That, scale, uniform, join, on_support, row_w, lo, di,
-    up, X,
+    up, X_out,
 ):  # fmt: skip
     """Trajectory reconstruction of §3.5 with the c2 join, writing the full path into
-    ``X`` (n, d): one LTE solve (Eq. (5)) of the whole path with the rows of ``L`` weighted
+    ``X_out`` (n, d): one LTE solve (Eq. (5)) of the whole path with the rows of ``L`` weighted
     by ``row_w`` (n,) (the interior ones, the support samples' own included) and the support
     points (``on_support`` (n,) marks them) as hard constraints.
 
@@ -524,20 +524,20 @@ def reconstruct_c2_kernel(
     if uniform:
         for i in range(n):
             for c in range(d):
-                X[i, c] = fixval[i, c]
-        c2_closed_form(X, Ds, S)
+                X_out[i, c] = fixval[i, c]
+        c2_closed_form(X_out, Ds, S)
         return 0
     no_idx = np.zeros(0, dtype=np.int64)  # not the global: read-only in a kernel
-    return banded_lstsq(lo, di, up, Ds, row_w, on_support, fixval, no_idx, Ds[:0], 1.0, X)
+    return banded_lstsq(lo, di, up, Ds, row_w, on_support, fixval, no_idx, Ds[:0], 1.0, X_out)
 
 
 @njit(cache=True)
 def reconstruct_c1_kernel(
     P, S, delta, tau, Phat, Rhat, shat, That, scale, uniform, join, on_support, row_w, lo, di,
-    up, X,
+    up, X_out,
 ):  # fmt: skip
     """Trajectory reconstruction of §3.5 with the c1 join (the paper), writing the full path
-    into ``X`` (n, d): per segment an LTE solve with the two ends and the C¹ handles of
+    into ``X_out`` (n, d): per segment an LTE solve with the two ends and the C¹ handles of
     Eq. (18) fixed. Arguments as in :func:`reconstruct_c2_kernel` (``on_support`` and ``row_w``
     unused). Returns 0 or ``SINGULAR``.
     """
@@ -552,8 +552,8 @@ def reconstruct_c1_kernel(
         a = S[k]
         b = S[k + 1]
         for c in range(d):
-            X[a, c] = Phat[k, c]
-            X[b, c] = Phat[k + 1, c]
+            X_out[a, c] = Phat[k, c]
+            X_out[b, c] = Phat[k + 1, c]
         ell = b - a
         if ell == 1:
             continue
@@ -567,23 +567,23 @@ def reconstruct_c1_kernel(
         handle(Rhat[k + 1], e, That[k + 1], sb, Phat[k + 1], cm)
         if ell == 2:
             for c in range(d):
-                X[a + 1, c] = 0.5 * (cp[c] + cm[c])
+                X_out[a + 1, c] = 0.5 * (cp[c] + cm[c])
             continue
         for c in range(d):
-            X[a + 1, c] = cp[c]
-            X[b - 1, c] = cm[c]
+            X_out[a + 1, c] = cp[c]
+            X_out[b - 1, c] = cm[c]
         if ell == 3:
             continue
         if uniform:
-            segment_closed_form(X, Ds, a, b)
+            segment_closed_form(X_out, Ds, a, b)
         else:
             out = np.empty((ell + 1, d))
-            rc = segment_banded(lo, di, up, Ds, X, a, b, out)
+            rc = segment_banded(lo, di, up, Ds, X_out, a, b, out)
             if rc != 0:
                 return rc
             for i in range(a + 2, b - 1):
                 for c in range(d):
-                    X[i, c] = out[i - a, c]
+                    X_out[i, c] = out[i - a, c]
     return 0
 
 

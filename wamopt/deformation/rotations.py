@@ -255,13 +255,13 @@ def minimal_rotation(a, b, R):
 
 
 @njit(cache=True)
-def log_rotation(Rr, axis):
-    """Axis (written into ``axis``, unit) and angle ∈ [0, π] of a rotation ``Rr``
-    (:func:`wamopt.so3.log_axis_angle`). In 2-D ``axis`` is unused and the signed angle is
+def log_rotation(Rr, axis_out):
+    """Axis (written into ``axis_out``, unit) and angle ∈ [0, π] of a rotation ``Rr``
+    (:func:`wamopt.so3.log_axis_angle`). In 2-D ``axis_out`` is unused and the signed angle is
     returned."""
     if Rr.shape[0] == 2:
         return math.atan2(Rr[1, 0], Rr[0, 0])
-    return log_axis_angle(Rr, axis)
+    return log_axis_angle(Rr, axis_out)
 
 
 @njit(cache=True)

@@ -96,13 +96,13 @@ def chain_frames(q, Rj, pj, axis, kind, qi, Re, pe, R_out, p_out):  # noqa: C901
 
 
 @njit(cache=True)
-def chain_jacobian(R_f, p_f, axis, kind, qi, J):
-    """Frame Jacobian ``J (6, dof)`` (LOCAL_WORLD_ALIGNED: linear rows 0..2, angular 3..5).
+def chain_jacobian(R_f, p_f, axis, kind, qi, J_out):
+    """Frame Jacobian ``J_out (6, dof)`` (LOCAL_WORLD_ALIGNED: linear rows 0..2, angular 3..5).
 
     ``R_f, p_f`` come from :func:`chain_frames`. Columns of joints off the chain stay 0.
     """
     k = axis.shape[0]
-    J[:, :] = 0.0
+    J_out[:, :] = 0.0
     pe0, pe1, pe2 = p_f[k, 0], p_f[k, 1], p_f[k, 2]
     for j in range(k):
         z0 = R_f[j, 0, 0] * axis[j, 0] + R_f[j, 0, 1] * axis[j, 1] + R_f[j, 0, 2] * axis[j, 2]
@@ -113,29 +113,29 @@ def chain_jacobian(R_f, p_f, axis, kind, qi, J):
             r0 = pe0 - p_f[j, 0]
             r1 = pe1 - p_f[j, 1]
             r2 = pe2 - p_f[j, 2]
-            J[0, c] += z1 * r2 - z2 * r1
-            J[1, c] += z2 * r0 - z0 * r2
-            J[2, c] += z0 * r1 - z1 * r0
-            J[3, c] += z0
-            J[4, c] += z1
-            J[5, c] += z2
+            J_out[0, c] += z1 * r2 - z2 * r1
+            J_out[1, c] += z2 * r0 - z0 * r2
+            J_out[2, c] += z0 * r1 - z1 * r0
+            J_out[3, c] += z0
+            J_out[4, c] += z1
+            J_out[5, c] += z2
         else:
-            J[0, c] += z0
-            J[1, c] += z1
-            J[2, c] += z2
+            J_out[0, c] += z0
+            J_out[1, c] += z1
+            J_out[2, c] += z2
 
 
 @njit(cache=True)
-def chain_position_hessian(R_f, p_f, axis, kind, qi, J, H):
-    """Second derivatives of the end-effector position, ``H (3, dof, dof)``.
+def chain_position_hessian(R_f, p_f, axis, kind, qi, J, H_out):
+    """Second derivatives of the end-effector position, ``H_out (3, dof, dof)``.
 
     For chain joints ``a <= b``: ``∂J_b/∂q_a = z_a × J_b`` if ``a`` is revolute (it rotates
     everything after it, and ``J_b`` rotates with it), 0 if ``a`` is prismatic (a translation
-    changes neither ``z_b`` nor ``p − p_b``). ``H`` is symmetric. ``J`` from
+    changes neither ``z_b`` nor ``p − p_b``). ``H_out`` is symmetric. ``J`` from
     :func:`chain_jacobian`.
     """
     k = axis.shape[0]
-    H[:, :, :] = 0.0
+    H_out[:, :, :] = 0.0
     for a in range(k):
         if kind[a] != REVOLUTE:
             continue
@@ -149,13 +149,13 @@ def chain_position_hessian(R_f, p_f, axis, kind, qi, J, H):
             h0 = z1 * j2 - z2 * j1
             h1 = z2 * j0 - z0 * j2
             h2 = z0 * j1 - z1 * j0
-            H[0, ca, cb] += h0
-            H[1, ca, cb] += h1
-            H[2, ca, cb] += h2
+            H_out[0, ca, cb] += h0
+            H_out[1, ca, cb] += h1
+            H_out[2, ca, cb] += h2
             if cb != ca:
-                H[0, cb, ca] += h0
-                H[1, cb, ca] += h1
-                H[2, cb, ca] += h2
+                H_out[0, cb, ca] += h0
+                H_out[1, cb, ca] += h1
+                H_out[2, cb, ca] += h2
 
 
 @njit(cache=True)
@@ -172,42 +172,42 @@ def batch_positions(Q, Rj, pj, axis, kind, qi, Re, pe, out):
 
 
 @njit(cache=True)
-def _orientation_error(R_target, R_now, Rerr, w):
-    """World-frame orientation error ``w = log(R_target R_nowᵀ)`` (axis-angle, (3,))."""
+def _orientation_error(R_target, R_now, Rerr_work, w_out):
+    """World-frame orientation error ``w_out = log(R_target R_nowᵀ)`` (axis-angle, (3,))."""
     for a in range(3):
         for b in range(3):
             s = 0.0
             for c in range(3):
                 s += R_target[a, c] * R_now[b, c]
-            Rerr[a, b] = s
-    log_into(Rerr, w)
+            Rerr_work[a, b] = s
+    log_into(Rerr_work, w_out)
 
 
 @njit(cache=True)
-def _cholesky_solve(A, r, m, y, L):
-    """Solve the SPD system ``A[:m, :m] y = r[:m]`` by a small dense Cholesky, with ``L``
+def _cholesky_solve(A, r, m, y_out, L_work):
+    """Solve the SPD system ``A[:m, :m] y_out = r[:m]`` by a small dense Cholesky, with ``L_work``
     (at least ``m × m``) as scratch (no allocation: it runs twice per IK iteration)."""
     for i in range(m):
         for j in range(i + 1):
             s = A[i, j]
             for t in range(j):
-                s -= L[i, t] * L[j, t]
+                s -= L_work[i, t] * L_work[j, t]
             if i == j:
                 if s <= 0.0:
                     return False
-                L[i, i] = math.sqrt(s)
+                L_work[i, i] = math.sqrt(s)
             else:
-                L[i, j] = s / L[j, j]
+                L_work[i, j] = s / L_work[j, j]
     for i in range(m):
         s = r[i]
         for t in range(i):
-            s -= L[i, t] * y[t]
-        y[i] = s / L[i, i]
+            s -= L_work[i, t] * y_out[t]
+        y_out[i] = s / L_work[i, i]
     for i in range(m - 1, -1, -1):
-        s = y[i]
+        s = y_out[i]
         for t in range(i + 1, m):
-            s -= L[t, i] * y[t]
-        y[i] = s / L[i, i]
+            s -= L_work[t, i] * y_out[t]
+        y_out[i] = s / L_work[i, i]
     return True
 
 

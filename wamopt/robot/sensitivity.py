@@ -108,30 +108,30 @@ class PathSensitivity:
 
 
 @njit(cache=True)
-def _jvp_kernel(A, B, dX, dQ):
-    """``dQ (n, dof, K)`` from ``dX (n, 3, K)``: the recursion, column by column."""
+def _jvp_kernel(A, B, dX, dQ_out):
+    """``dQ_out (n, dof, K)`` from ``dX (n, 3, K)``: the recursion, column by column."""
     n, dof, K = A.shape[0], A.shape[1], dX.shape[2]
     prev = np.zeros((dof, K))
     for i in range(n):
         # the columns k innermost (contiguous, vectorised), each sum in the same order
         for a in range(dof):
             for k in range(K):
-                dQ[i, a, k] = 0.0
+                dQ_out[i, a, k] = 0.0
             for c in range(3):
                 f = A[i, a, c]
                 for k in range(K):
-                    dQ[i, a, k] += f * dX[i, c, k]
+                    dQ_out[i, a, k] += f * dX[i, c, k]
             for b in range(dof):
                 f = B[i, a, b]
                 for k in range(K):
-                    dQ[i, a, k] += f * prev[b, k]
+                    dQ_out[i, a, k] += f * prev[b, k]
         for a in range(dof):
             for k in range(K):
-                prev[a, k] = dQ[i, a, k]
+                prev[a, k] = dQ_out[i, a, k]
 
 
 @njit(cache=True)
-def _vjp_kernel(A, B, gQ, gX):
+def _vjp_kernel(A, B, gQ, gX_out):
     n, dof = A.shape[0], A.shape[1]
     lam = np.zeros(dof)
     nxt = np.empty(dof)
@@ -148,7 +148,7 @@ def _vjp_kernel(A, B, gQ, gX):
             s = 0.0
             for a in range(dof):
                 s += A[i, a, c] * lam[a]
-            gX[i, c] = s
+            gX_out[i, c] = s
 
 
 _SINGULAR_JACOBIAN = 1
@@ -156,41 +156,43 @@ _SINGULAR_KKT = 2
 
 
 @njit(cache=True)
-def _lu_solve(M, R, m, nc):
-    """Solve ``M[:m, :m] X = R[:m, :nc]`` in place (``R`` becomes ``X``) by Gaussian
+def _lu_solve(M_work, R_out, m, nc):
+    """Solve ``M_work[:m, :m] X = R_out[:m, :nc]`` in place (``R_out`` becomes ``X``) by Gaussian
     elimination with partial pivoting; False at an exactly zero pivot (as LAPACK's gesv)."""
     for j in range(m):
         p = j
         for r in range(j + 1, m):
-            if abs(M[r, j]) > abs(M[p, j]):
+            if abs(M_work[r, j]) > abs(M_work[p, j]):
                 p = r
-        if M[p, j] == 0.0:
+        if M_work[p, j] == 0.0:
             return False
         if p != j:
             for c in range(m):
-                M[j, c], M[p, c] = M[p, c], M[j, c]
+                M_work[j, c], M_work[p, c] = M_work[p, c], M_work[j, c]
             for c in range(nc):
-                R[j, c], R[p, c] = R[p, c], R[j, c]
+                R_out[j, c], R_out[p, c] = R_out[p, c], R_out[j, c]
         for r in range(j + 1, m):
-            f = M[r, j] / M[j, j]
+            f = M_work[r, j] / M_work[j, j]
             if f == 0.0:
                 continue
             for c in range(j + 1, m):
-                M[r, c] -= f * M[j, c]
+                M_work[r, c] -= f * M_work[j, c]
             for c in range(nc):
-                R[r, c] -= f * R[j, c]
+                R_out[r, c] -= f * R_out[j, c]
     for j in range(m - 1, -1, -1):
         for c in range(nc):
-            s = R[j, c]
+            s = R_out[j, c]
             for t in range(j + 1, m):
-                s -= M[j, t] * R[t, c]
-            R[j, c] = s / M[j, j]
+                s -= M_work[j, t] * R_out[t, c]
+            R_out[j, c] = s / M_work[j, j]
     return True
 
 
 @njit(cache=True)
-def _sensitivity_kernel(Q, q_start, at_limit, curvature, Rj, pj, axis, kind, qi, Re, pe, A, B):  # noqa: C901 - a compiled kernel (pyproject.toml, [tool.ruff.lint.mccabe])
-    """``A (n, dof, 3)``, ``B (n, dof, dof)`` of the module docstring, sample by sample: the
+def _sensitivity_kernel(  # noqa: C901 - a compiled kernel (pyproject.toml, [tool.ruff.lint.mccabe])
+    Q, q_start, at_limit, curvature, Rj, pj, axis, kind, qi, Re, pe, A_out, B_out
+):
+    """``A_out (n, dof, 3)``, ``B_out (n, dof, dof)`` of the module docstring, sample by sample: the
     kinematics at ``q_i``, the multiplier ``ν = (J_F J_Fᵀ)⁻¹ J_F (q_i − q_{i−1})_F`` (exact
     at a KKT point), then one solve of the KKT matrix for the ``3 + dof`` unit right-hand
     sides. Returns 0, ``_SINGULAR_JACOBIAN`` or ``_SINGULAR_KKT``."""
@@ -252,9 +254,9 @@ def _sensitivity_kernel(Q, q_start, at_limit, curvature, Rj, pj, axis, kind, qi,
             return _SINGULAR_KKT
         for a in range(dof):
             for c in range(3):
-                A[i, a, c] = rhs[a, c]
+                A_out[i, a, c] = rhs[a, c]
             for b in range(dof):
-                B[i, a, b] = rhs[a, 3 + b]
+                B_out[i, a, b] = rhs[a, 3 + b]
     return 0
 
 

@@ -147,7 +147,7 @@ def closest_point(kind, par, R, p, c, out):
 @njit(cache=True)
 def distance_gradient_kernel(
     Q, Rj, pj, axis, kind, qi, Re, pe, g_chain, g_R, g_p, g_kind, g_par, centers, radii,
-    pairs, dist, grad, exact,
+    pairs, dist_out, grad_out, exact_out,
 ):  # fmt: skip
     """:meth:`CollisionChecker.distance_gradients` for the closed-form backend."""
     k = Rj.shape[0]
@@ -174,7 +174,7 @@ def distance_gradient_kernel(
                     best_p[r] = pw[r]
                     for c in range(3):
                         best_R[r, c] = Rw[r, c]
-        dist[t] = best
+        dist_out[t] = best
         if bg < 0 or best <= 0.0:
             continue
         if not closest_point(g_kind[bg], g_par[bg], best_R, best_p, centers[j], cp):
@@ -182,13 +182,13 @@ def distance_gradient_kernel(
         u0, u1, u2 = cp[0] - centers[j, 0], cp[1] - centers[j, 1], cp[2] - centers[j, 2]
         nu = math.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
         u0, u1, u2 = u0 / nu, u1 / nu, u2 / nu
-        add_normal_velocity(R_f, p_f, axis, kind, qi, g_chain[bg], cp, u0, u1, u2, grad[t])
-        exact[t] = True
+        add_normal_velocity(R_f, p_f, axis, kind, qi, g_chain[bg], cp, u0, u1, u2, grad_out[t])
+        exact_out[t] = True
 
 
 @njit(cache=True, inline="always")
-def add_normal_velocity(R_f, p_f, axis, kind, qi, c, cp, u0, u1, u2, row):
-    """``row (dof,) += ∂(uᵀ p)/∂q``: the velocity of the point ``cp`` fixed in chain frame
+def add_normal_velocity(R_f, p_f, axis, kind, qi, c, cp, u0, u1, u2, row_out):
+    """``row_out (dof,) += ∂(uᵀ p)/∂q``: the velocity of the point ``cp`` fixed in chain frame
     ``c`` along the unit normal ``u`` — revolute joint ``a``: ``uᵀ (z_a × (p − o_a))``,
     prismatic: ``uᵀ z_a`` (frames ``R_f``, ``p_f`` of :func:`K.chain_frames`)."""
     for a in range(c + 1):  # the joints before the geometry move it
@@ -200,13 +200,13 @@ def add_normal_velocity(R_f, p_f, axis, kind, qi, c, cp, u0, u1, u2, row):
             v0, v1, v2 = z1 * r2 - z2 * r1, z2 * r0 - z0 * r2, z0 * r1 - z1 * r0
         else:
             v0, v1, v2 = z0, z1, z2
-        row[qi[a]] += u0 * v0 + u1 * v1 + u2 * v2
+        row_out[qi[a]] += u0 * v0 + u1 * v1 + u2 * v2
 
 
 @njit(cache=True)
 def witness_gradient_kernel(Q, Rj, pj, axis, kind, qi, Re, pe, g_chain, samples, geoms,
-                             points, normals, grad):  # fmt: skip
-    """``grad (P, dof)``: the normal velocity gradient (:func:`add_normal_velocity`) of
+                             points, normals, grad_out):  # fmt: skip
+    """``grad_out (P, dof)``: the normal velocity gradient (:func:`add_normal_velocity`) of
     witness point ``points[t]`` on geometry ``geoms[t]`` at sample ``samples[t]`` along
     ``normals[t]`` (pairs sorted by sample)."""
     k = Rj.shape[0]
@@ -219,7 +219,7 @@ def witness_gradient_kernel(Q, Rj, pj, axis, kind, qi, Re, pe, g_chain, samples,
             K.chain_frames(Q[last], Rj, pj, axis, kind, qi, Re, pe, R_f, p_f)
         u = normals[t]
         c = g_chain[geoms[t]]
-        add_normal_velocity(R_f, p_f, axis, kind, qi, c, points[t], u[0], u[1], u[2], grad[t])
+        add_normal_velocity(R_f, p_f, axis, kind, qi, c, points[t], u[0], u[1], u[2], grad_out[t])
 
 
 @njit(cache=True)
@@ -257,10 +257,10 @@ def quaternion_kernel(R, out):
 
 @njit(cache=True)
 def candidate_pairs_kernel(
-    Rw, pw, seg_a, seg_b, radius, link_of, n_links, centers, radii, radii_out, ob_kind, ob_par,
-    ob_R, slack, need,
+    Rw, pw, seg_a, seg_b, radius, link_of, n_links, centers, radii, outer_radii, ob_kind, ob_par,
+    ob_R, slack, need_out,
 ):  # fmt: skip
-    """``need (n, G, m)``: pairs not proven farther than the closest link (or than another
+    """``need_out (n, G, m)``: pairs not proven farther than the closest link (or than another
     geometry of the same link) by bounding capsules; see ``CollisionChecker._candidate_pairs``.
     """
     x = np.empty(3)
@@ -300,7 +300,7 @@ def candidate_pairs_kernel(
                 d1 = ac1 - t * ab[g, 1]
                 d2 = ac2 - t * ab[g, 2]
                 upper[g] = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - radii[j]
-                lower[g] = upper[g] - radius[g] - (radii_out[j] - radii[j])
+                lower[g] = upper[g] - radius[g] - (outer_radii[j] - radii[j])
                 if ob_kind[j] >= 0:  # a box, capsule, cylinder: its closed-form distance
                     for r in range(3):
                         x[r] = a[g, r] + t * ab[g, r]
@@ -317,6 +317,6 @@ def candidate_pairs_kernel(
                 link_up[link] = min(link_up[link], upper[g])
             for g in range(G):
                 link = link_of[g]
-                need[i, g, j] = (link_lo[link] <= best + slack) and (
+                need_out[i, g, j] = (link_lo[link] <= best + slack) and (
                     lower[g] <= link_up[link] + slack
                 )
