@@ -73,12 +73,12 @@ def arap_factor(w, fixed, soft_w2):
 
 
 @njit(cache=True)
-def arap_kernel(P, w, fixed, fixval, soft_w2, soft_val, iterations, X, R, warm=False):  # noqa: C901 - a compiled kernel (pyproject.toml, [tool.ruff.lint.mccabe])
-    """Run ARAP; writes the result into ``X`` (n, d) and the last rotations into ``R``.
+def arap_kernel(P, w, fixed, fixval, soft_w2, soft_val, iterations, X_out, R_out, warm=False):  # noqa: C901 - a compiled kernel (pyproject.toml, [tool.ruff.lint.mccabe])
+    """Run ARAP; writes the result into ``X_out`` (n, d) and the last rotations into ``R_out``.
 
     ``soft_val`` (n, d) holds soft targets where ``soft_w2 > 0``. With ``warm`` the initial
-    ``X`` is taken as given (the first round starts with a local step) instead of the
-    membrane solve with ``R = I``. Returns 0, or -1 if the system is singular.
+    ``X_out`` is taken as given (the first round starts with a local step) instead of the
+    membrane solve with ``R_out = I``. Returns 0, or -1 if the system is singular.
     """
     n, d = P.shape
     D, Lsub, _ = arap_factor(w, fixed, soft_w2)
@@ -91,12 +91,12 @@ def arap_kernel(P, w, fixed, fixval, soft_w2, soft_val, iterations, X, R, warm=F
     for i in range(n):
         for r in range(d):
             for c in range(d):
-                R[i, r, c] = 1.0 if r == c else 0.0
+                R_out[i, r, c] = 1.0 if r == c else 0.0
     for it in range(iterations + 1):
         if warm and it == 0:
             continue
         if it > 0:
-            ring_rotations(P, X, w, R, cond)
+            ring_rotations(P, X_out, w, R_out, cond)
         # b_i = Σ_j w_ij (R_i + R_j)(p_i − p_j) / 2, minus couplings to fixed neighbours.
         for i in range(n):
             for r in range(d):
@@ -107,7 +107,7 @@ def arap_kernel(P, w, fixed, fixval, soft_w2, soft_val, iterations, X, R, warm=F
             for r in range(d):
                 acc = 0.0
                 for c in range(d):
-                    acc += (R[i, r, c] + R[i + 1, r, c]) * e[c]
+                    acc += (R_out[i, r, c] + R_out[i + 1, r, c]) * e[c]
                 acc *= 0.5 * w[i]
                 b[i + 1, r] += acc
                 b[i, r] -= acc
@@ -127,8 +127,8 @@ def arap_kernel(P, w, fixed, fixval, soft_w2, soft_val, iterations, X, R, warm=F
             for r in range(d):
                 b[i, r] -= Lsub[i] * b[i - 1, r]
         for r in range(d):
-            X[n - 1, r] = b[n - 1, r] / D[n - 1]
+            X_out[n - 1, r] = b[n - 1, r] / D[n - 1]
         for i in range(n - 2, -1, -1):
             for r in range(d):
-                X[i, r] = b[i, r] / D[i] - Lsub[i + 1] * X[i + 1, r]
+                X_out[i, r] = b[i, r] / D[i] - Lsub[i + 1] * X_out[i + 1, r]
     return 0

@@ -31,9 +31,10 @@ SINGULAR = -1
 
 
 @njit(cache=True)
-def _push_row(R, z, has, j, a0, a1, a2, b, n):
-    """Rotate one row (coefficients at columns j, j+1, j+2; rhs ``b``) into ``R``, ``z``."""
-    d = b.shape[0]
+def _push_row(R_out, z_out, has_out, j, a0, a1, a2, b_work, n):
+    """Rotate one row (coefficients at columns j, j+1, j+2; rhs ``b_work``, overwritten) into
+    ``R_out``, ``z_out``."""
+    d = b_work.shape[0]
     while j < n:
         if a0 == 0.0:  # exact zero: column absent from this row (or fixed)
             if a1 == 0.0 and a2 == 0.0:
@@ -41,29 +42,29 @@ def _push_row(R, z, has, j, a0, a1, a2, b, n):
             j += 1
             a0, a1, a2 = a1, a2, 0.0
             continue
-        if not has[j]:
-            R[j, 0] = a0
-            R[j, 1] = a1
-            R[j, 2] = a2
+        if not has_out[j]:
+            R_out[j, 0] = a0
+            R_out[j, 1] = a1
+            R_out[j, 2] = a2
             for k in range(d):
-                z[j, k] = b[k]
-            has[j] = True
+                z_out[j, k] = b_work[k]
+            has_out[j] = True
             return
-        r0 = R[j, 0]
+        r0 = R_out[j, 0]
         rho = math.hypot(r0, a0)
         c = r0 / rho
         s = a0 / rho
-        r1 = R[j, 1]
-        r2 = R[j, 2]
-        R[j, 0] = rho
-        R[j, 1] = c * r1 + s * a1
-        R[j, 2] = c * r2 + s * a2
+        r1 = R_out[j, 1]
+        r2 = R_out[j, 2]
+        R_out[j, 0] = rho
+        R_out[j, 1] = c * r1 + s * a1
+        R_out[j, 2] = c * r2 + s * a2
         n1 = c * a1 - s * r1
         n2 = c * a2 - s * r2
         for k in range(d):
-            zk = z[j, k]
-            z[j, k] = c * zk + s * b[k]
-            b[k] = c * b[k] - s * zk
+            zk = z_out[j, k]
+            z_out[j, k] = c * zk + s * b_work[k]
+            b_work[k] = c * b_work[k] - s * zk
         j += 1
         a0, a1, a2 = n1, n2, 0.0
 

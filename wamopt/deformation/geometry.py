@@ -54,8 +54,8 @@ def point_distances(A, B):
 
 
 @njit(cache=True)
-def tangents(P, T):
-    """Unit tangents of Eqs. (11)–(12) written into ``T`` (n, d).
+def tangents(P, T_out):
+    """Unit tangents of Eqs. (11)–(12) written into ``T_out`` (n, d).
 
     ``t_k ∝ (p_k − p_{k−1})/‖·‖ + (p_{k+1} − p_k)/‖·‖``; the end points use their single
     edge. A zero edge contributes nothing; a zero sum (a reversal) falls back to the
@@ -65,24 +65,24 @@ def tangents(P, T):
     e = edge_lengths(P)
     for k in range(n):
         for c in range(d):
-            T[k, c] = 0.0
+            T_out[k, c] = 0.0
         if k > 0 and e[k - 1] > 0.0:
             for c in range(d):
-                T[k, c] += (P[k, c] - P[k - 1, c]) / e[k - 1]
+                T_out[k, c] += (P[k, c] - P[k - 1, c]) / e[k - 1]
         if k < n - 1 and e[k] > 0.0:
             for c in range(d):
-                T[k, c] += (P[k + 1, c] - P[k, c]) / e[k]
+                T_out[k, c] += (P[k + 1, c] - P[k, c]) / e[k]
         nrm = 0.0
         for c in range(d):
-            nrm += T[k, c] ** 2
+            nrm += T_out[k, c] ** 2
         nrm = math.sqrt(nrm)
         if nrm < 1e-12:
             j = k if k < n - 1 else k - 1
             for c in range(d):
-                T[k, c] = P[j + 1, c] - P[j, c]
+                T_out[k, c] = P[j + 1, c] - P[j, c]
             nrm = max(e[j], 1e-300)
         for c in range(d):
-            T[k, c] /= nrm
+            T_out[k, c] /= nrm
 
 
 @njit(cache=True)

@@ -84,7 +84,7 @@ def _cross_into(a, b, out):
 
 
 @njit(cache=True)
-def _minimal_rotation_jacobians(u, v, M, Ju, Jv):
+def _minimal_rotation_jacobians(u, v, M, Ju_out, Jv_out):
     """``ξ = Ju du + Jv dv`` for ``M(u, v)`` and tangent ``du ⊥ u``, ``dv ⊥ v``."""
     c = u[0] * v[0] + u[1] * v[1] + u[2] * v[2]
     f = 1.0 / (1.0 + c)
@@ -93,7 +93,7 @@ def _minimal_rotation_jacobians(u, v, M, Ju, Jv):
     for which in range(2):
         base = u if which == 0 else v
         other = v if which == 0 else u
-        J = Ju if which == 0 else Jv
+        J = Ju_out if which == 0 else Jv_out
         for col in range(3):
             dx = -base[col] * base
             dx[col] += 1.0  # the tangent direction (I − xxᵀ) e_col
@@ -110,14 +110,14 @@ def _minimal_rotation_jacobians(u, v, M, Ju, Jv):
 
 
 @njit(cache=True)
-def _add_block(idx, blk, k, j, B):
-    """``blk[k, slot(j)] += B`` in a per-row sparse block list (``idx`` −1 = free slot)."""
-    for q in range(idx.shape[1]):
-        if idx[k, q] == j or idx[k, q] < 0:
-            idx[k, q] = j
+def _add_block(idx_out, blk_out, k, j, B):
+    """``blk_out[k, slot(j)] += B`` in a per-row sparse block list (``idx_out`` −1 = free slot)."""
+    for q in range(idx_out.shape[1]):
+        if idx_out[k, q] == j or idx_out[k, q] < 0:
+            idx_out[k, q] = j
             for a in range(B.shape[0]):  # element loops: array `+=` compiles shape checks
                 for b in range(B.shape[1]):
-                    blk[k, q, a, b] += B[a, b]
+                    blk_out[k, q, a, b] += B[a, b]
             return
     raise RuntimeError("multires_jacobian: block list overflow")
 
@@ -134,7 +134,7 @@ def _unit_jacobian(x, out):
 
 
 @njit(cache=True)
-def _tangent_jacobians(Y, T, tidx, tblk):
+def _tangent_jacobians(Y, T, tidx_out, tblk_out):
     """``dt̂_k = Σ_q tblk[k, q] dY_{tidx[k, q]}`` for the tangents of Eqs. (11)–(12)
     (:func:`wamopt.deformation.geometry.tangents`, including its reversal fallback)."""
     m = Y.shape[0]
@@ -153,24 +153,24 @@ def _tangent_jacobians(Y, T, tidx, tblk):
         if math.sqrt(s @ s) < 1e-12:  # reversal: the outgoing (last: incoming) edge alone
             j = k if k < m - 1 else k - 1
             _unit_jacobian(Y[j + 1] - Y[j], N)
-            _add_block(tidx, tblk, k, j + 1, N)
-            _add_block(tidx, tblk, k, j, -N)
+            _add_block(tidx_out, tblk_out, k, j + 1, N)
+            _add_block(tidx_out, tblk_out, k, j, -N)
             continue
         _unit_jacobian(s, Pt)
         if nin > 0.0:
             _unit_jacobian(ein, N)
             B = Pt @ N
-            _add_block(tidx, tblk, k, k, B)
-            _add_block(tidx, tblk, k, k - 1, -B)
+            _add_block(tidx_out, tblk_out, k, k, B)
+            _add_block(tidx_out, tblk_out, k, k - 1, -B)
         if nout > 0.0:
             _unit_jacobian(eout, N)
             B = Pt @ N
-            _add_block(tidx, tblk, k, k + 1, B)
-            _add_block(tidx, tblk, k, k, -B)
+            _add_block(tidx_out, tblk_out, k, k + 1, B)
+            _add_block(tidx_out, tblk_out, k, k, -B)
 
 
 @njit(cache=True)
-def _rotation_jacobians(P, S, Pc, Y, w, Tc, ring, That, R, gidx, gblk, tidx, tblk):  # noqa: C901 - a compiled kernel (pyproject.toml, [tool.ruff.lint.mccabe])
+def _rotation_jacobians(P, S, Pc, Y, w, Tc, ring, That, R, gidx_out, gblk_out, tidx, tblk):  # noqa: C901 - a compiled kernel (pyproject.toml, [tool.ruff.lint.mccabe])
     """Adaption rotations ``R̂`` (m, 3, 3) at ``P̂ = Y`` and their derivatives,
     ``ξ_k = Σ_q gblk[k, q] dY_{gidx[k, q]}`` (module docstring). ``ring`` selects the
     1-ring fits ("arun"/"arap", weights ``w``) over the tangent rotations ("tangent")."""
@@ -205,8 +205,8 @@ def _rotation_jacobians(P, S, Pc, Y, w, Tc, ring, That, R, gidx, gblk, tidx, tbl
             r = R[k] @ (Pc[j] - Pc[k])
             skew_into(r, K)
             B = -w[min(j, k)] * (Ainv @ K)
-            _add_block(gidx, gblk, k, j, B)
-            _add_block(gidx, gblk, k, k, -B)
+            _add_block(gidx_out, gblk_out, k, j, B)
+            _add_block(gidx_out, gblk_out, k, k, -B)
     for k in range(m):  # fallbacks: a neighbour's rotation, or the tangent alone
         if origin[k] == RING_FIT:
             continue
@@ -221,12 +221,12 @@ def _rotation_jacobians(P, S, Pc, Y, w, Tc, ring, That, R, gidx, gblk, tidx, tbl
         if j != TANGENT_ONLY:
             skew_into(u, K)
             C = M - Ju @ K  # d(R̂_j t'_k) = ξ_j × u
-            for q in range(gidx.shape[1]):
-                if gidx[j, q] >= 0:
-                    _add_block(gidx, gblk, k, gidx[j, q], C @ gblk[j, q])
+            for q in range(gidx_out.shape[1]):
+                if gidx_out[j, q] >= 0:
+                    _add_block(gidx_out, gblk_out, k, gidx_out[j, q], C @ gblk_out[j, q])
         for q in range(tidx.shape[1]):
             if tidx[k, q] >= 0:
-                _add_block(gidx, gblk, k, tidx[k, q], Jv @ tblk[k, q])
+                _add_block(gidx_out, gblk_out, k, tidx[k, q], Jv @ tblk[k, q])
     Rfix = R.copy()
     side = np.empty(m, dtype=np.int64)
     align_unit_edges(R, Y, P, S, side)
@@ -242,15 +242,15 @@ def _rotation_jacobians(P, S, Pc, Y, w, Tc, ring, That, R, gidx, gblk, tidx, tbl
         _minimal_rotation_jacobians(u, v, M, Ju, Jv)
         skew_into(u, K)
         C = M - Ju @ K
-        for q in range(gidx.shape[1]):
-            if gidx[k, q] >= 0:
-                G = C @ gblk[k, q]
+        for q in range(gidx_out.shape[1]):
+            if gidx_out[k, q] >= 0:
+                G = C @ gblk_out[k, q]
                 for a in range(3):  # element loops: a slice assignment compiles shape checks
                     for b in range(3):
-                        gblk[k, q, a, b] = G[a, b]
+                        gblk_out[k, q, a, b] = G[a, b]
         B = Jv @ N
-        _add_block(gidx, gblk, k, j, B)
-        _add_block(gidx, gblk, k, k, -B)
+        _add_block(gidx_out, gblk_out, k, j, B)
+        _add_block(gidx_out, gblk_out, k, k, -B)
 
 
 @njit(cache=True, inline="always")
@@ -293,46 +293,46 @@ def _handle_jvp(sigma, t, sbar, dbase, dsigma, dt, dsbar, out):
 
 
 @njit(cache=True)
-def _slot(U, nU, j):
-    """Position of support point ``j`` in the list ``U[:nU]`` (appended if new)."""
+def _slot(U_out, nU, j):
+    """Position of support point ``j`` in the list ``U_out[:nU]`` (appended if new)."""
     for u in range(nU):
-        if U[u] == j:
+        if U_out[u] == j:
             return u, nU
-    if nU == U.shape[0]:
+    if nU == U_out.shape[0]:
         raise RuntimeError("multires_jacobian: segment support list overflow")
-    U[nU] = j
+    U_out[nU] = j
     return nU, nU + 1
 
 
 @njit(cache=True)
-def _segment_parameters(P, S, Y, R, That, ec, k, scale, gidx, gblk, tidx, tblk, U, D):  # noqa: C901 - a compiled kernel (pyproject.toml, [tool.ruff.lint.mccabe])
-    """The local parameters θ of segment ``k`` and ``D = ∂θ/∂Y`` over the support points
-    ``U``: θ = (p̂_k, p̂_{k+1}, ξ_k, ξ_{k+1}[, t̂_k, t̂_{k+1}, s̄_k, s̄_{k+1}, ŝ_k]).
+def _segment_parameters(P, S, Y, R, That, ec, k, scale, gidx, gblk, tidx, tblk, U_out, D_out):  # noqa: C901 - a compiled kernel (pyproject.toml, [tool.ruff.lint.mccabe])
+    """The local parameters θ of segment ``k`` and ``D_out = ∂θ/∂Y`` over the support points
+    ``U_out``: θ = (p̂_k, p̂_{k+1}, ξ_k, ξ_{k+1}[, t̂_k, t̂_{k+1}, s̄_k, s̄_{k+1}, ŝ_k]).
     Returns ``len(U)``."""
     nU = np.int64(0)  # not the literal 0: one specialisation of _slot
-    D[:] = 0.0
+    D_out[:] = 0.0
     m1 = Y.shape[0] - 1
     for c in range(2):  # p̂_k, p̂_{k+1}
-        u, nU = _slot(U, nU, k + c)
+        u, nU = _slot(U_out, nU, k + c)
         for r in range(3):
-            D[3 * c + r, u, r] = 1.0
+            D_out[3 * c + r, u, r] = 1.0
     for c in range(2):  # ξ_k, ξ_{k+1}
         for q in range(gidx.shape[1]):
             j = gidx[k + c, q]
             if j >= 0:
-                u, nU = _slot(U, nU, j)
+                u, nU = _slot(U_out, nU, j)
                 for a in range(3):  # element loops: array `+=` compiles shape checks
                     for b in range(3):
-                        D[6 + 3 * c + a, u, b] += gblk[k + c, q, a, b]
+                        D_out[6 + 3 * c + a, u, b] += gblk[k + c, q, a, b]
     if scale:
         for c in range(2):  # t̂_k, t̂_{k+1}
             for q in range(tidx.shape[1]):
                 j = tidx[k + c, q]
                 if j >= 0:
-                    u, nU = _slot(U, nU, j)
+                    u, nU = _slot(U_out, nU, j)
                     for a in range(3):
                         for b in range(3):
-                            D[12 + 3 * c + a, u, b] += tblk[k + c, q, a, b]
+                            D_out[12 + 3 * c + a, u, b] += tblk[k + c, q, a, b]
         for p in range(3):  # s̄_k, s̄_{k+1} (mean stretch), ŝ_k
             if p < 2:
                 e1, e2 = mean_stretch_edges(m1, k + p)
@@ -341,18 +341,18 @@ def _segment_parameters(P, S, Y, R, That, ec, k, scale, gidx, gblk, tidx, tblk, 
             for e in (e1, e2):
                 x = Y[e + 1] - Y[e]
                 g = 0.5 * x / (math.sqrt(x @ x) * ec[e])
-                u, nU = _slot(U, nU, e + 1)
+                u, nU = _slot(U_out, nU, e + 1)
                 for b in range(3):
-                    D[18 + p, u, b] += g[b]
-                u, nU = _slot(U, nU, e)
+                    D_out[18 + p, u, b] += g[b]
+                u, nU = _slot(U_out, nU, e)
                 for b in range(3):
-                    D[18 + p, u, b] -= g[b]
+                    D_out[18 + p, u, b] -= g[b]
     return nU
 
 
 @njit(cache=True)
-def _coordinate_response(delta, tau, S, R, shat, k, scale, join, dDs):
-    """Rows ``join_rows`` of ``dDs`` (·, 3·NP): the rotated Laplacian coordinates of
+def _coordinate_response(delta, tau, S, R, shat, k, scale, join, dDs_out):
+    """Rows ``join_rows`` of ``dDs_out`` (·, 3·NP): the rotated Laplacian coordinates of
     segment ``k`` (:func:`~wamopt.deformation.multires.rotated_coordinates`) differentiated
     w.r.t. its local parameters ``ξ_k, ξ_{k+1}`` (6 … 11) and stretch (c1: ``ŝ_k``, 20;
     c2: ``s̄_k, s̄_{k+1}``, 18 and 19), with the SLERP's ``R_i = exp(τ_i ψ) R̂_k`` and
@@ -397,31 +397,31 @@ def _coordinate_response(delta, tau, S, R, shat, k, scale, join, dDs):
                 _cross_into(xi, v, w)
                 p = 6 + 3 * which + c
                 for r in range(3):
-                    dDs[i, 3 * p + r] = f * w[r]
+                    dDs_out[i, 3 * p + r] = f * w[r]
         if scale and join == JOIN_C1:
             for r in range(3):
-                dDs[i, 3 * 20 + r] = v[r]
+                dDs_out[i, 3 * 20 + r] = v[r]
         elif scale:
             for r in range(3):
-                dDs[i, 3 * 18 + r] = (1.0 - ti) * v[r]
-                dDs[i, 3 * 19 + r] = ti * v[r]
+                dDs_out[i, 3 * 18 + r] = (1.0 - ti) * v[r]
+                dDs_out[i, 3 * 19 + r] = ti * v[r]
 
 
 @njit(cache=True)
 def _segment_response(
-    P, S, delta, tau, Y, R, That, shat, k, scale, uniform, lo, di, up, dX, dDs, work
+    P, S, delta, tau, Y, R, That, shat, k, scale, uniform, lo, di, up, dX_out, dDs_out, work
 ):
-    """``dX[:ℓ + 1]`` (·, 3·NP): segment ``k``'s samples ``a … b`` differentiated w.r.t. each
+    """``dX_out[:ℓ + 1]`` (·, 3·NP): segment ``k``'s samples ``a … b`` differentiated w.r.t. each
     of its ``NP`` local parameters (column ``3p + c``: coordinate ``c``, parameter ``p``);
-    ``dDs`` and ``work`` are scratch of the same shape."""
+    ``dDs_out`` and ``work`` are scratch of the same shape."""
     a = S[k]
     b = S[k + 1]
     ell = b - a
-    NP = dX.shape[1] // 3
-    dX[: ell + 1] = 0.0
+    NP = dX_out.shape[1] // 3
+    dX_out[: ell + 1] = 0.0
     for c in range(3):
-        dX[0, 3 * c + c] = 1.0
-        dX[ell, 3 * (3 + c) + c] = 1.0
+        dX_out[0, 3 * c + c] = 1.0
+        dX_out[ell, 3 * (3 + c) + c] = 1.0
     sa = mean_stretch(shat, k) if scale else 1.0
     sb = mean_stretch(shat, k + 1) if scale else 1.0
     sig_a = R[k] @ (P[a + 1] - P[a])
@@ -455,23 +455,30 @@ def _segment_response(
             _handle_jvp(sig, t, sbar, dbase, dsig, dt, ds, hp if side == 0 else hm)
         for r in range(3):
             if ell == 2:
-                dX[1, 3 * p + r] = 0.5 * (hp[r] + hm[r])
+                dX_out[1, 3 * p + r] = 0.5 * (hp[r] + hm[r])
             elif ell >= 3:
-                dX[1, 3 * p + r] = hp[r]
-                dX[ell - 1, 3 * p + r] = hm[r]
+                dX_out[1, 3 * p + r] = hp[r]
+                dX_out[ell - 1, 3 * p + r] = hm[r]
     if ell < 4:
         return 0
-    dDs[: ell + 1] = 0.0
-    _coordinate_response(delta, tau, S, R, shat, k, scale, JOIN_C1, dDs)
+    dDs_out[: ell + 1] = 0.0
+    _coordinate_response(delta, tau, S, R, shat, k, scale, JOIN_C1, dDs_out)
     if uniform:
-        segment_closed_form(dX, dDs, 0, ell)
+        segment_closed_form(dX_out, dDs_out, 0, ell)
         return 0
     seg = work[: ell + 1]
     rc = segment_banded(
-        lo[a : b + 1], di[a : b + 1], up[a : b + 1], dDs[: ell + 1], dX[: ell + 1], 0, ell, seg
+        lo[a : b + 1],
+        di[a : b + 1],
+        up[a : b + 1],
+        dDs_out[: ell + 1],
+        dX_out[: ell + 1],
+        0,
+        ell,
+        seg,
     )
     for i in range(2, ell - 1):
-        dX[i] = seg[i]
+        dX_out[i] = seg[i]
     return rc
 
 

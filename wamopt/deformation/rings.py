@@ -27,7 +27,7 @@ def _unit(x, y, z):
 
 
 @njit(cache=True)
-def _ring_fit3(a1, a2, b1, b2, w1, w2, R):
+def _ring_fit3(a1, a2, b1, b2, w1, w2, R_out):
     """Optimal proper rotation for a 3-D ring of at most two edges, in closed form.
 
     Maximises ``w₁ b₁ᵀ R a₁ + w₂ b₂ᵀ R a₂`` (pass ``w₂ = 0`` for a one-edge ring). The
@@ -65,11 +65,11 @@ def _ring_fit3(a1, a2, b1, b2, w1, w2, R):
         if nc == 0.0 or (ex == 0.0 and ey == 0.0 and ez == 0.0):
             for r in range(3):
                 for q in range(3):
-                    R[r, q] = 1.0 if r == q else 0.0
+                    R_out[r, q] = 1.0 if r == q else 0.0
             return 0.0
         u[0], u[1], u[2] = ex, ey, ez
         c[0], c[1], c[2] = cx, cy, cz
-        minimal_rotation(u, c, R)
+        minimal_rotation(u, c, R_out)
         return 0.0
     # Frames (e, f, g) of the source plane and (p, h, q) of the target plane.
     fx, fy, fz = gy * ez - gz * ey, gz * ex - gx * ez, gx * ey - gy * ex
@@ -97,20 +97,20 @@ def _ring_fit3(a1, a2, b1, b2, w1, w2, R):
     # R = [p h q] · Rot_z(θ) · [e f g]ᵀ
     c1x, c1y, c1z = c_ * px + s_ * hx, c_ * py + s_ * hy, c_ * pz + s_ * hz
     c2x, c2y, c2z = -s_ * px + c_ * hx, -s_ * py + c_ * hy, -s_ * pz + c_ * hz
-    R[0, 0] = c1x * ex + c2x * fx + qx * gx
-    R[0, 1] = c1x * ey + c2x * fy + qx * gy
-    R[0, 2] = c1x * ez + c2x * fz + qx * gz
-    R[1, 0] = c1y * ex + c2y * fx + qy * gx
-    R[1, 1] = c1y * ey + c2y * fy + qy * gy
-    R[1, 2] = c1y * ez + c2y * fz + qy * gz
-    R[2, 0] = c1z * ex + c2z * fx + qz * gx
-    R[2, 1] = c1z * ey + c2z * fy + qz * gy
-    R[2, 2] = c1z * ez + c2z * fz + qz * gz
+    R_out[0, 0] = c1x * ex + c2x * fx + qx * gx
+    R_out[0, 1] = c1x * ey + c2x * fy + qx * gy
+    R_out[0, 2] = c1x * ez + c2x * fz + qx * gz
+    R_out[1, 0] = c1y * ex + c2y * fx + qy * gx
+    R_out[1, 1] = c1y * ey + c2y * fy + qy * gy
+    R_out[1, 2] = c1y * ez + c2y * fz + qy * gz
+    R_out[2, 0] = c1z * ex + c2z * fx + qz * gx
+    R_out[2, 1] = c1z * ey + c2z * fy + qz * gy
+    R_out[2, 2] = c1z * ez + c2z * fz + qz * gz
     return cond
 
 
 @njit(cache=True)
-def ring_rotations(A, B, w, R, cond):
+def ring_rotations(A, B, w, R_out, cond_out):
     """Rotations ``R_i`` minimising ``Σ_{j∈N_i} w_ij ‖R_i (a_j − a_i) − (b_j − b_i)‖²``.
 
     Parameters
@@ -119,9 +119,9 @@ def ring_rotations(A, B, w, R, cond):
         Source and target paths.
     w : array, shape (n − 1,)
         Edge weights ``w_{i,i+1}``.
-    R : array, shape (n, d, d)
+    R_out : array, shape (n, d, d)
         Output rotations.
-    cond : array, shape (n,)
+    cond_out : array, shape (n,)
         Output conditioning of each fit: below ``RANK1_TOL`` the twist is undetermined.
     """
     n, d = A.shape
@@ -143,12 +143,12 @@ def ring_rotations(A, B, w, R, cond):
             a2[c] = A[j2, c] - A[i, c] if j2 >= 0 else 0.0
             b2[c] = B[j2, c] - B[i, c] if j2 >= 0 else 0.0
         if d == 3:
-            cond[i] = _ring_fit3(a1, a2, b1, b2, w1, w2, R[i])
+            cond_out[i] = _ring_fit3(a1, a2, b1, b2, w1, w2, R_out[i])
         else:
             for r in range(d):
                 for c in range(d):
                     H[r, c] = w1 * a1[r] * b1[c] + w2 * a2[r] * b2[c]
-            cond[i] = arun(H, R[i], work, lam)
+            cond_out[i] = arun(H, R_out[i], work, lam)
 
 
 @njit(cache=True)

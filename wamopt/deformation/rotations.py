@@ -28,50 +28,50 @@ RANK1_TOL = 1e-6
 
 
 @njit(cache=True)
-def _sym_eig3(a, V, lam):
-    """Eigen-decomposition of a symmetric 3×3 ``a`` (overwritten) by cyclic Jacobi.
+def _sym_eig3(a_work, V_out, lam_out):
+    """Eigen-decomposition of a symmetric 3×3 ``a_work`` (overwritten) by cyclic Jacobi.
 
-    Writes eigenvectors (columns of ``V``) and eigenvalues ``lam``, sorted descending.
+    Writes eigenvectors (columns of ``V_out``) and eigenvalues ``lam_out``, sorted descending.
     """
     for i in range(3):
         for j in range(3):
-            V[i, j] = 1.0 if i == j else 0.0
+            V_out[i, j] = 1.0 if i == j else 0.0
     for _ in range(50):
-        off = a[0, 1] ** 2 + a[0, 2] ** 2 + a[1, 2] ** 2
-        if off <= 1e-30 * (a[0, 0] ** 2 + a[1, 1] ** 2 + a[2, 2] ** 2) or off == 0.0:
+        off = a_work[0, 1] ** 2 + a_work[0, 2] ** 2 + a_work[1, 2] ** 2
+        if off <= 1e-30 * (a_work[0, 0] ** 2 + a_work[1, 1] ** 2 + a_work[2, 2] ** 2) or off == 0.0:
             break
         for p in range(2):
             for q in range(p + 1, 3):
-                apq = a[p, q]
+                apq = a_work[p, q]
                 if apq == 0.0:
                     continue
-                theta = (a[q, q] - a[p, p]) / (2.0 * apq)
+                theta = (a_work[q, q] - a_work[p, p]) / (2.0 * apq)
                 t = (1.0 if theta >= 0 else -1.0) / (abs(theta) + math.sqrt(theta * theta + 1.0))
                 c = 1.0 / math.sqrt(t * t + 1.0)
                 s = t * c
                 for k in range(3):
-                    akp = a[k, p]
-                    akq = a[k, q]
-                    a[k, p] = c * akp - s * akq
-                    a[k, q] = s * akp + c * akq
+                    akp = a_work[k, p]
+                    akq = a_work[k, q]
+                    a_work[k, p] = c * akp - s * akq
+                    a_work[k, q] = s * akp + c * akq
                 for k in range(3):
-                    apk = a[p, k]
-                    aqk = a[q, k]
-                    a[p, k] = c * apk - s * aqk
-                    a[q, k] = s * apk + c * aqk
+                    apk = a_work[p, k]
+                    aqk = a_work[q, k]
+                    a_work[p, k] = c * apk - s * aqk
+                    a_work[q, k] = s * apk + c * aqk
                 for k in range(3):
-                    vkp = V[k, p]
-                    vkq = V[k, q]
-                    V[k, p] = c * vkp - s * vkq
-                    V[k, q] = s * vkp + c * vkq
+                    vkp = V_out[k, p]
+                    vkq = V_out[k, q]
+                    V_out[k, p] = c * vkp - s * vkq
+                    V_out[k, q] = s * vkp + c * vkq
     for i in range(3):
-        lam[i] = a[i, i]
+        lam_out[i] = a_work[i, i]
     for i in range(1, 3):
         j = i
-        while j > 0 and lam[j] > lam[j - 1]:
-            lam[j], lam[j - 1] = lam[j - 1], lam[j]
+        while j > 0 and lam_out[j] > lam_out[j - 1]:
+            lam_out[j], lam_out[j - 1] = lam_out[j - 1], lam_out[j]
             for k in range(3):
-                V[k, j], V[k, j - 1] = V[k, j - 1], V[k, j]
+                V_out[k, j], V_out[k, j - 1] = V_out[k, j - 1], V_out[k, j]
             j -= 1
 
 
@@ -82,16 +82,16 @@ def arun_work():
 
 
 @njit(cache=True)
-def arun(H, R, work, lam):  # noqa: C901 - a compiled kernel (pyproject.toml, [tool.ruff.lint.mccabe])
-    """Proper rotation ``R`` (written in place) maximising ``tr(R H)``.
+def arun(H, R_out, work, lam_work):  # noqa: C901 - a compiled kernel (pyproject.toml, [tool.ruff.lint.mccabe])
+    """Proper rotation ``R_out`` (written in place) maximising ``tr(R_out H)``.
 
     Parameters
     ----------
     H : array, shape (d, d)
         Covariance ``Σ_j w_j a_j b_jᵀ`` of source vectors ``a_j`` and targets ``b_j``.
-    R : array, shape (d, d)
+    R_out : array, shape (d, d)
         Output.
-    work, lam : arrays
+    work, lam_work : arrays
         Scratch from :func:`arun_work`.
 
     Returns
@@ -106,18 +106,18 @@ def arun(H, R, work, lam):  # noqa: C901 - a compiled kernel (pyproject.toml, [t
         y = H[0, 1] - H[1, 0]
         x = H[0, 0] + H[1, 1]
         if x == 0.0 and y == 0.0:
-            R[0, 0] = 1.0
-            R[0, 1] = 0.0
-            R[1, 0] = 0.0
-            R[1, 1] = 1.0
+            R_out[0, 0] = 1.0
+            R_out[0, 1] = 0.0
+            R_out[1, 0] = 0.0
+            R_out[1, 1] = 1.0
             return 0.0
         th = math.atan2(y, x)
         c = math.cos(th)
         s = math.sin(th)
-        R[0, 0] = c
-        R[0, 1] = -s
-        R[1, 0] = s
-        R[1, 1] = c
+        R_out[0, 0] = c
+        R_out[0, 1] = -s
+        R_out[1, 0] = s
+        R_out[1, 1] = c
         return 1.0
     # 3-D: H = U Σ Vᵀ from the eigen-decomposition of HᵀH; R = V diag(1, 1, det V) Uᵀ with
     # u₃ = u₁ × u₂ so that det U = +1 (this also covers rank-2 H, the 1-ring of a path).
@@ -127,13 +127,13 @@ def arun(H, R, work, lam):  # noqa: C901 - a compiled kernel (pyproject.toml, [t
     for i in range(3):
         for j in range(3):
             A[i, j] = H[0, i] * H[0, j] + H[1, i] * H[1, j] + H[2, i] * H[2, j]
-    _sym_eig3(A, V, lam)
-    s1 = math.sqrt(max(lam[0], 0.0))
-    s2 = math.sqrt(max(lam[1], 0.0))
+    _sym_eig3(A, V, lam_work)
+    s1 = math.sqrt(max(lam_work[0], 0.0))
+    s2 = math.sqrt(max(lam_work[1], 0.0))
     if s1 == 0.0:
         for i in range(3):
             for j in range(3):
-                R[i, j] = 1.0 if i == j else 0.0
+                R_out[i, j] = 1.0 if i == j else 0.0
         return 0.0
     for i in range(3):
         U[i, 0] = H[i, 0] * V[0, 0] + H[i, 1] * V[1, 0] + H[i, 2] * V[2, 0]
@@ -176,7 +176,7 @@ def arun(H, R, work, lam):  # noqa: C901 - a compiled kernel (pyproject.toml, [t
     sgn = 1.0 if detv >= 0 else -1.0
     for i in range(3):
         for j in range(3):
-            R[i, j] = V[i, 0] * U[j, 0] + V[i, 1] * U[j, 1] + sgn * V[i, 2] * U[j, 2]
+            R_out[i, j] = V[i, 0] * U[j, 0] + V[i, 1] * U[j, 1] + sgn * V[i, 2] * U[j, 2]
     return s2 / s1
 
 
@@ -205,18 +205,18 @@ def tmatmul_into(A, B, out):
 
 
 @njit(cache=True)
-def arun_batch(H, R, cond):
-    """:func:`arun` for a stack ``H``, shape (m, d, d); writes ``R`` and ``cond`` (m,)."""
+def arun_batch(H, R_out, cond_out):
+    """:func:`arun` for a stack ``H``, shape (m, d, d); writes ``R_out`` and ``cond_out`` (m,)."""
     work, lam = arun_work()
     for k in range(H.shape[0]):
-        cond[k] = arun(H[k], R[k], work, lam)
+        cond_out[k] = arun(H[k], R_out[k], work, lam)
 
 
 @njit(cache=True)
-def minimal_rotation(a, b, R):
-    """Smallest rotation taking unit vector ``a`` to unit vector ``b`` (written into ``R``).
+def minimal_rotation(a, b, R_out):
+    """Smallest rotation taking unit vector ``a`` to unit vector ``b`` (written into ``R_out``).
 
-    ``R = I − (a + b)(a + b)ᵀ/(1 + a·b) + 2 b aᵀ`` — the product of two reflections, valid
+    ``R_out = I − (a + b)(a + b)ᵀ/(1 + a·b) + 2 b aᵀ`` — the product of two reflections, valid
     in any dimension. For ``b ≈ −a`` the half-turn about an axis ⊥ ``a`` is returned.
     """
     d = a.shape[0]
@@ -227,15 +227,15 @@ def minimal_rotation(a, b, R):
         f = 1.0 / (1.0 + c)
         for i in range(d):
             for j in range(d):
-                R[i, j] = (
+                R_out[i, j] = (
                     (1.0 if i == j else 0.0) - f * (a[i] + b[i]) * (a[j] + b[j]) + 2.0 * b[i] * a[j]
                 )
         return
     if d == 2:
-        R[0, 0] = -1.0
-        R[0, 1] = 0.0
-        R[1, 0] = 0.0
-        R[1, 1] = -1.0
+        R_out[0, 0] = -1.0
+        R_out[0, 1] = 0.0
+        R_out[1, 0] = 0.0
+        R_out[1, 1] = -1.0
         return
     # Half turn about a unit u ⊥ a: R = 2uuᵀ − I.
     k = 0
@@ -251,7 +251,7 @@ def minimal_rotation(a, b, R):
         u[i] /= nrm
     for i in range(d):
         for j in range(d):
-            R[i, j] = 2.0 * u[i] * u[j] - (1.0 if i == j else 0.0)
+            R_out[i, j] = 2.0 * u[i] * u[j] - (1.0 if i == j else 0.0)
 
 
 @njit(cache=True)
