@@ -54,12 +54,14 @@ def test_descent_options_keep_valid_values():
 
 
 def test_ik_section_converts_field_by_name():
-    cfg = parse_scenario({"ik": {"tol": 1e-8, "max_iter": 7, "seed": 3}}, name="x")
+    cfg = parse_scenario({"ik": {"tolerance": 1e-8, "max_iterations": 7, "seed": 3}}, name="x")
     opts = cfg.ik.to_options()
     assert isinstance(opts, IKOptions)
     for f in dataclasses.fields(cfg.ik):
         assert getattr(opts, f.name) == getattr(cfg.ik, f.name), f.name
-    assert opts.rot_tol == IKOptions().rot_tol  # not in the scenario: the option's default
+    assert (
+        opts.rotation_tolerance == IKOptions().rotation_tolerance
+    )  # not in the scenario: the option's default
 
 
 def test_deformation_section_converts_and_unset_means_default():

@@ -217,10 +217,10 @@ def test_bad_q0_orientations_and_options(robots):
         track_path(robot, P, t, orientations=np.zeros((20, 3)))
     with pytest.raises(InputError, match="orientations"):
         track_path(robot, P, t, orientations=np.zeros((20, 3, 3)))
-    with pytest.raises(InputError, match="tol"):
-        IKOptions(tol=-1.0)
-    with pytest.raises(InputError, match="max_iter"):
-        IKOptions(max_iter=0)
+    with pytest.raises(InputError, match="tolerance"):
+        IKOptions(tolerance=-1.0)
+    with pytest.raises(InputError, match="max_iterations"):
+        IKOptions(max_iterations=0)
     with pytest.raises(InputError, match="damping"):
         IKOptions(damping=float("nan"))
     with pytest.raises(InputError, match="restarts"):
@@ -228,7 +228,7 @@ def test_bad_q0_orientations_and_options(robots):
     with pytest.raises(InputError, match="raise_on_failure"):
         IKOptions(raise_on_failure="yes")
     with pytest.raises(InputError, match="options"):
-        track_path(robot, P, t, options={"tol": 1e-9})
+        track_path(robot, P, t, options={"tolerance": 1e-9})
 
 
 def test_first_sample_reached_from_far_or_singular_start(robots):

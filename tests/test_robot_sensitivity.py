@@ -19,7 +19,7 @@ from wamopt.robot.sensitivity import (
 )
 
 # tight tolerances so that finite differences of the tracker are accurate to ~1e-7
-TIGHT = IKOptions(tol=1e-12, step_tol=1e-13)
+TIGHT = IKOptions(tolerance=1e-12, step_tolerance=1e-13)
 H = 1e-6
 
 
@@ -167,7 +167,7 @@ def test_sensitivity_refuses_failed_or_6d_results(robots):
     # a sample stopped at the iteration limit is within tol of its target but not a KKT
     # point, so the sensitivity formula does not apply
     P2, t2 = path_for(robot, 200)
-    short = track_path(robot, P2, t2, options=IKOptions(max_iter=1, tol=1e-4))
+    short = track_path(robot, P2, t2, options=IKOptions(max_iterations=1, tolerance=1e-4))
     assert short.success and not short.converged.all()
     with pytest.raises(RobotError, match="stationarity"):
         path_sensitivity(robot, short)

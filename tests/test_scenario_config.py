@@ -63,7 +63,7 @@ def test_unknown_keys_name_the_key_and_the_closest_valid_one(data, key, hint):
         ({"deformation": {"join": "c3"}}, "deformation.join"),
         ({"optimizer": {"shrink": 1.5}}, "optimizer.shrink"),
         ({"optimizer": {"max_iterations": True}}, "optimizer.max_iterations"),
-        ({"ik": {"tol": "small"}}, "ik.tol"),
+        ({"ik": {"tolerance": "small"}}, "ik.tolerance"),
         ({"waypoints": {"start": 1}}, "waypoints.start"),
         ({"name": ""}, "name"),
     ],
@@ -231,3 +231,11 @@ def test_a_newly_registered_variant_is_accepted_by_scenario_and_sweep_files(tmp_
         DOWNSAMPLERS.unregister("every_other")
     with pytest.raises(InputError, match="downsample: expected one of"):
         parse_scenario(data, name="x")
+
+
+@pytest.mark.parametrize(("old", "new"), [("tol", "tolerance"), ("max_iter", "max_iterations")])
+def test_renamed_ik_key_names_its_new_spelling(old, new):
+    with pytest.raises(
+        InputError, match=rf"ik\.{old}: expected 'ik\.{new}' \(the key was renamed\)"
+    ):
+        parse_scenario({"ik": {old: 1}}, name="x")

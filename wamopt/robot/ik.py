@@ -51,16 +51,16 @@ class IKOptions:
 
     Attributes
     ----------
-    tol : float
+    tolerance : float
         Position tolerance per sample [m]; a sample whose error stays above it is a failure.
-    rot_tol : float
+    rotation_tolerance : float
         Orientation tolerance [rad] (6-D tracking only).
-    step_tol : float
+    step_tolerance : float
         Stationarity tolerance: iteration stops once a full step changes no joint by more
         than this [rad], i.e. the solution is the constrained minimiser to this accuracy.
-    max_iter : int
+    max_iterations : int
         Iteration limit per sample.
-    max_iter_first : int
+    max_iterations_first : int
         Iteration limit for the first sample (it may start far from ``q0``'s target).
     damping : float
         Damping length λ [m]: the damping ``μ = λ² min(1, ‖e‖/λ)`` vanishes with the residual
@@ -83,11 +83,11 @@ class IKOptions:
         result.
     """
 
-    tol: float = 1e-9
-    rot_tol: float = 1e-9
-    step_tol: float = 1e-10
-    max_iter: int = 100
-    max_iter_first: int = 2000
+    tolerance: float = 1e-9
+    rotation_tolerance: float = 1e-9
+    step_tolerance: float = 1e-10
+    max_iterations: int = 100
+    max_iterations_first: int = 2000
     damping: float = 1e-2
     max_step: float = 0.5
     orientation_weight: float = 1.0
@@ -96,11 +96,22 @@ class IKOptions:
     raise_on_failure: bool = False
 
     def __post_init__(self) -> None:
-        for name in ("tol", "rot_tol", "step_tol", "damping", "max_step", "orientation_weight"):
+        for name in (
+            "tolerance",
+            "rotation_tolerance",
+            "step_tolerance",
+            "damping",
+            "max_step",
+            "orientation_weight",
+        ):
             object.__setattr__(self, name, as_positive(getattr(self, name), name))
-        object.__setattr__(self, "max_iter", as_int(self.max_iter, "max_iter", lo=1))
         object.__setattr__(
-            self, "max_iter_first", as_int(self.max_iter_first, "max_iter_first", lo=1)
+            self, "max_iterations", as_int(self.max_iterations, "max_iterations", lo=1)
+        )
+        object.__setattr__(
+            self,
+            "max_iterations_first",
+            as_int(self.max_iterations_first, "max_iterations_first", lo=1),
         )
         object.__setattr__(self, "restarts", as_int(self.restarts, "restarts", lo=0))
         object.__setattr__(self, "seed", as_int(self.seed, "seed", lo=0))
@@ -148,8 +159,8 @@ class TrackingResult:
     at_limit : array, shape (n, dof), bool
         Joints held at a limit in the solution (the active set).
     converged : array, shape (n,), bool
-        The sample's solution is the constrained minimiser (KKT point) to ``step_tol``, not
-        only within ``tol`` of the target; the sensitivities require it.
+        The sample's solution is the constrained minimiser (KKT point) to ``step_tolerance``, not
+        only within ``tolerance`` of the target; the sensitivities require it.
     q_start : array, shape (dof,)
         The start configuration ``q_{-1}``.
     failures : tuple of TrackingFailure
@@ -276,9 +287,13 @@ def _first_sample_fallback(robot, x0, R0, q_start, options, solve_phase1, met):
         )
         q = np.clip(sol.x, robot.lower, robot.upper)
         res = cons(q)
-        ok = np.linalg.norm(res[:3]) <= options.tol
+        ok = np.linalg.norm(res[:3]) <= options.tolerance
         if R0 is not None:
-            ok = ok and np.linalg.norm(res[3:]) / options.orientation_weight <= options.rot_tol
+            ok = (
+                ok
+                and np.linalg.norm(res[3:]) / options.orientation_weight
+                <= options.rotation_tolerance
+            )
         if ok:
             d = float(np.linalg.norm(q - q_start))
             if best is None or d < best[0]:
@@ -325,7 +340,7 @@ def track_path(
     -------
     TrackingResult
         Joint trajectory ``q (n, dof)``, per-sample errors, and ``failures`` listing every
-        sample (index, residual) not met to ``options.tol`` — check ``result.success``, or
+        sample (index, residual) not met to ``options.tolerance`` — check ``result.success``, or
         set ``options.raise_on_failure``.
 
     Raises
@@ -365,11 +380,11 @@ def track_path(
             np.ascontiguousarray(robot.lower),
             np.ascontiguousarray(robot.upper),
             *robot.chain.args,
-            options.tol,
-            options.rot_tol,
-            options.step_tol,
-            options.max_iter,
-            options.max_iter_first,
+            options.tolerance,
+            options.rotation_tolerance,
+            options.step_tolerance,
+            options.max_iterations,
+            options.max_iterations_first,
             options.damping,
             options.max_step,
             Q,
@@ -381,12 +396,12 @@ def track_path(
         return Q, perr, rerr, iters, active
 
     def met(perr: np.ndarray, rerr: np.ndarray) -> np.ndarray:
-        ok = perr <= options.tol
-        return ok & (rerr <= options.rot_tol) if use_rot else ok
+        ok = perr <= options.tolerance
+        return ok & (rerr <= options.rotation_tolerance) if use_rot else ok
 
     q_init, mode = q_start, 0
     first = run(X[:1], Rt[:1], q_start, 0)
-    first_ok = bool(met(first[1], first[2])[0]) and first[3][0] < options.max_iter_first
+    first_ok = bool(met(first[1], first[2])[0]) and first[3][0] < options.max_iterations_first
     if not first_ok:
         # The warm-start iteration does not reach a KKT point from q0 (far start, a limit
         # trap, or strong curvature). Find solutions of fk(q) = x_0 from several starts by
@@ -402,8 +417,8 @@ def track_path(
     Q, perr, rerr, iters, active = run(X, Rt, q_init, mode)
     if first_ok:
         iters[0], active[0] = first[3][0], first[4][0]
-    limits = np.full(n, options.max_iter)
-    limits[0] = options.max_iter_first
+    limits = np.full(n, options.max_iterations)
+    limits[0] = options.max_iterations_first
     converged = iters < limits
     if mode == 2:
         converged[0] = True

@@ -295,7 +295,7 @@ def path_sensitivity(
         bad = np.flatnonzero(~result.converged)
         raise RobotError(
             f"sensitivity needs every sample solved to stationarity (KKT); samples "
-            f"{bad[:5].tolist()} stopped at the iteration limit (raise IKOptions.max_iter)"
+            f"{bad[:5].tolist()} stopped at the iteration limit (raise IKOptions.max_iterations)"
         )
     if result.orientations is not None:
         raise RobotError("path sensitivity is implemented for position-only tracking only")

@@ -278,8 +278,8 @@ class DeformationConfig(_Section):
 class IKConfig(_Section):
     """``[ik]``: damped IK path tracking (see :class:`wamopt.robot.IKOptions`)."""
 
-    tol: float = _opt(1e-9, "float", "position tolerance per sample [m]", lo=1e-14, hi=1e-2)
-    max_iter: int = _opt(100, "int", "iterations per sample", lo=1, hi=100000)
+    tolerance: float = _opt(1e-9, "float", "position tolerance per sample [m]", lo=1e-14, hi=1e-2)
+    max_iterations: int = _opt(100, "int", "iterations per sample", lo=1, hi=100000)
     damping: float = _opt(1e-2, "float", "damping length [m]", lo=1e-9, hi=1.0)
     max_step: float = _opt(0.5, "float", "largest joint step per iteration [rad]", lo=1e-4)
     restarts: int = _opt(32, "int", "random restarts for the first sample", lo=0, hi=10000)
@@ -483,7 +483,14 @@ class ScenarioConfig:
         return p if p.is_absolute() else self.base_dir / p
 
 
+#: Keys renamed to the ``tolerance`` / ``max_iterations`` spelling every options object uses.
+_RENAMED = {"ik.tol": "ik.tolerance", "ik.max_iter": "ik.max_iterations"}
+
+
 def _unknown(key: str, valid: list[str], prefix: str) -> InputError:
+    new = _RENAMED.get(prefix + key)
+    if new is not None:
+        return InputError(prefix + key, f"{new!r} (the key was renamed)")
     return UnknownNameError(prefix + key, key, valid, kind="key", prefix=prefix)
 
 
