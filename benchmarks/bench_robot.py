@@ -24,7 +24,6 @@ import numpy as np
 
 from wamopt.io import write_text
 from wamopt.robot.collision import CollisionChecker, Sphere
-from wamopt.robot.collision import checker as collision
 from wamopt.robot.cost import joint_velocity_cost
 from wamopt.robot.ik import track_path
 from wamopt.robot.model import RobotModel
@@ -167,16 +166,6 @@ def main() -> str:
             chk = CollisionChecker(wam, obs, backend=backend)
             ms_k = median_ms(lambda chk=chk: chk.distances(Q), 10)
             out(f"    obstacles={k:3d}, backend={backend:11s}: {ms_k:9.3f} ms")
-    out("  fcl backend through FCL's broad-phase manager (not the default path):")
-    for k in (1, 16):
-        chk = CollisionChecker(wam, obstacles(k), backend="fcl")
-        saved = collision._BROAD_PHASE_MIN_PAIRS
-        collision._BROAD_PHASE_MIN_PAIRS = 0
-        try:
-            ms_b = median_ms(lambda chk=chk: chk.distances(Q), 3)
-        finally:
-            collision._BROAD_PHASE_MIN_PAIRS = saved
-        out(f"    obstacles={k:3d}: {ms_b:9.3f} ms")
     bench_boxes(out, wam, Q)
     out("  growth with n (1 sphere, closed_form):")
     chk = CollisionChecker(wam, one, backend="closed_form")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from _collision import every_pair_distances
 
 from wamopt.errors import InputError, NonFiniteError, RobotError, ShapeError, UnknownNameError
 from wamopt.robot.collision import CollisionChecker, DistanceReport, Sphere
@@ -111,7 +112,7 @@ def test_fcl_and_closed_form_backends_agree_on_trajectory(wam):
 
 
 def test_several_obstacles_equal_single_obstacle_queries(wam):
-    """The broad-phase manager gives the same per-obstacle answers as separate checks."""
+    """A checker of several obstacles gives the same per-obstacle answers as separate checks."""
     rng = np.random.default_rng(32)
     Q = np.clip(wam.q_home + rng.normal(0, 0.3, (25, 4)), wam.lower, wam.upper)
     obstacles = [Sphere(rng.uniform([-0.5, -0.5, 0.3], [0.8, 0.5, 1.2]), 0.07) for _ in range(6)]
@@ -120,8 +121,8 @@ def test_several_obstacles_equal_single_obstacle_queries(wam):
     for j, o in enumerate(obstacles):
         alone = CollisionChecker(wam, [o], backend="fcl").distances(Q)
         np.testing.assert_allclose(rep.distance[:, j], alone.distance[:, 0], atol=1e-9)
-    # moving the arm again must refit the broad-phase tree (manager.update()):
-    # repeated queries with other configurations match fresh checkers
+    # the link objects are moved at every query: repeated queries with other configurations
+    # match fresh checkers
     Q2 = Q[::-1].copy()
     np.testing.assert_allclose(
         together.distances(Q2).distance,
@@ -354,66 +355,40 @@ BRANCH_URDF = f"""<robot name="branch">
 </robot>"""
 
 
-def _both_fcl_paths(monkeypatch, robot, obstacles, Q):
-    """Reports of the direct (bounding-capsule pruned) path and of the broad-phase path."""
-    from wamopt.robot.collision import checker as collision
-
-    checker = CollisionChecker(robot, obstacles, backend="fcl")
-    monkeypatch.setattr(collision, "_BROAD_PHASE_MIN_PAIRS", None)
-    direct = checker.distances(Q)
-    monkeypatch.setattr(collision, "_BROAD_PHASE_MIN_PAIRS", 0)
-    broad = checker.distances(Q)
-    return direct, broad
-
-
-def _assert_paths_agree(direct, broad, atol):
-    np.testing.assert_allclose(direct.distance, broad.distance, rtol=0, atol=atol)
-    np.testing.assert_array_equal(direct.closest_link, broad.closest_link)
-    a, b = direct.link_distance, broad.link_distance
-    both = np.isfinite(a) & np.isfinite(b)
-    np.testing.assert_allclose(a[both], b[both], rtol=0, atol=atol)
-    # a link skipped by one path (inf) is no closer than the closest link
-    d = direct.distance[:, None, :] + np.zeros_like(a)
-    assert np.all(b[~np.isfinite(a)] >= d[~np.isfinite(a)] - atol)
-    assert np.all(a[~np.isfinite(b)] >= d[~np.isfinite(b)] - atol)
-    assert np.isfinite(a).any(axis=1).all()  # every (sample, obstacle) has a queried link
-
-
-def test_fcl_direct_and_broad_phase_paths_agree(wam, monkeypatch, tmp_path):
-    """The direct path (bounding-capsule pruning, per-pair queries) and the broad-phase
-    manager path give the same distances and closest links, separated and in contact."""
+def test_fcl_direct_path_matches_the_closed_form(wam):
+    """The fcl backend's pruned per-pair path gives the closed-form backend's distances and
+    closest links, separated and in contact."""
     rng = np.random.default_rng(37)
     Q = np.clip(wam.q_home + np.cumsum(rng.normal(0, 0.05, (120, 4)), 0), wam.lower, wam.upper)
     obstacles = [Sphere(rng.uniform([-0.6, -0.6, 0.2], [0.9, 0.6, 1.3]), 0.08) for _ in range(12)]
     obstacles += [Sphere(wam.fk(Q[60]) - np.array([0.0, 0.0, 0.1]), 0.08)]
-    direct, broad = _both_fcl_paths(monkeypatch, wam, obstacles, Q)
+    direct = CollisionChecker(wam, obstacles, backend="fcl").distances(Q)
     assert (direct.distance < 0).sum() > 20 and (direct.distance > 0).sum() > 500
-    _assert_paths_agree(direct, broad, atol=1e-12)
-    # both match the closed-form backend (exact contact depth for primitives)
+    assert np.isfinite(direct.link_distance).any(axis=1).all()  # a queried link everywhere
+    # exact contact depth for primitives
     exact = CollisionChecker(wam, obstacles, backend="closed_form").distances(Q)
     np.testing.assert_allclose(direct.distance, exact.distance, rtol=0, atol=1e-12)
     np.testing.assert_array_equal(direct.closest_link, exact.closest_link)
 
-    # geometry off the end-effector chain (placed by Pinocchio), several geometries per link
+
+def test_fcl_geometry_off_the_chain_matches_every_pair_queries(tmp_path):
+    """Geometry off the end-effector chain (placed by Pinocchio), several geometries per
+    link: the pruned distances equal coal's queries of every (geometry, obstacle) pair."""
     urdf = tmp_path / "branch.urdf"
     urdf.write_text(BRANCH_URDF)
     robot = RobotModel(urdf, "ee")
+    rng = np.random.default_rng(37)
     checker = CollisionChecker(robot, [Sphere((0.2, 0.1, 0.5), 0.1)])
-    assert checker.backend == "fcl" and not checker._on_chain
+    assert checker.backend == "fcl" and not checker._arm.on_chain
     Qb = rng.uniform(robot.lower, robot.upper, (40, robot.dof))
     obs = [Sphere(rng.uniform([-0.4, -0.4, 0.0], [0.4, 0.4, 0.9]), 0.08) for _ in range(8)]
-    direct, broad = _both_fcl_paths(monkeypatch, robot, obs, Qb)
-    assert (direct.distance < 0).sum() > 5
-    _assert_paths_agree(direct, broad, atol=1e-12)
-
-    # convex meshes (GJK/EPA for contact depth)
-    panda = RobotModel.from_example_robot_data("panda")
-    Qp = np.clip(panda.q_home + rng.normal(0, 0.2, (6, panda.dof)), panda.lower, panda.upper)
-    hand = panda.fk(panda.q_home)
-    obs = [Sphere(hand + rng.normal(0, 0.15, 3), 0.05) for _ in range(5)] + [Sphere(hand, 0.05)]
-    direct, broad = _both_fcl_paths(monkeypatch, panda, obs, Qp)
-    assert (direct.distance < 0).any() and (direct.distance > 0).any()
-    _assert_paths_agree(direct, broad, atol=1e-12)
+    checker = CollisionChecker(robot, obs)
+    rep = checker.distances(Qb)
+    brute = every_pair_distances(checker, Qb)
+    assert (brute < 0).sum() > 5 and (brute > 0).sum() > 100
+    sep = brute > 0
+    np.testing.assert_allclose(rep.distance[sep], brute[sep], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(rep.distance[~sep], brute[~sep], rtol=0, atol=1e-6)  # EPA
 
 
 def test_fcl_contact_depth_exact_for_primitives(wam):
@@ -438,7 +413,7 @@ def test_python_fcl_distance_return_value_ignores_result_argument():
     query and uses only fcl.distance's return value: pin that python-fcl behaviour."""
     import fcl
 
-    from wamopt.robot.collision.checker import _NO_RESULT
+    from wamopt.robot.collision.fcl_backend import _NO_RESULT
 
     rng = np.random.default_rng(39)
     request = fcl.DistanceRequest(gjk_solver_type=fcl.GJKSolverType.GST_INDEP)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from _collision import every_pair_distances
 
 from wamopt.errors import InputError
 from wamopt.robot import Box, Capsule, CollisionChecker, Cylinder, Mesh, RobotModel, Sphere
@@ -331,12 +332,7 @@ def test_pruning_keeps_the_closest_link(tmp_path):
     ]
     checker = CollisionChecker(wam, obs)
     D = checker.distances(Q).distance
-    brute = np.full_like(D, np.inf)
-    for i, q in enumerate(Q):
-        for k, T in enumerate(checker._geometry_poses(q)):
-            for j in range(len(obs)):
-                d = checker._coal_pair(k, T[:3, :3], T[:3, 3], j)[0]
-                brute[i, j] = min(brute[i, j], d)
+    brute = every_pair_distances(checker, Q)
     assert (brute < 0).sum() > 5 and (brute > 0).sum() > 50
     np.testing.assert_allclose(D, brute, atol=1e-12)
 
@@ -386,7 +382,7 @@ def test_why_coal_for_shapes_other_than_balls():
             errors[solver].append(fcl.distance(cap, box, req, fcl.DistanceResult()) - expected)
         obstacle = Capsule(0.05, length, center=tuple((a + b) / 2), rpy=_rpy(R))
         target = CollisionChecker(wam, [obstacle], backend="fcl")
-        geom, T = target._coal_obstacles[0]
+        geom, T = target._fcl.coal_obstacles[0]
         import coal
 
         from wamopt.robot.obstacles import coal_distance, coal_requests
@@ -410,14 +406,10 @@ def test_mesh_bounding_capsules_keep_the_closest_link():
     obs.append(Sphere(tuple(X[3] + rng.normal(0.0, 0.08, 3)), 0.05))
     checker = CollisionChecker(panda, obs)
     D = checker.distances(Q).distance
-    brute = np.full_like(D, np.inf)
+    brute = every_pair_distances(checker, Q, range(3))
     balls = CollisionChecker(panda, [obs[-1]], backend="fcl")
-    for i, q in enumerate(Q):
-        for k, T in enumerate(checker._geometry_poses(q)):
-            for j in range(3):
-                brute[i, j] = min(brute[i, j], checker._coal_pair(k, T[:3, :3], T[:3, 3], j)[0])
     brute[:, 3] = [
-        min(float(np.min(r)) for r in [balls._fcl_distances(q[None])[0, :, 0]]) for q in Q
+        min(float(np.min(r)) for r in [balls.distances(q).link_distance[0, :, 0]]) for q in Q
     ]
     assert (brute < 0.05).sum() > 5
     np.testing.assert_allclose(D, brute, atol=1e-6)

@@ -261,7 +261,7 @@ def candidate_pairs_kernel(
     ob_R, slack, need,
 ):  # fmt: skip
     """``need (n, G, m)``: pairs not proven farther than the closest link (or than another
-    geometry of the same link) by bounding capsules; see ``CollisionChecker._candidate_pairs``.
+    geometry of the same link) by bounding capsules; see ``ArmGeometry.candidate_pairs``.
     """
     x = np.empty(3)
     n, G = pw.shape[0], pw.shape[1]

@@ -1,6 +1,7 @@
 """The arm's collision geometry: extracted from Pinocchio's collision model (primitives,
 convex hulls of meshes), with the bounding capsules the pruning uses and the tool point where
-the arm leaves it uncovered."""
+the arm leaves it uncovered; :class:`ArmGeometry` places it by forward kinematics and prunes
+(sample, geometry, obstacle) pairs by the bounding capsules, for every backend."""
 
 from __future__ import annotations
 
@@ -12,15 +13,24 @@ from typing import Any
 import coal
 import fcl
 import numpy as np
+import pinocchio as pin
 
 from wamopt.errors import RobotError, UnknownNameError
-from wamopt.robot.collision.closed_form import BOX, CAPSULE, CYLINDER, SPHERE
+from wamopt.robot.collision.closed_form import (
+    BOX,
+    CAPSULE,
+    CYLINDER,
+    SPHERE,
+    candidate_pairs_kernel,
+    geometry_poses_kernel,
+)
 from wamopt.robot.model import RobotModel
 from wamopt.robot.obstacles import (
     Box,
     Capsule,
     Cylinder,
     Obstacle,
+    Sphere,
     coal_convex,
     coal_distance,
     coal_requests,
@@ -203,3 +213,140 @@ def convert(obj: Any) -> tuple[int, tuple[float, float, float], Any, Any, Any, f
         fg = fcl.Convex(hv, len(faces), faces.ravel())
         return -1, (0.0, 0.0, 0.0), fg, coal_convex(hv), segment, radius
     raise RobotError(f"collision geometry {obj.name!r} has unsupported type {t}")
+
+
+_BOUND_SLACK = 1e-9  # [m]: pruning by bounds keeps pairs within this of the bound, for rounding
+
+
+class ObstacleArrays:
+    """The obstacles as arrays for the compiled kernels (``m`` obstacles): ``centers (m, 3)``
+    [m]; ``radii``/``radii_out (m,)`` [m], radii of balls about the centre inside and around
+    the obstacle (both the radius for a ball); ``kind (m,)``, ``par (m, 3)``, ``R (m, 3, 3)``
+    of :func:`primitive_arrays`; ``spheres (m,)`` bool, the balls."""
+
+    def __init__(self, obstacles: tuple[Obstacle, ...]) -> None:
+        self.spheres = np.array([isinstance(o, Sphere) for o in obstacles], dtype=np.bool_)
+        self.centers = np.array([o.center for o in obstacles], dtype=np.float64).reshape(-1, 3)
+        self.radii = np.array([o.inner_radius for o in obstacles], dtype=np.float64)
+        self.radii_out = np.array([o.outer_radius for o in obstacles], dtype=np.float64)
+        self.kind, self.par, self.R = primitive_arrays(obstacles)
+
+
+class ArmGeometry:
+    """The arm's collision geometries (``G`` of them, on ``L`` links), placed by forward
+    kinematics: one batched compiled call when all hang on the end-effector chain
+    (``on_chain``), Pinocchio otherwise.
+
+    Attributes
+    ----------
+    geoms : list of LinkGeometry
+    link_names : tuple of str
+    link_of : array, shape (G,), int
+        Link index of each geometry.
+    on_chain : bool
+    primitive_chain : bool
+        On the chain and primitives only (sphere, cylinder, capsule, box, the tool point).
+    g_chain, g_R, g_p, g_kind, g_par : arrays, shapes (G,), (G, 3, 3), (G, 3), (G,), (G, 3)
+        Chain frame index (``-1``: the world), placement in it [m], closed-form kind and
+        parameters (for the compiled kernels; set when ``on_chain``).
+    """
+
+    def __init__(self, robot: RobotModel, links: Sequence[str] | None, tool_point: bool) -> None:
+        self.robot = robot
+        self.geoms, self.link_names = extract_geometry(robot, links)
+        if tool_point:
+            self.geoms.append(tool_point_geometry(robot, len(self.link_names)))
+            self.link_names = (*self.link_names, self.geoms[-1].name)
+        geoms = self.geoms
+        ids = robot.chain.joint_ids
+        self.on_chain = all(g.joint == 0 or g.joint in ids for g in geoms)
+        self.primitive_chain = self.on_chain and all(
+            g.kind >= 0 or g.kind == POINT_KIND for g in geoms
+        )
+        self.link_of = np.array([g.link for g in geoms], dtype=np.int64)
+        self._gdata = pin.GeometryData(robot.collision_model)
+        self._pdata = robot.model.createData()
+        # -1: the tool point, not in Pinocchio's collision model
+        self._gids = [
+            robot.collision_model.getGeometryId(g.name) if g.kind != POINT_KIND else -1
+            for g in geoms
+        ]
+        if self.on_chain:
+            self.g_chain = np.array(
+                [ids.index(g.joint) if g.joint != 0 else -1 for g in geoms], dtype=np.int64
+            )
+            self.g_R = np.array([g.placement[:3, :3] for g in geoms]).reshape(-1, 3, 3)
+            self.g_p = np.array([g.placement[:3, 3] for g in geoms]).reshape(-1, 3)
+            self.g_kind = np.array(
+                [SPHERE if g.kind == POINT_KIND else g.kind for g in geoms], dtype=np.int64
+            )
+            self.g_par = np.array([g.params for g in geoms], dtype=np.float64).reshape(-1, 3)
+        # bounding capsules (segment inside the body, radius enclosing it), own frames
+        seg = np.array([g.bounding_segment for g in geoms], dtype=np.float64)
+        self._bc_a = seg[:, 0, :].reshape(-1, 3)
+        self._bc_b = seg[:, 1, :].reshape(-1, 3)
+        self._bc_radius = np.array([g.bounding_radius for g in geoms], dtype=np.float64)
+
+    def homogeneous(self, q: np.ndarray) -> list[np.ndarray]:
+        """World poses ``(4, 4)`` of the geometries at configuration ``q (dof,)``, placed by
+        Pinocchio (independent of the compiled chain kernels)."""
+        pin.updateGeometryPlacements(
+            self.robot.model, self._pdata, self.robot.collision_model, self._gdata, q
+        )
+        return [
+            self._gdata.oMg[k].homogeneous
+            if k >= 0
+            else self._pdata.oMi[g.joint].homogeneous @ g.placement
+            for k, g in zip(self._gids, self.geoms, strict=True)
+        ]
+
+    def poses(self, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """World poses ``R (n, G, 3, 3)``, ``p (n, G, 3)`` [m] of the geometries along the
+        joint trajectory ``Q (n, dof)``."""
+        n, G = Q.shape[0], len(self.geoms)
+        Rw = np.empty((n, G, 3, 3))
+        pw = np.empty((n, G, 3))
+        if self.on_chain:
+            # all geometry hangs on the end-effector chain: one batched compiled FK call
+            geometry_poses_kernel(
+                Q, *self.robot.chain.args, self.g_chain, self.g_R, self.g_p, Rw, pw
+            )
+        else:
+            for i in range(n):
+                for k, T in enumerate(self.homogeneous(Q[i])):
+                    Rw[i, k] = T[:3, :3]
+                    pw[i, k] = T[:3, 3]
+        return Rw, pw
+
+    def candidate_pairs(self, Rw: np.ndarray, pw: np.ndarray, ob: ObstacleArrays) -> np.ndarray:
+        """``need (n, G, m)``: the (sample, geometry, obstacle) pairs to query exactly, for
+        geometry poses ``Rw (n, G, 3, 3)``, ``pw (n, G, 3)``.
+
+        Each geometry has a bounding capsule: a segment lying inside the body and a radius
+        ``ρ`` about it enclosing the body. With ``e`` the distance from the obstacle's centre
+        to the segment and ``r_in``/``r_out`` the radii of balls about that centre inside
+        and around the obstacle (both the radius for a ball), ``lower = e − ρ − r_out <= d
+        <= upper = e − r_in`` (``d``: the signed distance; the upper bound is the distance
+        of a point inside the body to a ball inside the obstacle). A link is skipped (distance
+        ``inf``) when the smallest lower bound of its geometries exceeds the smallest upper
+        bound over all links, i.e. when it is provably farther than the closest link; inside
+        a queried link, a geometry is skipped when it is provably farther than another
+        geometry of that link. So every queried link gets its
+        exact minimum and the closest link is always queried.
+        """
+        n, G, m = pw.shape[0], pw.shape[1], ob.centers.shape[0]
+        need = np.empty((n, G, m), dtype=np.bool_)
+        candidate_pairs_kernel(
+            Rw, pw, self._bc_a, self._bc_b, self._bc_radius, self.link_of,
+            len(self.link_names), ob.centers, ob.radii, ob.radii_out, ob.kind, ob.par, ob.R,
+            _BOUND_SLACK, need,
+        )  # fmt: skip
+        return need
+
+    def per_link(self, per_geom: np.ndarray) -> np.ndarray:
+        """``(n, L, m)``: the minimum over each link's geometries of ``per_geom (n, G, m)``."""
+        n, _, m = per_geom.shape
+        out = np.full((n, len(self.link_names), m), np.inf)
+        for g, link in enumerate(self.link_of):
+            np.minimum(out[:, link, :], per_geom[:, g, :], out=out[:, link, :])
+        return out
