@@ -256,11 +256,12 @@ def test_fcl_sphere_capsule_matches_closed_form():
 def test_mesh_robot_uses_fcl_convex_hulls():
     panda = RobotModel.from_example_robot_data("panda")
     far = Sphere((2.0, 2.0, 2.0), 0.1)
-    checker = CollisionChecker(panda, [far])
-    assert checker.backend == "fcl"
+    checker = CollisionChecker(panda, [far], backend="fcl")
+    assert CollisionChecker(panda, [far]).backend == "compiled"  # auto: GJK, chain geometry
     q = panda.q_home
     d_far = checker.distances(q).distance[0, 0]
     assert 2.0 < d_far < 3.5
+    assert CollisionChecker(panda, [far]).distances(q).distance[0, 0] == pytest.approx(d_far)
     ee = panda.fk(q)
     rep = CollisionChecker(panda, [Sphere(ee, 0.05)]).distances(q)
     assert rep.distance[0, 0] < 0

@@ -150,13 +150,13 @@ def pose(robot, link, q, xyz, r=(0.0, 0.0, 0.0)):
     return robot.frame_pose(link, q) @ local
 
 
-def test_sphere_link_to_box_obstacle_closed_form(prims):
+@pytest.mark.parametrize("backend", ["fcl", "compiled"])
+def test_sphere_link_to_box_obstacle_closed_form(prims, backend):
     """Sphere (link l2) against a turned box: the centre's box distance minus the radius, in
     penetration too."""
     rng = np.random.default_rng(152)
     box = Box((0.3, 0.2, 0.16), center=(0.05, 0.1, 0.55), rpy=(0.2, 0.4, -0.3))
-    checker = CollisionChecker(prims, [box], links=["l2"])
-    assert checker.backend == "fcl"
+    checker = CollisionChecker(prims, [box], links=["l2"], backend=backend)
     R, c = box.rotation, np.array(box.center)
     signs = set()
     for _ in range(80):
@@ -208,7 +208,9 @@ def _rpy(R):
 def test_backend_choice(prims, tmp_path):
     wam = RobotModel.wam4()
     assert CollisionChecker(wam, [Sphere((0.5, 0, 0.5), 0.1)]).backend == "closed_form"
-    assert CollisionChecker(wam, [Sphere((0.5, 0, 0.5), 0.1), Box((1, 1, 1))]).backend == "fcl"
+    mixed = [Sphere((0.5, 0, 0.5), 0.1), Box((1, 1, 1))]
+    assert CollisionChecker(wam, mixed).backend == "compiled"  # geometry on the chain
+    assert CollisionChecker(wam, mixed, backend="fcl").backend == "fcl"
     with pytest.raises(InputError, match="backend"):
         CollisionChecker(wam, [Box((1, 1, 1))], backend="closed_form")
 
@@ -344,16 +346,25 @@ def test_ball_pairs_keep_the_closed_form_among_other_shapes():
     rng = np.random.default_rng(157)
     Q = rng.uniform(wam.lower, wam.upper, (30, 4)) * 0.8
     ball = Sphere(tuple(wam.frame_pose("wam_link4", Q[0])[:3, 3] + 0.15), 0.08)
-    mixed = CollisionChecker(wam, [ball, Box((0.3, 0.3, 0.3), (0.5, 0.0, 0.3))])
+    obstacles = [ball, Box((0.3, 0.3, 0.3), (0.5, 0.0, 0.3))]
     alone = CollisionChecker(wam, [ball])
-    assert mixed.backend == "fcl" and alone.backend == "closed_form"
+    assert alone.backend == "closed_form"
     pairs = np.array([(i, j) for i in range(30) for j in range(2)])
-    d, g, ok = mixed.distance_gradients(Q, pairs)
     d1, g1, ok1 = alone.distance_gradients(Q, pairs[pairs[:, 1] == 0])
-    assert not ok[pairs[:, 1] == 1].any() and ok1.sum() > 10
-    np.testing.assert_array_equal(ok[pairs[:, 1] == 0], ok1)
-    np.testing.assert_array_equal(d[pairs[:, 1] == 0], d1)
-    np.testing.assert_array_equal(g[pairs[:, 1] == 0], g1)
+    assert ok1.sum() > 10
+    for backend in ("fcl", "compiled"):
+        mixed = CollisionChecker(wam, obstacles, backend=backend)
+        d, g, ok = mixed.distance_gradients(Q, pairs)
+        np.testing.assert_array_equal(ok[pairs[:, 1] == 0], ok1)
+        np.testing.assert_array_equal(d[pairs[:, 1] == 0], d1)
+        np.testing.assert_array_equal(g[pairs[:, 1] == 0], g1)
+        box = pairs[:, 1] == 1
+        if backend == "fcl":
+            assert not ok[box].any()
+        else:  # GJK's nearest points where separated, coal's witness points in contact
+            D = mixed.distances(Q).distance[pairs[box, 0], 1]
+            np.testing.assert_array_equal(ok[box], D > 0)
+            np.testing.assert_allclose(d[box][ok[box]], D[D > 0], rtol=0, atol=1e-15)
 
 
 def test_why_coal_for_shapes_other_than_balls():

@@ -187,7 +187,7 @@ FIRST_RUN_WHILE_WAITING: tuple[KernelSpec, ...] = (
     (
         "wamopt.robot.collision.closed_form",
         "candidate_pairs_kernel",
-        "F4 F3 F2A F2A F1 I1 i F2 F1 F1 I1 F2 F3 f B3",
+        "F4 F3 F2A F2A F1 I1 i F2 F1 F1 I1 F2 F3 f B3 F3",
     ),
     (
         "wamopt.robot.collision.closed_form",

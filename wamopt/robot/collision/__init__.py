@@ -1,7 +1,8 @@
 """Arm–obstacle signed distances and collision checks (module docstring of
 :mod:`wamopt.robot.collision.checker`): :class:`CollisionChecker` and its
 :class:`DistanceReport` and the backend dispatch (``checker``), the python-fcl/coal backend
-(``fcl_backend``), the arm's collision geometry, its placement and bounding capsules
+(``fcl_backend``), the compiled backend (``compiled_backend``) with its GJK kernels
+(``gjk``), the arm's collision geometry, its placement and bounding capsules
 (``geometry``), and the compiled closed-form kernels (``closed_form``)."""
 
 from wamopt.robot.collision.checker import CollisionChecker, DistanceReport

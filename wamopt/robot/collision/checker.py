@@ -2,7 +2,7 @@
 
 The arm's collision geometry comes from the URDF's ``<collision>`` elements (through
 Pinocchio's collision model) and is placed by forward kinematics at every sample of a joint
-trajectory. Two interchangeable backends compute the same signed distances:
+trajectory. Three interchangeable backends compute the same signed distances:
 
 ``"fcl"``
     python-fcl (balls) and coal (other shapes) distance queries between each link geometry
@@ -13,16 +13,26 @@ trajectory. Two interchangeable backends compute the same signed distances:
     used: measured (python-fcl 0.7, 2 cpus), the pruned per-pair path was 2.5-13x faster in
     every case tried (WAM4 and Panda with 1-256 obstacles, dense clusters about the hand,
     65 536 synthetic pairs), because python-fcl calls back into Python for every pair the
-    broad phase reports and the tree must be refit at every sample.
+    broad phase reports and the tree must be refit at every sample. Independent of the
+    compiled code below apart from the placement and the pruning: the final verification
+    of a run uses it.
 ``"closed_form"``
     Exact closed-form sphere–{sphere, capsule, cylinder, box} signed distances in a compiled
     kernel, with forward kinematics from the same chain kernels — several times faster than
     the FCL backend for the WAM4 (benchmarks/bench_robot.py). Only for primitive link
-    geometry on the end-effector chain.
+    geometry on the end-effector chain and ball obstacles.
+``"compiled"``
+    Any obstacle shape, geometry on the end-effector chain (primitives or convex hulls):
+    all pairs of a trajectory in compiled kernels
+    (:mod:`~wamopt.robot.collision.compiled_backend`) — the closed forms for primitive–ball
+    pairs, a box face where it certifies the distance, GJK
+    (:mod:`~wamopt.robot.collision.gjk`) otherwise, branch and bound over the geometries
+    of each sample–obstacle pair; coal's EPA only for pairs in contact.
 
-``backend="auto"`` (default) takes ``"closed_form"`` when the geometry allows and ``"fcl"``
-otherwise. The tests check both backends against each other and against independent
-closed-form formulas.
+``backend="auto"`` (default) takes ``"closed_form"`` when the geometry and obstacles allow,
+else ``"compiled"`` when the geometry hangs on the end-effector chain, else ``"fcl"``. The
+tests check the backends against each other, against coal's queries of every pair and
+against independent closed-form formulas.
 
 Signed distance: ``> 0`` separation [m], ``< 0`` penetration depth (minimal translation that
 separates the two bodies) [m].
@@ -41,12 +51,13 @@ import numpy as np
 from wamopt._validate import as_vector
 from wamopt.errors import InputError, RobotError, UnknownNameError
 from wamopt.robot.collision.closed_form import closed_form_kernel, distance_gradient_kernel
+from wamopt.robot.collision.compiled_backend import CompiledBackend
 from wamopt.robot.collision.fcl_backend import FclBackend
 from wamopt.robot.collision.geometry import ArmGeometry, ObstacleArrays
 from wamopt.robot.model import RobotModel
 from wamopt.robot.obstacles import Obstacle
 
-_BACKENDS = ("auto", "closed_form", "fcl")
+_BACKENDS = ("auto", "closed_form", "compiled", "fcl")
 
 
 @dataclass(frozen=True, eq=False)
@@ -105,7 +116,7 @@ class CollisionChecker:
     links : sequence of str, optional
         Restrict the check to these links (URDF link names); default: every link with
         collision geometry.
-    backend : {"auto", "closed_form", "fcl"}
+    backend : {"auto", "closed_form", "compiled", "fcl"}
         See the module docstring.
     tool_point : bool
         Also check the end-effector frame's origin (a point, a link named
@@ -117,8 +128,8 @@ class CollisionChecker:
     InputError
         Bad obstacles, unknown link names or backend.
     RobotError
-        The robot has no collision geometry, or ``"closed_form"`` was asked for geometry it
-        cannot handle.
+        The robot has no collision geometry, or ``"closed_form"``/``"compiled"`` was asked
+        for geometry it cannot handle.
     """
 
     def __init__(
@@ -153,10 +164,20 @@ class CollisionChecker:
                 "closed_form backend needs sphere/cylinder/box geometry on the end-effector "
                 "chain; use backend='fcl'"
             )
-        self._backend = "closed_form" if backend == "auto" and closed_ok else backend
-        if self._backend == "auto":
-            self._backend = "fcl"
+        if backend == "compiled" and not self._arm.on_chain:
+            raise RobotError(
+                "compiled backend needs the collision geometry on the end-effector chain; "
+                "use backend='fcl'"
+            )
+        if backend == "auto":
+            backend = "closed_form" if closed_ok else "compiled" if self._arm.on_chain else "fcl"
+        self._backend = backend
         self._fcl_backend: FclBackend | None = None
+        self._compiled = (
+            CompiledBackend(self._arm, self._ob, lambda: self._fcl)
+            if backend == "compiled"
+            else None
+        )
 
     @property
     def _fcl(self) -> FclBackend:
@@ -196,6 +217,8 @@ class CollisionChecker:
                 Q, *self._robot.chain.args, arm.g_chain, arm.g_R, arm.g_p, arm.g_kind,
                 arm.g_par, self._ob.centers, self._ob.radii, G,
             )  # fmt: skip
+        elif self._compiled is not None:
+            G = self._compiled.distances(*arm.poses(Q))
         else:
             G = self._fcl.distances(*arm.poses(Q))
         per_link = arm.per_link(G)
@@ -248,8 +271,11 @@ class CollisionChecker:
             ``∂distance/∂q`` [m/rad] where ``exact``, else zero.
         exact : array, shape (P,), bool
             False where the closed form does not apply (an obstacle other than a ball, link
-            geometry other than primitives on the chain, penetration, a box link closest):
-            the caller must use another method there (:meth:`witness_gradients`).
+            geometry other than primitives on the chain, penetration, a box link closest)
+            and, with the ``"compiled"`` backend, GJK's nearest points do not either (a
+            candidate geometry in contact): the caller must use another method there
+            (:meth:`witness_gradients`). The ``"compiled"`` backend's other pairs: the
+            normal velocity of GJK's nearest point on the closest geometry.
         """
         Q = self._robot.check_trajectory(np.asarray(Q, dtype=np.float64), "q")
         pairs = np.ascontiguousarray(np.asarray(pairs, dtype=np.int64).reshape(-1, 2))
@@ -269,6 +295,15 @@ class CollisionChecker:
                 arm.g_par, self._ob.centers, self._ob.radii, sub, d, g, ok,
             )  # fmt: skip
             dist[balls], grad[balls], exact[balls] = d, g, ok
+        if self._compiled is not None and P:  # the other pairs: GJK's nearest points
+            rest = (
+                np.flatnonzero(~self._ob.spheres[pairs[:, 1]])
+                if arm.primitive_chain
+                else np.arange(P)
+            )
+            if rest.size:
+                d, g, ok = self._compiled.gradients(Q, np.ascontiguousarray(pairs[rest]))
+                dist[rest], grad[rest], exact[rest] = d, g, ok
         return dist, grad, exact
 
     def witness_gradients(

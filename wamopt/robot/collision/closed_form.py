@@ -258,10 +258,11 @@ def quaternion_kernel(R, out):
 @njit(cache=True)
 def candidate_pairs_kernel(
     Rw, pw, seg_a, seg_b, radius, link_of, n_links, centers, radii, radii_out, ob_kind, ob_par,
-    ob_R, slack, need,
+    ob_R, slack, need, low,
 ):  # fmt: skip
     """``need (n, G, m)``: pairs not proven farther than the closest link (or than another
-    geometry of the same link) by bounding capsules; see ``ArmGeometry.candidate_pairs``.
+    geometry of the same link) by bounding capsules, and ``low (n, G, m)`` the lower bounds
+    [m] of their distances; see ``ArmGeometry.candidate_pairs``.
     """
     x = np.empty(3)
     n, G = pw.shape[0], pw.shape[1]
@@ -311,6 +312,14 @@ def candidate_pairs_kernel(
                     reach = max(t, 1.0 - t) * math.sqrt(ab2)
                     if sx - reach > 0.0:
                         lower[g] = max(lower[g], sx - reach - radius[g])
+                    if ob_kind[j] == BOX:  # the box lies behind each face's plane
+                        for r in range(3):
+                            ea = eb = 0.0  # the segment's end points along the face normal
+                            for c in range(3):
+                                ea += ob_R[j, c, r] * (a[g, c] - centers[j, c])
+                                eb += ob_R[j, c, r] * (a[g, c] + ab[g, c] - centers[j, c])
+                            sep = max(min(ea, eb), -max(ea, eb)) - ob_par[j, r]
+                            lower[g] = max(lower[g], sep - radius[g])
                 best = min(best, upper[g])
                 link = link_of[g]
                 link_lo[link] = min(link_lo[link], lower[g])
@@ -320,3 +329,16 @@ def candidate_pairs_kernel(
                 need[i, g, j] = (link_lo[link] <= best + slack) and (
                     lower[g] <= link_up[link] + slack
                 )
+                low[i, g, j] = lower[g]
+
+
+@njit(cache=True)
+def ball_pairs_kernel(Rw, pw, I, K, J, g_kind, g_par, centers, radii, out):
+    """``out (P,)``: closed-form signed distances [m] (:func:`sphere_signed_distance`) of
+    the (sample ``I``, primitive geometry ``K``, ball ``J``) pairs at geometry poses
+    ``Rw (n, G, 3, 3)``, ``pw (n, G, 3)``."""
+    for t in range(I.shape[0]):
+        i, k, j = I[t], K[t], J[t]
+        out[t] = sphere_signed_distance(
+            g_kind[k], g_par[k], Rw[i, k], pw[i, k], centers[j], radii[j]
+        )

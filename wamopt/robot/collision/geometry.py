@@ -24,11 +24,13 @@ from wamopt.robot.collision.closed_form import (
     candidate_pairs_kernel,
     geometry_poses_kernel,
 )
+from wamopt.robot.collision.gjk import CONVEX
 from wamopt.robot.model import RobotModel
 from wamopt.robot.obstacles import (
     Box,
     Capsule,
     Cylinder,
+    Mesh,
     Obstacle,
     Sphere,
     coal_convex,
@@ -51,6 +53,8 @@ class LinkGeometry:
     # the body and a radius about it that encloses the body [m]
     bounding_segment: tuple[tuple[float, float, float], tuple[float, float, float]]
     bounding_radius: float
+    # a mesh's convex-hull vertices (k, 3) in the geometry's frame [m]; None for primitives
+    hull: np.ndarray | None = None
 
 
 def primitive_arrays(obs: tuple[Obstacle, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -159,7 +163,7 @@ def extract_geometry(
         link = model.frames[o.parentFrame].name
         if link not in all_links:
             continue
-        kind, params, fg, cg, segment, radius = convert(o)
+        kind, params, fg, cg, segment, radius, hull = convert(o)
         geoms.append(
             LinkGeometry(
                 name=o.name,
@@ -172,25 +176,27 @@ def extract_geometry(
                 coal_geometry=cg,
                 bounding_segment=segment,
                 bounding_radius=radius,
+                hull=hull,
             )
         )
     return geoms, tuple(all_links)
 
 
-def convert(obj: Any) -> tuple[int, tuple[float, float, float], Any, Any, Any, float]:
+def convert(obj: Any) -> tuple[int, tuple[float, float, float], Any, Any, Any, float, Any]:
     """(closed-form kind, parameters, python-fcl geometry, coal geometry, bounding-capsule
-    segment and radius in the geometry's frame) of a Pinocchio/coal geometry."""
+    segment and radius in the geometry's frame, a mesh's hull vertices ``(k, 3)`` or None)
+    of a Pinocchio/coal geometry."""
     g = obj.geometry
     t = type(g).__name__
     if t == "Sphere":
         r = float(g.radius)
-        return SPHERE, (r, 0.0, 0.0), fcl.Sphere(r), g, ((0.0, 0.0, 0.0),) * 2, r
+        return SPHERE, (r, 0.0, 0.0), fcl.Sphere(r), g, ((0.0, 0.0, 0.0),) * 2, r, None
     if t in ("Cylinder", "Capsule"):
         r, h = float(g.radius), float(g.halfLength)
         segment = ((0.0, 0.0, -h), (0.0, 0.0, h))  # the axis; radius r encloses both shapes
         if t == "Cylinder":
-            return CYLINDER, (r, h, 0.0), fcl.Cylinder(r, 2 * h), g, segment, r
-        return CAPSULE, (r, h, 0.0), fcl.Capsule(r, 2 * h), g, segment, r
+            return CYLINDER, (r, h, 0.0), fcl.Cylinder(r, 2 * h), g, segment, r, None
+        return CAPSULE, (r, h, 0.0), fcl.Capsule(r, 2 * h), g, segment, r, None
     if t == "Box":
         half = [float(v) for v in g.halfSide]
         box = fcl.Box(*(2 * v for v in half))
@@ -200,7 +206,7 @@ def convert(obj: Any) -> tuple[int, tuple[float, float, float], Any, Any, Any, f
         b = [0.0, 0.0, 0.0]
         b[axis] = -half[axis]
         radius = math.hypot(*(v for i, v in enumerate(half) if i != axis))
-        return BOX, tuple(half), box, g, (tuple(a), tuple(b)), radius
+        return BOX, tuple(half), box, g, (tuple(a), tuple(b)), radius, None
     if is_mesh(g):
         from scipy.spatial import ConvexHull
 
@@ -211,18 +217,29 @@ def convert(obj: Any) -> tuple[int, tuple[float, float, float], Any, Any, Any, f
         hv = v[hull.vertices]
         segment, radius = hull_capsule(hv, hull.equations)
         fg = fcl.Convex(hv, len(faces), faces.ravel())
-        return -1, (0.0, 0.0, 0.0), fg, coal_convex(hv), segment, radius
+        return -1, (0.0, 0.0, 0.0), fg, coal_convex(hv), segment, radius, hv
     raise RobotError(f"collision geometry {obj.name!r} has unsupported type {t}")
 
 
-_BOUND_SLACK = 1e-9  # [m]: pruning by bounds keeps pairs within this of the bound, for rounding
+BOUND_SLACK = 1e-9  # [m]: pruning by bounds keeps pairs within this of the bound, for rounding
+
+
+def _stack(hulls: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Vertex rows ``vs (k + 1,)`` and the stacked vertices ``V (N, 3)`` of ``k`` hulls
+    (hull ``g``: ``V[vs[g]:vs[g + 1]]``)."""
+    vs = np.zeros(len(hulls) + 1, dtype=np.int64)
+    vs[1:] = np.cumsum([h.shape[0] for h in hulls])
+    V = np.concatenate([h.reshape(-1, 3) for h in hulls]) if hulls else np.zeros((0, 3))
+    return vs, np.ascontiguousarray(V.reshape(-1, 3), dtype=np.float64)
 
 
 class ObstacleArrays:
     """The obstacles as arrays for the compiled kernels (``m`` obstacles): ``centers (m, 3)``
     [m]; ``radii``/``radii_out (m,)`` [m], radii of balls about the centre inside and around
     the obstacle (both the radius for a ball); ``kind (m,)``, ``par (m, 3)``, ``R (m, 3, 3)``
-    of :func:`primitive_arrays`; ``spheres (m,)`` bool, the balls."""
+    of :func:`primitive_arrays`; ``spheres (m,)`` bool, the balls; ``gjk_kind``,
+    ``gjk_par``, ``vs``, ``V``: the shapes for :mod:`~wamopt.robot.collision.gjk` (meshes:
+    hull vertices ``V[vs[j]:vs[j + 1]]`` in the obstacle's frame)."""
 
     def __init__(self, obstacles: tuple[Obstacle, ...]) -> None:
         self.spheres = np.array([isinstance(o, Sphere) for o in obstacles], dtype=np.bool_)
@@ -230,6 +247,16 @@ class ObstacleArrays:
         self.radii = np.array([o.inner_radius for o in obstacles], dtype=np.float64)
         self.radii_out = np.array([o.outer_radius for o in obstacles], dtype=np.float64)
         self.kind, self.par, self.R = primitive_arrays(obstacles)
+        # the shapes for GJK (gjk.py): balls and meshes too, meshes by their hull vertices
+        self.gjk_kind = self.kind.copy()
+        self.gjk_par = self.par.copy()
+        hulls = [np.zeros((0, 3))] * len(obstacles)
+        for j, o in enumerate(obstacles):
+            if isinstance(o, Sphere):
+                self.gjk_kind[j], self.gjk_par[j, 0] = SPHERE, o.radius
+            elif isinstance(o, Mesh):
+                self.gjk_kind[j], hulls[j] = CONVEX, np.asarray(o.hull[0], dtype=np.float64)
+        self.vs, self.V = _stack(hulls)
 
 
 class ArmGeometry:
@@ -249,6 +276,9 @@ class ArmGeometry:
     g_chain, g_R, g_p, g_kind, g_par : arrays, shapes (G,), (G, 3, 3), (G, 3), (G,), (G, 3)
         Chain frame index (``-1``: the world), placement in it [m], closed-form kind and
         parameters (for the compiled kernels; set when ``on_chain``).
+    gjk_kind, vs, V : arrays, shapes (G,), (G + 1,), (N, 3)
+        The shapes for :mod:`~wamopt.robot.collision.gjk` (set when ``on_chain``): meshes
+        as :data:`CONVEX`, hull vertices ``V[vs[g]:vs[g + 1]]`` [m] in their frame.
     """
 
     def __init__(self, robot: RobotModel, links: Sequence[str] | None, tool_point: bool) -> None:
@@ -281,6 +311,11 @@ class ArmGeometry:
                 [SPHERE if g.kind == POINT_KIND else g.kind for g in geoms], dtype=np.int64
             )
             self.g_par = np.array([g.params for g in geoms], dtype=np.float64).reshape(-1, 3)
+            # the shapes for GJK: meshes by their hull vertices
+            self.gjk_kind = np.where(self.g_kind < 0, CONVEX, self.g_kind)
+            self.vs, self.V = _stack(
+                [g.hull if g.hull is not None else np.zeros((0, 3)) for g in geoms]
+            )
         # bounding capsules (segment inside the body, radius enclosing it), own frames
         seg = np.array([g.bounding_segment for g in geoms], dtype=np.float64)
         self._bc_a = seg[:, 0, :].reshape(-1, 3)
@@ -320,7 +355,15 @@ class ArmGeometry:
 
     def candidate_pairs(self, Rw: np.ndarray, pw: np.ndarray, ob: ObstacleArrays) -> np.ndarray:
         """``need (n, G, m)``: the (sample, geometry, obstacle) pairs to query exactly, for
-        geometry poses ``Rw (n, G, 3, 3)``, ``pw (n, G, 3)``.
+        geometry poses ``Rw (n, G, 3, 3)``, ``pw (n, G, 3)`` (:meth:`bounds`)."""
+        return self.bounds(Rw, pw, ob)[0]
+
+    def bounds(
+        self, Rw: np.ndarray, pw: np.ndarray, ob: ObstacleArrays
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``need (n, G, m)``: the (sample, geometry, obstacle) pairs to query exactly, for
+        geometry poses ``Rw (n, G, 3, 3)``, ``pw (n, G, 3)``, and ``low (n, G, m)``: lower
+        bounds [m] of their signed distances.
 
         Each geometry has a bounding capsule: a segment lying inside the body and a radius
         ``ρ`` about it enclosing the body. With ``e`` the distance from the obstacle's centre
@@ -332,16 +375,19 @@ class ArmGeometry:
         bound over all links, i.e. when it is provably farther than the closest link; inside
         a queried link, a geometry is skipped when it is provably farther than another
         geometry of that link. So every queried link gets its
-        exact minimum and the closest link is always queried.
+        exact minimum and the closest link is always queried. Boxes, capsules, cylinders
+        tighten the bounds by closed-form point distances, boxes also by the half-spaces
+        behind their faces (the segment's distance to a face's plane, minus ``ρ``).
         """
         n, G, m = pw.shape[0], pw.shape[1], ob.centers.shape[0]
         need = np.empty((n, G, m), dtype=np.bool_)
+        low = np.empty((n, G, m))
         candidate_pairs_kernel(
             Rw, pw, self._bc_a, self._bc_b, self._bc_radius, self.link_of,
             len(self.link_names), ob.centers, ob.radii, ob.radii_out, ob.kind, ob.par, ob.R,
-            _BOUND_SLACK, need,
+            BOUND_SLACK, need, low,
         )  # fmt: skip
-        return need
+        return need, low
 
     def per_link(self, per_geom: np.ndarray) -> np.ndarray:
         """``(n, L, m)``: the minimum over each link's geometries of ``per_geom (n, G, m)``."""
