@@ -32,7 +32,8 @@ def _gjk(ka, pa, Ra, ta, kb, pb, Rb, tb, Va=_NO_VERTICES):
     d = gjk(
         ka, np.asarray(pa, float), Va, 0, Va.shape[0], np.asarray(Ra, float),
         np.asarray(ta, float), kb, np.asarray(pb, float), _NO_VERTICES, 0, 0,
-        np.asarray(Rb, float), np.asarray(tb, float), c[0], c[1], c[2], out_a, out_b, S, F, X,
+        np.asarray(Rb, float), np.asarray(tb, float), c[0], c[1], c[2], np.inf, out_a, out_b, S, F,
+        X,
     )  # fmt: skip
     return d, out_a, out_b
 
@@ -85,7 +86,7 @@ def test_box_box_and_convex_hulls_exact():
         d2 = _gjk(CONVEX, (0, 0, 0), R, ta, BOX, hb, R, tb, Va=corners * ha)[0]
         assert d2 == pytest.approx(gap, abs=1e-12)
         face = box_face_distance(
-            BOX, ha, _NO_VERTICES, 0, 0, R, ta, hb, R, tb, np.empty(3), np.empty(3), np.empty(3)
+            BOX, ha, _NO_VERTICES, 0, 0, R, ta, hb, R, tb, np.inf, *np.empty((3, 3))
         )  # a corner of a's nearest face: certified when it lies over b's face
         inside = np.all(np.abs([dy, dz]) + ha[1:] <= hb[1:])
         if inside:
@@ -107,7 +108,7 @@ def test_cylinder_above_a_box_face_and_contact_handed_back():
         gap = rng.uniform(-0.01, 0.3)
         t = np.array([*rng.uniform(-0.2, 0.2, 2), half[2] + low + gap])
         args = (CYLINDER, np.array([r, h, 0.0]), _NO_VERTICES, 0, 0, R, t)
-        face = box_face_distance(*args, half, np.eye(3), np.zeros(3), *np.empty((3, 3)))
+        face = box_face_distance(*args, half, np.eye(3), np.zeros(3), np.inf, *np.empty((3, 3)))
         d = _gjk(CYLINDER, (r, h, 0), R, t, BOX, half, np.eye(3), np.zeros(3))[0]
         if gap > MIN_SEPARATION:
             assert face == pytest.approx(gap, abs=1e-12)

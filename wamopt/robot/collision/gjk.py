@@ -226,14 +226,15 @@ def _closest(S, n, X, F):
 
 
 @njit(cache=True)
-def gjk(ka, pa, Va, a0, a1, Ra, ta, kb, pb, Vb, b0, b1, Rb, tb, c0, c1, c2, out_a, out_b,
-        S, F, X):  # fmt: skip
+def gjk(ka, pa, Va, a0, a1, Ra, ta, kb, pb, Vb, b0, b1, Rb, tb, c0, c1, c2, cutoff, out_a,
+        out_b, S, F, X):  # fmt: skip
     """Distance [m] between shape ``a`` (kind ``ka``, parameters ``pa``, vertices
     ``Va[a0:a1]``, pose ``(Ra, ta)``) and shape ``b``, and their nearest points ``out_a``,
     ``out_b (3,)`` (world, on the surfaces), starting from the direction ``(c0, c1, c2)``
     (from ``b`` towards ``a``; a guess: the result does not depend on it beyond the
     tolerance). Returns ``nan`` when the bodies are closer than ``MIN_SEPARATION``
-    (contact) or the iteration did not converge (module docstring).
+    (contact) or the iteration did not converge (module docstring), ``inf`` as soon as the
+    lower bound exceeds ``cutoff`` [m] (provably farther; ``inf``: never).
     Scratch (allocated once per batch): ``S (7, 4, 3)``, ``F (5, 4)``, ``X (4, 4)`` int."""
     W, A, B, W0, A0, B0 = S[0], S[1], S[2], S[3], S[4], S[5]
     lam, lam0 = F[0], F[4]
@@ -251,6 +252,8 @@ def gjk(ka, pa, Va, a0, a1, Ra, ta, kb, pb, Vb, b0, b1, Rb, tb, c0, c1, c2, out_
     lam[0] = 1.0
     vv = v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
     converged = False
+    ra, rb = margin(ka, pa), margin(kb, pb)
+    core_cutoff = cutoff + ra + rb  # the cores' distance beyond which the bodies are farther
     for _ in range(GJK_MAX_ITERATIONS):
         if vv <= 0.0:
             break
@@ -258,6 +261,8 @@ def gjk(ka, pa, Va, a0, a1, Ra, ta, kb, pb, Vb, b0, b1, Rb, tb, c0, c1, c2, out_
         support(kb, pb, Vb, b0, b1, Rb, tb, v[0], v[1], v[2], sb)
         w0, w1, w2 = sa[0] - sb[0], sa[1] - sb[1], sa[2] - sb[2]
         vw = v[0] * w0 + v[1] * w1 + v[2] * w2
+        if vw > 0.0 and vw * vw > core_cutoff * core_cutoff * vv:  # v·w/‖v‖ > cutoff
+            return np.inf
         # ‖v‖ − v·w/‖v‖: the gap between the upper and lower distance bounds
         if vv - vw <= GJK_TOLERANCE * math.sqrt(vv):
             converged = True
@@ -286,7 +291,6 @@ def gjk(ka, pa, Va, a0, a1, Ra, ta, kb, pb, Vb, b0, b1, Rb, tb, c0, c1, c2, out_
                 s += lam[t] * W[t, a]
             v[a] = s
     dist = math.sqrt(vv)
-    ra, rb = margin(ka, pa), margin(kb, pb)
     if not converged or dist - ra - rb < MIN_SEPARATION:
         return np.nan
     for a in range(3):
@@ -302,7 +306,7 @@ def gjk(ka, pa, Va, a0, a1, Ra, ta, kb, pb, Vb, b0, b1, Rb, tb, c0, c1, c2, out_
 
 
 @njit(cache=True)
-def box_face_distance(ka, pa, Va, a0, a1, Ra, ta, half, Rb, tb, out_a, out_b, sa):
+def box_face_distance(ka, pa, Va, a0, a1, Ra, ta, half, Rb, tb, cutoff, out_a, out_b, sa):
     """Distance [m] between shape ``a`` and a box (half sizes ``half``, pose ``(Rb, tb)``)
     where a face certifies it, and the nearest points ``out_a``, ``out_b (3,)``; ``nan``
     where none does.
@@ -312,7 +316,8 @@ def box_face_distance(ka, pa, Va, a0, a1, Ra, ta, half, Rb, tb, out_a, out_b, sa
     lower bound of the distance; when the foot of ``s`` on the plane lies on the face, that
     foot is a point of the box as far from ``s``, so the bound is the distance. Tried: the
     three faces towards ``a``'s origin, the one of the largest bound (the only candidate:
-    every certified face gives the distance, hence the largest bound). ``sa (3,)``: scratch.
+    every certified face gives the distance, hence the largest bound). ``inf`` when the
+    bound exceeds ``cutoff`` [m] (provably farther). ``sa (3,)``: scratch.
     """
     best, fa, fs = -np.inf, -1, 1.0
     for ax in range(3):
@@ -328,6 +333,8 @@ def box_face_distance(ka, pa, Va, a0, a1, Ra, ta, half, Rb, tb, out_a, out_b, sa
             for r in range(3):
                 out_a[r] = sa[r]
     ra = margin(ka, pa)
+    if best - ra > cutoff:
+        return np.inf
     if best - ra < MIN_SEPARATION:
         return np.nan
     for ax in range(3):  # the foot of the support point on the face's plane, on the face?
@@ -353,11 +360,14 @@ def nearest_kernel(
 
     For every sample ``i`` and obstacle ``j`` in ``obstacles``, the candidate geometries
     (``need (n, G, m)``) are taken in increasing order of their distance's lower bound
-    ``low (n, G, m)`` [m]; a geometry whose bound exceeds the smallest distance found so far
+    ``low (n, G, m)`` [m], the previous sample's closest geometry first (the order changes
+    the work, not the result); a geometry whose bound exceeds the smallest distance found so far
     (plus ``slack`` [m]) is provably farther than the closest one and skipped, else its
     distance is computed: a box face's (:func:`box_face_distance`) where it certifies one,
     else :func:`gjk`'s, started from the direction the same geometry–obstacle pair ended with
-    at the previous sample (the samples of a trajectory are close: a few iterations then).
+    at the previous sample (the samples of a trajectory are close: a few iterations then);
+    both stop early, skipping the geometry, once their lower bound exceeds that smallest
+    distance (plus ``slack``).
 
     Outputs: ``out (n, G, m)`` [m] the computed distances (``inf``: not computed; also every
     geometry of a link with a skipped geometry whose distance exceeds the smallest, so that
@@ -376,11 +386,18 @@ def nearest_kernel(
     qb = np.empty(3)
     for j in obstacles:
         for i in range(n):
-            c = 0  # the candidates, sorted by their lower bounds
+            # the candidates: the previous sample's closest first (the samples of a
+            # trajectory are close), then by their lower bounds
+            first = closest[i - 1, j] if i > 0 else -1
+            c = 0
             for g in range(G):
                 if need[i, g, j]:
                     t = c
-                    while t > 0 and low[i, order[t - 1], j] > low[i, g, j]:
+                    while (
+                        t > 0
+                        and order[t - 1] != first
+                        and (g == first or low[i, order[t - 1], j] > low[i, g, j])
+                    ):
                         order[t] = order[t - 1]
                         t -= 1
                     order[t] = g
@@ -398,24 +415,28 @@ def nearest_kernel(
                     for a in range(3):
                         u[a] = pw[i, k, a] - o_c[j, a]
                 d = np.nan
+                cutoff = best + slack  # farther than this: skipped as well
                 if o_kind[j] == BOX:
                     d = box_face_distance(
                         g_kind[k], g_par[k], g_V, g_vs[k], g_vs[k + 1], Rw[i, k], pw[i, k],
-                        o_par[j], o_R[j], o_c[j], qa, qb, S[6, 3],
+                        o_par[j], o_R[j], o_c[j], cutoff, qa, qb, S[6, 3],
                     )  # fmt: skip
                 if d != d:
                     d = gjk(
                         g_kind[k], g_par[k], g_V, g_vs[k], g_vs[k + 1], Rw[i, k], pw[i, k],
                         o_kind[j], o_par[j], o_V, o_vs[j], o_vs[j + 1], o_R[j], o_c[j], u[0],
-                        u[1], u[2], qa, qb, S, F, X,
+                        u[1], u[2], cutoff, qa, qb, S, F, X,
                     )  # fmt: skip
+                if d == np.inf:
+                    skipped[link_of[k]] = True
+                    continue
                 if d != d:
                     back[i, k, j] = True
                     continue
                 out[i, k, j] = d
                 for a in range(3):
                     u[a] = qa[a] - qb[a]  # the next sample starts from here
-                if d < best:
+                if d < best or (d == best and k < closest[i, j]):  # ties: the first geometry
                     best = d
                     closest[i, j] = k
                     for a in range(3):
