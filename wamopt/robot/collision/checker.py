@@ -218,7 +218,7 @@ class CollisionChecker:
                 arm.g_par, self._ob.centers, self._ob.radii, G,
             )  # fmt: skip
         elif self._compiled is not None:
-            G = self._compiled.distances(*arm.poses(Q))
+            G = self._compiled.distances(Q)
         else:
             G = self._fcl.distances(*arm.poses(Q))
         per_link = arm.per_link(G)

@@ -18,7 +18,9 @@ Signed distance: ``> 0`` separation [m], ``< 0`` penetration depth [m].
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -26,6 +28,22 @@ from wamopt.robot.collision.closed_form import ball_pairs_kernel, witness_gradie
 from wamopt.robot.collision.fcl_backend import FclBackend
 from wamopt.robot.collision.geometry import BOUND_SLACK, ArmGeometry, ObstacleArrays
 from wamopt.robot.collision.gjk import nearest_kernel
+
+#: Trajectories whose results :class:`CompiledBackend` keeps.
+_CACHED = 4
+
+
+@dataclass(frozen=True)
+class _Nearest:
+    """One trajectory's results: ``per_geom (n, G, m)`` [m] (:meth:`CompiledBackend.
+    distances`), ``handed_back (n, m)`` (a candidate in contact), ``closest (n, m)`` and its
+    nearest points ``pa``, ``pb (n, m, 3)`` (:func:`nearest_kernel`)."""
+
+    per_geom: np.ndarray
+    handed_back: np.ndarray
+    closest: np.ndarray
+    pa: np.ndarray
+    pb: np.ndarray
 
 
 class CompiledBackend:
@@ -39,6 +57,7 @@ class CompiledBackend:
         self._closed = bool((arm.g_kind >= 0).all())
         m = ob.centers.shape[0]
         self._gjk_obstacles = np.flatnonzero(~ob.spheres if self._closed else np.ones(m, bool))
+        self._cache: OrderedDict[bytes, _Nearest] = OrderedDict()
 
     def _nearest(
         self, Rw: np.ndarray, pw: np.ndarray, need: np.ndarray, low: np.ndarray,
@@ -59,15 +78,19 @@ class CompiledBackend:
         )  # fmt: skip
         return out, back, closest, pa, pb
 
-    def distances(self, Rw: np.ndarray, pw: np.ndarray) -> np.ndarray:
-        """``(n, G, m)``: signed distances [m] of the geometries at poses ``Rw (n, G, 3, 3)``,
-        ``pw (n, G, 3)``; ``inf`` for the pairs provably farther than the closest geometry."""
+    def _solve(self, Q: np.ndarray) -> _Nearest:
+        """Everything the trajectory ``Q (n, dof)`` needs, cached for the last few ``Q``
+        (the upper level asks for the gradients where it asked for the distances)."""
+        key = Q.tobytes()
+        hit = self._cache.get(key)
+        if hit is not None:
+            self._cache.move_to_end(key)
+            return hit
         arm, ob = self.arm, self.ob
-        n, G, m = pw.shape[0], pw.shape[1], ob.centers.shape[0]
-        if not n * G * m:
-            return np.full((n, G, m), np.inf)
+        Rw, pw = arm.poses(Q)
         need, low = arm.bounds(Rw, pw, ob)
-        per_geom, back = self._nearest(Rw, pw, need, low, self._gjk_obstacles)[:2]
+        per_geom, back, closest, pa, pb = self._nearest(Rw, pw, need, low, self._gjk_obstacles)
+        handed_back = back.any(axis=1)  # (n, m)
         if self._closed and ob.spheres.any():  # the balls: closed forms
             I, K, J = np.nonzero(need & ob.spheres[None, None, :])
             d = np.empty(I.shape[0])
@@ -76,15 +99,27 @@ class CompiledBackend:
         if back.any():  # contact: coal's EPA
             I, K, J = np.nonzero(back)
             per_geom[I, K, J] = self._fcl().coal_pairs(Rw, pw, I, K, J)
-        return per_geom
+        out = self._cache[key] = _Nearest(per_geom, handed_back, closest, pa, pb)
+        if len(self._cache) > _CACHED:
+            self._cache.popitem(last=False)
+        return out
+
+    def distances(self, Q: np.ndarray) -> np.ndarray:
+        """``(n, G, m)``: signed distances [m] of the geometries along ``Q (n, dof)``;
+        ``inf`` for the pairs provably farther than the closest geometry."""
+        n, G, m = Q.shape[0], len(self.arm.geoms), self.ob.centers.shape[0]
+        if not n * G * m:
+            return np.full((n, G, m), np.inf)
+        return self._solve(Q).per_geom.copy()
 
     def gradients(
         self, Q: np.ndarray, pairs: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Distances and joint gradients of sample–obstacle ``pairs (P, 2)`` along ``Q (n,
-        dof)``, from the nearest points of the closest geometry: ``distance (P,)`` [m],
-        ``gradient (P, dof)`` [m/rad] and ``exact (P,)``, False where a candidate geometry of
-        the pair was handed back (contact: the caller takes another method)."""
+        dof)`` (obstacles GJK answers), from the nearest points of the closest geometry:
+        ``distance (P,)`` [m], ``gradient (P, dof)`` [m/rad] and ``exact (P,)``, False where
+        a candidate geometry of the pair was handed back (contact: the caller takes another
+        method)."""
         arm = self.arm
         P = pairs.shape[0]
         dist = np.full(P, np.nan)
@@ -92,27 +127,21 @@ class CompiledBackend:
         exact = np.zeros(P, dtype=np.bool_)
         if P == 0:
             return dist, grad, exact
-        samples, s = np.unique(pairs[:, 0], return_inverse=True)
-        j = pairs[:, 1]
-        Rw, pw = arm.poses(Q[samples])
-        need, low = arm.bounds(Rw, pw, self.ob)
-        wanted = np.zeros_like(need)
-        wanted[s, :, j] = need[s, :, j]  # only the pairs asked for
-        out, back, closest, pa, pb = self._nearest(Rw, pw, wanted, low, np.unique(j))
-        k = closest[s, j]
-        ok = (k >= 0) & ~back[s, :, j].any(axis=1)
-        t = np.flatnonzero(ok)
+        r = self._solve(Q)
+        i, j = pairs[:, 0], pairs[:, 1]
+        k = r.closest[i, j]
+        t = np.flatnonzero((k >= 0) & ~r.handed_back[i, j])
         if t.size:
-            by_sample = t[np.argsort(pairs[t, 0], kind="stable")]  # the kernel's order
-            sb, jb, kb = s[by_sample], j[by_sample], k[by_sample]
-            u = pa[sb, jb] - pb[sb, jb]
+            t = t[np.argsort(i[t], kind="stable")]  # the kernel's order: by sample
+            it, jt, kt = i[t], j[t], k[t]
+            u = r.pa[it, jt] - r.pb[it, jt]
             u /= np.linalg.norm(u, axis=1)[:, None]  # moving the link along it grows d
-            g = np.zeros((by_sample.size, arm.robot.dof))
+            g = np.zeros((t.size, arm.robot.dof))
             witness_gradient_kernel(
-                Q, *arm.robot.chain.args, arm.g_chain, pairs[by_sample, 0], kb,
-                np.ascontiguousarray(pa[sb, jb]), u, g,
+                Q, *arm.robot.chain.args, arm.g_chain, it, kt,
+                np.ascontiguousarray(r.pa[it, jt]), u, g,
             )  # fmt: skip
-            dist[by_sample] = out[sb, kb, jb]
-            grad[by_sample] = g
-            exact[by_sample] = True
+            dist[t] = r.per_geom[it, kt, jt]
+            grad[t] = g
+            exact[t] = True
         return dist, grad, exact
