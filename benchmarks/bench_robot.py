@@ -82,19 +82,21 @@ def boxes(k: int, seed: int = 0) -> list[Box]:
 
 
 def bench_boxes(out: Callable[[str], None], wam: RobotModel, Q: np.ndarray) -> None:
-    """Distances of the WAM4's trajectory ``Q`` to box obstacles (coal, exact to ~1e-12 m)."""
+    """Distances of the WAM4's trajectory ``Q`` to box obstacles: the compiled backend (box
+    faces, GJK; the default) and the fcl backend (coal per pair), which agree to ~1e-12 m."""
     out(f"[CollisionChecker.distances] wam4, {Q.shape[0]}-sample joint trajectory, boxes")
     for k in (1, 4, 16, 64):
-        chk = CollisionChecker(wam, boxes(k))
-        rep = chk.distances(Q)
-        ms_k = median_ms(lambda chk=chk: chk.distances(Q), 10)
-        queried = int(np.isfinite(rep.link_distance).sum())
-        line = f"  boxes={k:3d}: {ms_k:9.3f} ms   ({queried} link-box pairs queried"
-        line += f", {1e3 * ms_k / max(queried, 1):5.2f} us/pair)"
-        if k == 4:
-            verdict = "MET" if ms_k <= DIST_TARGET_MS else "MISSED"
-            line += f"   target <= {DIST_TARGET_MS:.0f} ms: {verdict}"
-        out(line)
+        for backend in ("compiled", "fcl"):
+            chk = CollisionChecker(wam, boxes(k), backend=backend)
+            rep = chk.distances(Q)
+            ms_k = median_ms(lambda chk=chk: chk.distances(Q), 10)
+            queried = int(np.isfinite(rep.link_distance).sum())
+            line = f"  boxes={k:3d}, backend={backend:8s}: {ms_k:9.3f} ms   ({queried} link-box"
+            line += f" pairs with a distance, {1e3 * ms_k / max(queried, 1):5.2f} us/pair)"
+            if k == 4 and backend == "compiled":
+                verdict = "MET" if ms_k <= DIST_TARGET_MS else "MISSED"
+                line += f"   target <= {DIST_TARGET_MS:.0f} ms: {verdict}"
+            out(line)
 
 
 def main() -> str:

@@ -78,11 +78,12 @@ class CompiledBackend:
         )  # fmt: skip
         return out, back, closest, pa, pb
 
-    def _solve(self, Q: np.ndarray) -> _Nearest:
-        """Everything the trajectory ``Q (n, dof)`` needs, cached for the last few ``Q``
-        (the upper level asks for the gradients where it asked for the distances)."""
+    def _solve(self, Q: np.ndarray, *, cached: bool) -> _Nearest:
+        """Everything the trajectory ``Q (n, dof)`` needs; kept for the last few ``Q``, and
+        with ``cached`` taken from there if at hand (the upper level asks for the gradients
+        where it asked for the distances)."""
         key = Q.tobytes()
-        hit = self._cache.get(key)
+        hit = self._cache.get(key) if cached else None
         if hit is not None:
             self._cache.move_to_end(key)
             return hit
@@ -100,6 +101,7 @@ class CompiledBackend:
             I, K, J = np.nonzero(back)
             per_geom[I, K, J] = self._fcl().coal_pairs(Rw, pw, I, K, J)
         out = self._cache[key] = _Nearest(per_geom, handed_back, closest, pa, pb)
+        self._cache.move_to_end(key)
         if len(self._cache) > _CACHED:
             self._cache.popitem(last=False)
         return out
@@ -110,7 +112,7 @@ class CompiledBackend:
         n, G, m = Q.shape[0], len(self.arm.geoms), self.ob.centers.shape[0]
         if not n * G * m:
             return np.full((n, G, m), np.inf)
-        return self._solve(Q).per_geom.copy()
+        return self._solve(Q, cached=False).per_geom.copy()
 
     def gradients(
         self, Q: np.ndarray, pairs: np.ndarray
@@ -127,7 +129,7 @@ class CompiledBackend:
         exact = np.zeros(P, dtype=np.bool_)
         if P == 0:
             return dist, grad, exact
-        r = self._solve(Q)
+        r = self._solve(Q, cached=True)
         i, j = pairs[:, 0], pairs[:, 1]
         k = r.closest[i, j]
         t = np.flatnonzero((k >= 0) & ~r.handed_back[i, j])
