@@ -208,13 +208,8 @@ def _closest(S, n, X, F):
                     _copy_support(X, F, 2, 1, kk)
         if inside:
             return 4, 0.0
-    # sort the support ascending: moving rows down then never overwrites a row still needed
-    for s in range(1, k):
-        t = s
-        while t > 0 and X[1, t - 1] > X[1, t]:
-            X[1, t - 1], X[1, t] = X[1, t], X[1, t - 1]
-            F[1, t - 1], F[1, t] = F[1, t], F[1, t - 1]
-            t -= 1
+    # the support comes ascending (every case above lists its points in order), so moving
+    # the rows down never overwrites a row still needed
     for t in range(k):
         src = X[1, t]
         for a in range(3):
