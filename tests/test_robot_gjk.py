@@ -11,6 +11,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
+from wamopt.optimize import central_differences
 from wamopt.robot import Box, Capsule, CollisionChecker, Cylinder, Mesh, RobotModel, Sphere
 from wamopt.robot.collision.closed_form import BOX, CYLINDER, SPHERE
 from wamopt.robot.collision.gjk import (
@@ -193,12 +194,9 @@ def test_compiled_gradients_match_finite_differences(arm):
     d, g, ok = checker.distance_gradients(Q, pairs)
     assert ok.mean() > 0.95
     np.testing.assert_allclose(d[ok], D[pairs[ok, 0], pairs[ok, 1]], rtol=0, atol=1e-15)
-    h, worst = 1e-6, 0.0
+    worst = 0.0
     for t in np.flatnonzero(ok)[::3]:
         i, j = pairs[t]
-        E = h * np.eye(robot.dof)
-        fd = (
-            checker.distances(Q[i] + E).distance[:, j] - checker.distances(Q[i] - E).distance[:, j]
-        ) / (2 * h)
-        worst = max(worst, float(np.abs(fd - g[t]).max()))
+        fd = central_differences(lambda q, j=j: checker.distances(q[0]).distance[0, j], Q[i][None])
+        worst = max(worst, float(np.abs(fd[0] - g[t]).max()))
     assert worst < 5e-6
