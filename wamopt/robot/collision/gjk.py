@@ -101,13 +101,13 @@ def _segment(W, i, j, X, F, r):
     return 2, x0 * x0 + x1 * x1 + x2 * x2
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _copy_support(X, F, src, dst, c):
     for t in range(c):
         X[dst, t], F[dst, t] = X[src, t], F[src, t]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _triangle(W, i, j, k, X, F, r):
     """Closest point of triangle ``W[i] W[j] W[k]`` to the origin (Ericson, "Real-Time
     Collision Detection", 2005, §5.1.5: the Voronoi regions of vertices, edges, face): its
@@ -167,7 +167,7 @@ def _triangle(W, i, j, k, X, F, r):
     return 3, x0 * x0 + x1 * x1 + x2 * x2
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _outside(W, i, j, k, opp):
     """True if the origin lies strictly on the other side of plane ``W[i] W[j] W[k]`` than
     ``W[opp]``."""
@@ -181,7 +181,7 @@ def _outside(W, i, j, k, opp):
     return s_origin * s_opp < 0.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _closest(S, n, X, F):
     """Reduce the simplex ``W[:n]`` (``W, A, B = S[0], S[1], S[2]``: the points of ``A − B``
     and the bodies' support points) to the smallest sub-simplex holding its point closest
