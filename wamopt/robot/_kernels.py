@@ -22,7 +22,7 @@ import math
 import numpy as np
 from numba import njit
 
-from wamopt.so3 import rodrigues_into
+from wamopt.so3 import log_into, rodrigues_into
 
 REVOLUTE = 0
 PRISMATIC = 1
@@ -35,7 +35,7 @@ def _axis_rotation(axis, angle, out):
 
 
 @njit(cache=True)
-def chain_frames(q, Rj, pj, axis, kind, qi, Re, pe, R_out, p_out):
+def chain_frames(q, Rj, pj, axis, kind, qi, Re, pe, R_out, p_out):  # noqa: C901 - a compiled kernel (pyproject.toml, [tool.ruff.lint.mccabe])
     """World poses of every chain joint (after its motion) and of the end-effector.
 
     ``R_out (k+1, 3, 3)``, ``p_out (k+1, 3)``: entry ``j < k`` is chain joint ``j``, entry
@@ -96,13 +96,13 @@ def chain_frames(q, Rj, pj, axis, kind, qi, Re, pe, R_out, p_out):
 
 
 @njit(cache=True)
-def chain_jacobian(R_f, p_f, axis, kind, qi, J):
-    """Frame Jacobian ``J (6, dof)`` (LOCAL_WORLD_ALIGNED: linear rows 0..2, angular 3..5).
+def chain_jacobian(R_f, p_f, axis, kind, qi, J_out):
+    """Frame Jacobian ``J_out (6, dof)`` (LOCAL_WORLD_ALIGNED: linear rows 0..2, angular 3..5).
 
     ``R_f, p_f`` come from :func:`chain_frames`. Columns of joints off the chain stay 0.
     """
     k = axis.shape[0]
-    J[:, :] = 0.0
+    J_out[:, :] = 0.0
     pe0, pe1, pe2 = p_f[k, 0], p_f[k, 1], p_f[k, 2]
     for j in range(k):
         z0 = R_f[j, 0, 0] * axis[j, 0] + R_f[j, 0, 1] * axis[j, 1] + R_f[j, 0, 2] * axis[j, 2]
@@ -113,29 +113,29 @@ def chain_jacobian(R_f, p_f, axis, kind, qi, J):
             r0 = pe0 - p_f[j, 0]
             r1 = pe1 - p_f[j, 1]
             r2 = pe2 - p_f[j, 2]
-            J[0, c] += z1 * r2 - z2 * r1
-            J[1, c] += z2 * r0 - z0 * r2
-            J[2, c] += z0 * r1 - z1 * r0
-            J[3, c] += z0
-            J[4, c] += z1
-            J[5, c] += z2
+            J_out[0, c] += z1 * r2 - z2 * r1
+            J_out[1, c] += z2 * r0 - z0 * r2
+            J_out[2, c] += z0 * r1 - z1 * r0
+            J_out[3, c] += z0
+            J_out[4, c] += z1
+            J_out[5, c] += z2
         else:
-            J[0, c] += z0
-            J[1, c] += z1
-            J[2, c] += z2
+            J_out[0, c] += z0
+            J_out[1, c] += z1
+            J_out[2, c] += z2
 
 
 @njit(cache=True)
-def chain_position_hessian(R_f, p_f, axis, kind, qi, J, H):
-    """Second derivatives of the end-effector position, ``H (3, dof, dof)``.
+def chain_position_hessian(R_f, p_f, axis, kind, qi, J, H_out):
+    """Second derivatives of the end-effector position, ``H_out (3, dof, dof)``.
 
     For chain joints ``a <= b``: ``∂J_b/∂q_a = z_a × J_b`` if ``a`` is revolute (it rotates
     everything after it, and ``J_b`` rotates with it), 0 if ``a`` is prismatic (a translation
-    changes neither ``z_b`` nor ``p − p_b``). ``H`` is symmetric. ``J`` from
+    changes neither ``z_b`` nor ``p − p_b``). ``H_out`` is symmetric. ``J`` from
     :func:`chain_jacobian`.
     """
     k = axis.shape[0]
-    H[:, :, :] = 0.0
+    H_out[:, :, :] = 0.0
     for a in range(k):
         if kind[a] != REVOLUTE:
             continue
@@ -149,13 +149,13 @@ def chain_position_hessian(R_f, p_f, axis, kind, qi, J, H):
             h0 = z1 * j2 - z2 * j1
             h1 = z2 * j0 - z0 * j2
             h2 = z0 * j1 - z1 * j0
-            H[0, ca, cb] += h0
-            H[1, ca, cb] += h1
-            H[2, ca, cb] += h2
+            H_out[0, ca, cb] += h0
+            H_out[1, ca, cb] += h1
+            H_out[2, ca, cb] += h2
             if cb != ca:
-                H[0, cb, ca] += h0
-                H[1, cb, ca] += h1
-                H[2, cb, ca] += h2
+                H_out[0, cb, ca] += h0
+                H_out[1, cb, ca] += h1
+                H_out[2, cb, ca] += h2
 
 
 @njit(cache=True)
@@ -172,87 +172,99 @@ def batch_positions(Q, Rj, pj, axis, kind, qi, Re, pe, out):
 
 
 @njit(cache=True)
-def _log3(R, out):
-    """Rotation vector of ``R`` (axis × angle), written into ``out (3,)``."""
-    tr = R[0, 0] + R[1, 1] + R[2, 2]
-    c = 0.5 * (tr - 1.0)
-    c = min(1.0, max(-1.0, c))
-    th = math.acos(c)
-    v0 = R[2, 1] - R[1, 2]
-    v1 = R[0, 2] - R[2, 0]
-    v2 = R[1, 0] - R[0, 1]
-    if th < 1e-6:
-        f = 0.5 + th * th / 12.0  # th / (2 sin th) to second order
-        out[0] = f * v0
-        out[1] = f * v1
-        out[2] = f * v2
-    elif th > math.pi - 1e-4:
-        # near pi: axis from the largest diagonal entry of (R + I) / 2 = a aᵀ
-        i = 0
-        if R[1, 1] > R[i, i]:
-            i = 1
-        if R[2, 2] > R[i, i]:
-            i = 2
-        a = np.empty(3)
-        a[i] = math.sqrt(max(0.0, 0.5 * (R[i, i] + 1.0)))
-        for m in range(3):
-            if m != i:
-                a[m] = 0.5 * (R[m, i] + R[i, m]) / (2.0 * a[i])
-        nrm = math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
-        sgn = 1.0
-        if a[0] * v0 + a[1] * v1 + a[2] * v2 < 0.0:
-            sgn = -1.0
-        for m in range(3):
-            out[m] = sgn * th * a[m] / nrm
-    else:
-        f = th / (2.0 * math.sin(th))
-        out[0] = f * v0
-        out[1] = f * v1
-        out[2] = f * v2
-
-
-@njit(cache=True)
-def _orientation_error(R_target, R_now, Rerr, w):
-    """World-frame orientation error ``w = log(R_target R_nowᵀ)`` (axis-angle, (3,))."""
+def _orientation_error(R_target, R_now, Rerr_work, w_out):
+    """World-frame orientation error ``w_out = log(R_target R_nowᵀ)`` (axis-angle, (3,))."""
     for a in range(3):
         for b in range(3):
             s = 0.0
             for c in range(3):
                 s += R_target[a, c] * R_now[b, c]
-            Rerr[a, b] = s
-    _log3(Rerr, w)
+            Rerr_work[a, b] = s
+    log_into(Rerr_work, w_out)
 
 
 @njit(cache=True)
-def _cholesky_solve(A, r, m, y, L):
-    """Solve the SPD system ``A[:m, :m] y = r[:m]`` by a small dense Cholesky, with ``L``
+def _cholesky_solve(A, r, m, y_out, L_work):
+    """Solve the SPD system ``A[:m, :m] y_out = r[:m]`` by a small dense Cholesky, with ``L_work``
     (at least ``m × m``) as scratch (no allocation: it runs twice per IK iteration)."""
     for i in range(m):
         for j in range(i + 1):
             s = A[i, j]
             for t in range(j):
-                s -= L[i, t] * L[j, t]
+                s -= L_work[i, t] * L_work[j, t]
             if i == j:
                 if s <= 0.0:
                     return False
-                L[i, i] = math.sqrt(s)
+                L_work[i, i] = math.sqrt(s)
             else:
-                L[i, j] = s / L[j, j]
+                L_work[i, j] = s / L_work[j, j]
     for i in range(m):
         s = r[i]
         for t in range(i):
-            s -= L[i, t] * y[t]
-        y[i] = s / L[i, i]
+            s -= L_work[i, t] * y_out[t]
+        y_out[i] = s / L_work[i, i]
     for i in range(m - 1, -1, -1):
-        s = y[i]
+        s = y_out[i]
         for t in range(i + 1, m):
-            s -= L[t, i] * y[t]
-        y[i] = s / L[i, i]
+            s -= L_work[t, i] * y_out[t]
+        y_out[i] = s / L_work[i, i]
     return True
 
 
+#: What the anchored iteration of :func:`track_kernel` does next (:func:`_next_action`).
+_STEP = 0  # take the step
+_STOP = 1  # the sample is done: converged, stalled, or phase 1 only and the target reached
+_PHASE2 = 2  # the first sample reached its target: re-solve anchored at q0 (phase 2)
+
+
+@njit(cache=True, inline="always")
+def _start_sample(i, q_init, qa, q_out, free_out):
+    """Start sample ``i`` at ``q_init`` (``i = 0``) or at the anchor ``qa``, written into
+    ``q_out``, every joint free; returns whether ``q_out`` changed (its fk is stale)."""
+    changed = False
+    for c in range(q_out.shape[0]):
+        v = q_init[c] if i == 0 else qa[c]
+        if v != q_out[c]:
+            changed = True
+        q_out[c] = v
+        free_out[c] = True
+    return changed
+
+
+@njit(cache=True, inline="always")
+def _next_action(phase1, first_mode, en, rn, stepmax, tol, rot_tol, step_tol):
+    """:data:`_STEP`, :data:`_STOP` or :data:`_PHASE2`, from the errors ``en`` [m] and
+    ``rn`` [rad] before the step and its largest joint component ``stepmax``. Phase 1 ends
+    once the target is met to 1e-6 (or the step stalls): ``first_mode`` 1 stops there (any
+    solution reachable from ``q_init``), else phase 2 starts. Phase 2 stops at the KKT point
+    to tolerance. Both stop when the step stalls (the residual cannot be reduced further)."""
+    if phase1:
+        if (en <= 1e-6 and rn <= 1e-6) or stepmax <= step_tol:
+            if first_mode == 1 and ((en <= tol and rn <= rot_tol) or stepmax <= step_tol):
+                return _STOP
+            if first_mode != 1:
+                return _PHASE2
+    elif en <= tol and rn <= rot_tol and stepmax <= step_tol:
+        return _STOP
+    if stepmax <= step_tol:
+        return _STOP
+    return _STEP
+
+
+@njit(cache=True, inline="always")
+def _record_sample(i, q, free, lower, upper, met, qa_out, Q_out, active_out):
+    """Write sample ``i``'s solution ``q`` and its joints held at a limit; a solution that
+    met its target (and the first, whatever it met) becomes the anchor ``qa_out`` of the
+    next sample, so one unreachable sample does not drag the rest along."""
+    for c in range(q.shape[0]):
+        Q_out[i, c] = q[c]
+        if met or i == 0:
+            qa_out[c] = q[c]
+        active_out[i, c] = (not free[c]) and (q[c] <= lower[c] or q[c] >= upper[c])
+
+
 @njit(cache=True)
-def track_kernel(
+def track_kernel(  # noqa: C901 - a compiled kernel (pyproject.toml, [tool.ruff.lint.mccabe])
     X,
     Rt,
     use_rot,
@@ -335,12 +347,8 @@ def track_kernel(
     anc = np.empty(dof)
     fk_valid = False  # R_f, p_f hold fk(q): the accepted line-search trial is the next q
     for i in range(n):
-        for c in range(dof):
-            v = q_init[c] if i == 0 else qa[c]
-            if v != q[c]:
-                fk_valid = False
-            q[c] = v
-            free[c] = True
+        if _start_sample(i, q_init, qa, q, free):
+            fk_valid = False
         limit = max_iter_first if i == 0 else max_iter
         if i == 0 and first_mode == 2:
             # the first sample was solved outside (q_init): only evaluate it
@@ -457,17 +465,12 @@ def track_kernel(
                 d = qn[c] + scale * dq[c] - q[c]
                 stepmax = max(stepmax, abs(d))
                 dq[c] = d
-            if phase1:
-                if (en <= 1e-6 and rn <= 1e-6) or stepmax <= step_tol:
-                    if first_mode == 1 and ((en <= tol and rn <= rot_tol) or stepmax <= step_tol):
-                        break  # phase 1 only: any solution reached from q_init
-                    if first_mode != 1:
-                        phase1 = False
-                        continue
-            elif en <= tol and rn <= rot_tol and stepmax <= step_tol:
-                break  # KKT point to tolerance
-            if stepmax <= step_tol:
-                break  # stalled: the residual cannot be reduced further
+            action = _next_action(phase1, first_mode, en, rn, stepmax, tol, rot_tol, step_tol)
+            if action == _STOP:
+                break
+            if action == _PHASE2:
+                phase1 = False
+                continue
             if not phase1:
                 # Globalisation of the anchored step: a long pull towards a far anchor can
                 # leave the solution set (and run into limits); halve the step until the
@@ -499,12 +502,7 @@ def track_kernel(
             fk_valid = False
             for c in range(dof):
                 q[c] = min(upper[c], max(lower[c], q[c] + dq[c]))
-        met = en <= tol and rn <= rot_tol
-        for c in range(dof):
-            Q_out[i, c] = q[c]
-            if met or i == 0:
-                qa[c] = q[c]  # anchor the next sample on the last solution that met its target
-            active_out[i, c] = (not free[c]) and (q[c] <= lower[c] or q[c] >= upper[c])
+        _record_sample(i, q, free, lower, upper, en <= tol and rn <= rot_tol, qa, Q_out, active_out)
         perr_out[i] = en
         rerr_out[i] = rn
         iters_out[i] = it

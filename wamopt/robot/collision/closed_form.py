@@ -147,7 +147,7 @@ def closest_point(kind, par, R, p, c, out):
 @njit(cache=True)
 def distance_gradient_kernel(
     Q, Rj, pj, axis, kind, qi, Re, pe, g_chain, g_R, g_p, g_kind, g_par, centers, radii,
-    pairs, dist, grad, exact,
+    pairs, dist_out, grad_out, exact_out,
 ):  # fmt: skip
     """:meth:`CollisionChecker.distance_gradients` for the closed-form backend."""
     k = Rj.shape[0]
@@ -174,7 +174,7 @@ def distance_gradient_kernel(
                     best_p[r] = pw[r]
                     for c in range(3):
                         best_R[r, c] = Rw[r, c]
-        dist[t] = best
+        dist_out[t] = best
         if bg < 0 or best <= 0.0:
             continue
         if not closest_point(g_kind[bg], g_par[bg], best_R, best_p, centers[j], cp):
@@ -182,13 +182,13 @@ def distance_gradient_kernel(
         u0, u1, u2 = cp[0] - centers[j, 0], cp[1] - centers[j, 1], cp[2] - centers[j, 2]
         nu = math.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
         u0, u1, u2 = u0 / nu, u1 / nu, u2 / nu
-        add_normal_velocity(R_f, p_f, axis, kind, qi, g_chain[bg], cp, u0, u1, u2, grad[t])
-        exact[t] = True
+        add_normal_velocity(R_f, p_f, axis, kind, qi, g_chain[bg], cp, u0, u1, u2, grad_out[t])
+        exact_out[t] = True
 
 
 @njit(cache=True, inline="always")
-def add_normal_velocity(R_f, p_f, axis, kind, qi, c, cp, u0, u1, u2, row):
-    """``row (dof,) += ∂(uᵀ p)/∂q``: the velocity of the point ``cp`` fixed in chain frame
+def add_normal_velocity(R_f, p_f, axis, kind, qi, c, cp, u0, u1, u2, row_out):
+    """``row_out (dof,) += ∂(uᵀ p)/∂q``: the velocity of the point ``cp`` fixed in chain frame
     ``c`` along the unit normal ``u`` — revolute joint ``a``: ``uᵀ (z_a × (p − o_a))``,
     prismatic: ``uᵀ z_a`` (frames ``R_f``, ``p_f`` of :func:`K.chain_frames`)."""
     for a in range(c + 1):  # the joints before the geometry move it
@@ -200,13 +200,13 @@ def add_normal_velocity(R_f, p_f, axis, kind, qi, c, cp, u0, u1, u2, row):
             v0, v1, v2 = z1 * r2 - z2 * r1, z2 * r0 - z0 * r2, z0 * r1 - z1 * r0
         else:
             v0, v1, v2 = z0, z1, z2
-        row[qi[a]] += u0 * v0 + u1 * v1 + u2 * v2
+        row_out[qi[a]] += u0 * v0 + u1 * v1 + u2 * v2
 
 
 @njit(cache=True)
 def witness_gradient_kernel(Q, Rj, pj, axis, kind, qi, Re, pe, g_chain, samples, geoms,
-                             points, normals, grad):  # fmt: skip
-    """``grad (P, dof)``: the normal velocity gradient (:func:`add_normal_velocity`) of
+                             points, normals, grad_out):  # fmt: skip
+    """``grad_out (P, dof)``: the normal velocity gradient (:func:`add_normal_velocity`) of
     witness point ``points[t]`` on geometry ``geoms[t]`` at sample ``samples[t]`` along
     ``normals[t]`` (pairs sorted by sample)."""
     k = Rj.shape[0]
@@ -219,7 +219,7 @@ def witness_gradient_kernel(Q, Rj, pj, axis, kind, qi, Re, pe, g_chain, samples,
             K.chain_frames(Q[last], Rj, pj, axis, kind, qi, Re, pe, R_f, p_f)
         u = normals[t]
         c = g_chain[geoms[t]]
-        add_normal_velocity(R_f, p_f, axis, kind, qi, c, points[t], u[0], u[1], u[2], grad[t])
+        add_normal_velocity(R_f, p_f, axis, kind, qi, c, points[t], u[0], u[1], u[2], grad_out[t])
 
 
 @njit(cache=True)
@@ -256,12 +256,13 @@ def quaternion_kernel(R, out):
 
 
 @njit(cache=True)
-def candidate_pairs_kernel(
-    Rw, pw, seg_a, seg_b, radius, link_of, n_links, centers, radii, radii_out, ob_kind, ob_par,
-    ob_R, slack, need,
+def candidate_pairs_kernel(  # noqa: C901 - a compiled kernel (pyproject.toml, [tool.ruff.lint.mccabe])
+    Rw, pw, seg_a, seg_b, radius, link_of, n_links, centers, radii, outer_radii, ob_kind, ob_par,
+    ob_R, slack, need_out, low_out,
 ):  # fmt: skip
-    """``need (n, G, m)``: pairs not proven farther than the closest link (or than another
-    geometry of the same link) by bounding capsules; see ``CollisionChecker._candidate_pairs``.
+    """``need_out (n, G, m)``: pairs not proven farther than the closest link (or than another
+    geometry of the same link) by bounding capsules, and ``low_out (n, G, m)`` the lower bounds
+    [m] of their distances; see ``ArmGeometry.candidate_pairs``.
     """
     x = np.empty(3)
     n, G = pw.shape[0], pw.shape[1]
@@ -300,7 +301,7 @@ def candidate_pairs_kernel(
                 d1 = ac1 - t * ab[g, 1]
                 d2 = ac2 - t * ab[g, 2]
                 upper[g] = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - radii[j]
-                lower[g] = upper[g] - radius[g] - (radii_out[j] - radii[j])
+                lower[g] = upper[g] - radius[g] - (outer_radii[j] - radii[j])
                 if ob_kind[j] >= 0:  # a box, capsule, cylinder: its closed-form distance
                     for r in range(3):
                         x[r] = a[g, r] + t * ab[g, r]
@@ -311,12 +312,33 @@ def candidate_pairs_kernel(
                     reach = max(t, 1.0 - t) * math.sqrt(ab2)
                     if sx - reach > 0.0:
                         lower[g] = max(lower[g], sx - reach - radius[g])
+                    if ob_kind[j] == BOX:  # the box lies behind each face's plane
+                        for r in range(3):
+                            ea = eb = 0.0  # the segment's end points along the face normal
+                            for c in range(3):
+                                ea += ob_R[j, c, r] * (a[g, c] - centers[j, c])
+                                eb += ob_R[j, c, r] * (a[g, c] + ab[g, c] - centers[j, c])
+                            sep = max(min(ea, eb), -max(ea, eb)) - ob_par[j, r]
+                            lower[g] = max(lower[g], sep - radius[g])
                 best = min(best, upper[g])
                 link = link_of[g]
                 link_lo[link] = min(link_lo[link], lower[g])
                 link_up[link] = min(link_up[link], upper[g])
             for g in range(G):
                 link = link_of[g]
-                need[i, g, j] = (link_lo[link] <= best + slack) and (
+                need_out[i, g, j] = (link_lo[link] <= best + slack) and (
                     lower[g] <= link_up[link] + slack
                 )
+                low_out[i, g, j] = lower[g]
+
+
+@njit(cache=True)
+def ball_pairs_kernel(Rw, pw, I, K, J, g_kind, g_par, centers, radii, out):
+    """``out (P,)``: closed-form signed distances [m] (:func:`sphere_signed_distance`) of
+    the (sample ``I``, primitive geometry ``K``, ball ``J``) pairs at geometry poses
+    ``Rw (n, G, 3, 3)``, ``pw (n, G, 3)``."""
+    for t in range(I.shape[0]):
+        i, k, j = I[t], K[t], J[t]
+        out[t] = sphere_signed_distance(
+            g_kind[k], g_par[k], Rw[i, k], pw[i, k], centers[j], radii[j]
+        )
