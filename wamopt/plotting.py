@@ -117,9 +117,12 @@ class FigureProcess:
                 with os.fdopen(fd, "rb") as fh:
                     data = fh.read()
                 # the pipe is closed: the helper is ending; its status says if data is whole
-                status = os.waitpid(self._pid, 0)[1]
+                try:
+                    status = os.waitpid(self._pid, 0)[1]
+                    ok = os.waitstatus_to_exitcode(status) == 0
+                except ChildProcessError:  # reaped elsewhere (SIGCHLD ignored): unknown
+                    ok = False
                 self._pid = 0
-                ok = os.waitstatus_to_exitcode(status) == 0
             finally:
                 self.close()
             if ok:
@@ -137,7 +140,8 @@ class FigureProcess:
             pid, self._pid = self._pid, 0
             with contextlib.suppress(ProcessLookupError):
                 os.kill(pid, signal.SIGKILL)  # it may be drawing still
-            os.waitpid(pid, 0)
+            with contextlib.suppress(ChildProcessError):
+                os.waitpid(pid, 0)
 
     def __enter__(self) -> FigureProcess:
         return self
