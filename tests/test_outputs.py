@@ -4,6 +4,7 @@ before any work, concurrent writers serialise, interrupts leave no partial resul
 
 from __future__ import annotations
 
+import fcntl
 import json
 import multiprocessing as mp
 import os
@@ -11,6 +12,7 @@ import signal
 import stat
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -317,6 +319,35 @@ def test_concurrent_writers_last_one_wins_whole(tmp_path, small_run):
     assert np.allclose(csv[:, 1:], r["path_optimized"])
     assert not [p for p in out.iterdir() if p.name.startswith(".")]
     assert not [p for p in tmp_path.iterdir() if p.name != "out"]
+
+
+def test_a_writer_waits_for_a_half_committed_new_result(tmp_path):
+    """Another writer's new result mid-commit (its files in place, its manifest not yet) is
+    judged under the lock, once that writer is done: not refused as foreign files."""
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "path_optimized.csv").write_text("t,x,y,z\n")  # committed before the manifest
+    fd = os.open(out, os.O_RDONLY | os.O_DIRECTORY)
+    fcntl.flock(fd, fcntl.LOCK_EX)  # the other writer holds the folder
+    outcome = []
+
+    def second_writer():
+        try:
+            with open_result_dir(out, RUN) as w:
+                w.write("result.json", lambda fh: fh.write('{"format": "wamopt-result/1"}'))
+            outcome.append("written")
+        except OutputError as exc:
+            outcome.append(str(exc))
+
+    t = threading.Thread(target=second_writer)
+    t.start()
+    time.sleep(0.3)
+    assert outcome == []  # waiting for the lock, not refused
+    (out / "result.json").write_text('{"format": "wamopt-result/1"}')  # the other's manifest
+    os.close(fd)  # its commit ends
+    t.join(10)
+    assert outcome == ["written"]
+    assert not (out / "path_optimized.csv").exists()  # a file this result lacks is removed
 
 
 # --- interrupts ------------------------------------------------------------------------------

@@ -319,13 +319,23 @@ def open_result_dir(
     result that this one lacks are removed; on an exception nothing in the folder changes.
     Raises :class:`OutputError` if the folder (re-checked under the lock) may not be written.
     """
-    out = check_output_dir(path, kind, argument=argument)
+    out = Path(os.path.abspath(Path(path).expanduser()))
     created = not out.exists()
+    if created or not out.is_dir():
+        check_output_dir(out, kind, argument=argument)  # parents, writable; or: a file
     out.mkdir(parents=True, exist_ok=True)
     fd = os.open(out, os.O_RDONLY | os.O_DIRECTORY)
     try:
         fcntl.flock(fd, fcntl.LOCK_EX)  # concurrent writers of one folder take turns
-        check_output_dir(out, kind, argument=argument)  # the folder may have changed meanwhile
+        # the folder's contents are judged only under the lock: outside it, another writer's
+        # half-committed new result (its files before its manifest) looks like foreign files
+        try:
+            check_output_dir(out, kind, argument=argument)
+        except OutputError:
+            if created:
+                with contextlib.suppress(OSError):
+                    out.rmdir()
+            raise
         for entry in os.listdir(out):  # under the lock, temporary files are a dead run's
             if _own_temp(entry, kind) and (out / entry).is_file():
                 with contextlib.suppress(FileNotFoundError):
