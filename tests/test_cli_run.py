@@ -224,3 +224,21 @@ def test_summary_names_the_demonstrations_distance_not_a_guess(tmp_path, capsys)
     out = capsys.readouterr().out
     assert re.search(r"min distance demonstrated \[m\] +no obstacles", out)
     assert "colliding" not in out
+
+
+def test_closed_output_pipe_stops_silently_with_141(tmp_path):
+    """``wamopt run … | head -1``: the reader is gone after the first line; the command ends
+    with SIGPIPE's status and without a traceback, leaving a whole result or none."""
+    f = _write(tmp_path, SMALL)
+    out = tmp_path / "out"
+    proc = subprocess.Popen(
+        [sys.executable, "-u", "-m", "wamopt.cli", "run", str(f), "--out", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
+    proc.stdout.readline()  # the scenario line, then the reader goes away
+    proc.stdout.close()
+    err = proc.stderr.read().decode()
+    assert proc.wait(120) == 141
+    assert err == ""
+    assert not out.exists() or (out / "result.json").is_file()

@@ -12,7 +12,9 @@ Errors end the command with one clear line on stderr, never a traceback. Exit st
   write (checked before any work starts, see :mod:`wamopt.outputs`);
 * 130 — interrupted by Ctrl-C (SIGINT), 143 — terminated by SIGTERM: the command stops at
   once (a local sweep stops its pool workers), and no partial result is left behind (a
-  sweep keeps the records of finished points).
+  sweep keeps the records of finished points);
+* 141 — the reader of the output closed it (``wamopt run … | head``): the command stops
+  silently, as a Unix tool does on SIGPIPE, with no partial result left behind.
 """
 
 from __future__ import annotations
@@ -297,6 +299,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
         return args.func(args)
+    except BrokenPipeError:
+        # the reader is gone: nothing more to say, and the exit's flush must not fail again
+        with contextlib.suppress(OSError, ValueError):
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
     except KeyboardInterrupt:
         print("wamopt: interrupted (SIGINT); no partial result was left", file=sys.stderr)
         return 130
