@@ -8,6 +8,8 @@ start, and the E′ limit below the minimal-deviation start.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from _scenarios import SMALL_WORLD, rel
@@ -332,3 +334,21 @@ def test_continuation_ratio_is_validated(ratio):
 
     with pytest.raises(InputError, match="continuation_ratio"):
         ConstrainedOptions(continuation_ratio=ratio)
+
+
+def test_screens_shorten_on_while_none_beats_the_start(problem, start, monkeypatch):
+    """If no screened start got below the start's c_τ, up to ``_EXTRA_CANDIDATES`` further
+    halvings of the Newton-step target are screened; one that does stops the search."""
+    calls = []
+    real = C._screen_value
+
+    def none_better(s):
+        value, y = real(s)
+        calls.append(value)
+        return (math.inf, y) if len(calls) <= 4 else (value, y)  # the 5th screen succeeds
+
+    monkeypatch.setattr(C, "_screen_value", none_better)
+    opts = ConstrainedOptions(e_prime_limit=0.05, start_candidates=3)
+    res = C.constrained_solve(problem, start, opts, _direct=True)
+    assert len(calls) == 5  # 3 candidates, then 2 more: the second extra one beat the start
+    assert res.evaluation.c_tau <= start.c_tau

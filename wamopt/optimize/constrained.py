@@ -50,7 +50,9 @@ E′ = min(ε, E′ of the full step)/2ᵏ (``k = 0, 1, …``); each is screened
 ``screen_iterations`` iterations and the most promising one is run to convergence — ranked
 by its best feasible c_τ or, if smaller, c_τ at its last iterate inflated by that iterate's
 constraint violation (SLSQP's iterates become feasible only in the limit, so a short screen
-in the better basin often ends a hair outside it). That is the solve at a loose ε (twice
+in the better basin often ends a hair outside it); if no screen got below the start's c_τ,
+the target is halved on and screened again, up to ``_EXTRA_CANDIDATES`` times. That is the
+solve at a loose ε (twice
 the E′ of c_τ's full Gauss–Newton step from the start, :func:`_loose_limit`), whose result
 is the free optimum. At a binding ε, a descent from the start finds the basin in front of the
 ball only for ε ≳ 3e-4 (c_τ 22.4 above it at 1e-4); so the cold solve continues from the
@@ -90,6 +92,8 @@ _E_ROUNDOFF = 1e-20
 #: The continuation's limits at most (from ε r⁵: with r = 4, three decades below the free
 #: optimum's E′).
 _MAX_RUNGS = 6
+#: Further halvings of the Newton-step target when no screened start beat the start's c_τ.
+_EXTRA_CANDIDATES = 3
 
 __all__ = [
     "ConstrainedOptions",
@@ -648,9 +652,12 @@ def constrained_solve(
         # E′ of the full Newton step: shorter targets than it, never the same step twice
         g, HE, newton = _newton(problem, model, y_s, pt, H)
         top = min(options.e_prime_limit, newton)
-        for k in range(options.start_candidates - 1):
+
+        def candidate(k: int) -> np.ndarray:
             target = max(top * 0.5**k, start.e_prime)
-            starts.append(y_s + _limit_step(problem, model, y_s, g, H, HE, target))
+            return y_s + _limit_step(problem, model, y_s, g, H, HE, target)
+
+        starts += [candidate(k) for k in range(options.start_candidates - 1)]
     # several starts: screen each with a short budget, then finish the best
     screen = (
         dataclasses.replace(
@@ -666,7 +673,9 @@ def constrained_solve(
     a_max = model.acceleration_limit(options)
     s, its, reason, history = None, 0, "", []
     screens = []
-    for y0 in starts:
+
+    def run_screen(y0: np.ndarray) -> None:
+        nonlocal its
         rows: list[dict] = []
         cand, n_it, why = _run(
             model, "c_tau", y0, H, screen, limit, rows, progress if len(starts) == 1 else None,
@@ -674,6 +683,20 @@ def constrained_solve(
         )  # fmt: skip
         its += n_it
         screens.append((_screen_value(cand), cand, why, rows))
+
+    for y0 in starts:
+        run_screen(y0)
+    # no screen got below the start's c_τ (each went astray, or stayed outside a limit): the
+    # steps were too long for this problem; shorten on, a few more times (measured: the C¹
+    # join with the ball 1 cm off, c_τ 20.3 in 3.3 s without, 13.86 in 0.4 s with one more)
+    k = options.start_candidates - 1
+    while (
+        len(starts) > 1
+        and k < options.start_candidates - 1 + _EXTRA_CANDIDATES
+        and min(v[0][0] for v in screens) >= start.c_tau
+    ):
+        run_screen(candidate(k))
+        k += 1
     if len(starts) == 1:
         _, s, reason, history = screens[0]
     else:
