@@ -76,6 +76,16 @@ _G = 8
 _U = 32
 
 
+@njit(cache=True, inline="always")
+def _segment_work(scale):
+    """A segment's number of local parameters ``NP`` (12: its end points' positions and
+    rotations, 3 each; 21 with scaling, which adds the tangents and stretches) and its
+    scratch: the support indices ``U (_U,)`` it depends on and the parameters' derivatives
+    ``D (NP, _U, 3)`` with respect to them."""
+    NP = 21 if scale else 12
+    return NP, np.empty(_U, dtype=np.int64), np.zeros((NP, _U, 3))
+
+
 @njit(cache=True)
 def _cross_into(a, b, out):
     out[0] = a[1] * b[2] - a[2] * b[1]
@@ -520,9 +530,7 @@ def _c2_kernel(  # noqa: C901 - a compiled kernel (pyproject.toml, [tool.ruff.li
     m = S.shape[0]
     vjp = gX.shape[0] > 0
     That, shat, R, gidx, gblk, tidx, tblk = _adaption_jacobians(P, S, Pc, Y, w, Tc, ec, ring)
-    NP = 21 if scale else 12
-    U = np.empty(_U, dtype=np.int64)
-    D = np.zeros((NP, _U, 3))
+    NP, U, D = _segment_work(scale)
     longest = 1
     for k in range(m - 1):
         longest = max(longest, S[k + 1] - S[k] + 1)
@@ -606,9 +614,7 @@ def _jacobian_kernel(P, S, delta, tau, Pc, Y, w, Tc, ec, ring, scale, uniform, l
     m = S.shape[0]
     vjp = gX.shape[0] > 0
     That, shat, R, gidx, gblk, tidx, tblk = _adaption_jacobians(P, S, Pc, Y, w, Tc, ec, ring)
-    NP = 21 if scale else 12
-    U = np.empty(_U, dtype=np.int64)
-    D = np.zeros((NP, _U, 3))
+    NP, U, D = _segment_work(scale)
     nnz = 3 * m
     longest = 1
     for k in range(m - 1):

@@ -474,17 +474,11 @@ class _Solve:
 
 
 def _run(
-    model: _Model,
-    objective: str,
-    y_s: np.ndarray,
-    H: np.ndarray,
-    options: ConstrainedOptions,
-    limit: float,
-    history: list[dict],
-    progress: Callable[[dict], None] | None,
-    a_max: float | None = None,
+    s: _Solve, history: list[dict], progress: Callable[[dict], None] | None
 ) -> tuple[_Solve, int, str]:
-    s = _Solve(model, objective, y_s, H, options, limit, a_max)
+    """SLSQP on ``s`` from its start, in active-set rounds; ``s`` keeps the best feasible
+    point. Returns ``s``, the iterations and why it stopped."""
+    objective, y_s, options = s.objective, s.y_s, s.o
     ftol = options.slsqp_tolerance if objective == "c_tau" else options.start_tolerance
     s.remember(y_s)
     z = np.zeros(y_s.size)
@@ -593,7 +587,7 @@ def minimal_deviation_start(
     if Y0 is None and probe.feasible(pt):  # the demonstration itself: E′ = 0 exactly
         return pt.ev
     H += 2.0 * o.start_weight / problem.Pc.shape[0] * np.eye(H.shape[0])
-    s, _, _ = _run(model, "start", y_s, H, o, math.inf, [], None)
+    s, _, _ = _run(_Solve(model, "start", y_s, H, o, math.inf), [], None)
     if s.best is None:
         tube = (
             f" within optimizer.max_deviation = {o.max_deviation:g} m"
@@ -678,8 +672,8 @@ def constrained_solve(
         nonlocal its
         rows: list[dict] = []
         cand, n_it, why = _run(
-            model, "c_tau", y0, H, screen, limit, rows, progress if len(starts) == 1 else None,
-            a_max,
+            _Solve(model, "c_tau", y0, H, screen, limit, a_max), rows,
+            progress if len(starts) == 1 else None,
         )  # fmt: skip
         its += n_it
         screens.append((_screen_value(cand), cand, why, rows))
@@ -705,7 +699,7 @@ def constrained_solve(
         # limit, so a short screen in the better basin often ends a hair outside)
         value, s, _, history = min(screens, key=lambda t: t[0][0])
         cand, n_it, reason = _run(
-            model, "c_tau", value[1], H, options, limit, history, progress, a_max
+            _Solve(model, "c_tau", value[1], H, options, limit, a_max), history, progress
         )
         its += n_it
         # the finish, or a screen's feasible point if the finish ended above it
