@@ -153,10 +153,40 @@ def main() -> str:
         f"  central finite differences:     {1e3 * mf:8.2f} ms   ({6 * n_free} evaluations)",
         f"  speed-up: {mf / me:.0f}x   |g - g_FD| / |g_FD| = {rel:.1e}   cosine = {cos:.8f}",
     ]
-    lines += ["", *constrained_frontier()]
+    lines += ["", *obstacle_scenarios(med), "", *constrained_frontier()]
     text = "\n".join(lines) + "\n"
     write_text(ROOT / "results" / "bench_optimize.txt", text)
     return text
+
+
+def obstacle_scenarios(ball_s: float) -> list[str]:
+    """The shipped scenarios with boxes against ``wam4_ball``'s in-process solve (``ball_s``,
+    the median above): the whole run_scenario, medians of 5 after a warm-up."""
+    lines = [
+        "[obstacles beyond balls] in-process run_scenario, warm, against wam4_ball "
+        f"({ball_s:.3f} s); target <= 2x",
+        f"  {'scenario':<12} {'obstacles':>9} {'solve_s':>8} {'ratio':>6} {'init_s':>7} "
+        f"{'optim_s':>7} {'iters':>5} {'evals':>5}  target",
+    ]
+    for name in ("wam4_table", "panda_shelf"):
+        cfg = load_scenario(ROOT / "scenarios" / f"{name}.toml")
+        run_scenario(cfg)  # warm-up: this scenario's kernels (boxes, GJK)
+        totals, init, optim = [], [], []
+        for _ in range(5):
+            t0 = time.perf_counter()
+            run = run_scenario(cfg)
+            totals.append(time.perf_counter() - t0)
+            init.append(run.result["timing"]["initialisation_s"])
+            optim.append(run.result["timing"]["optimisation_s"])
+        med = statistics.median(totals)
+        r = run.result
+        lines.append(
+            f"  {name:<12} {len(r['obstacles']):>9} {med:8.3f} {med / ball_s:6.2f} "
+            f"{statistics.median(init):7.3f} {statistics.median(optim):7.3f} "
+            f"{r['iterations']:5d} {r['evaluations']:5d}  "
+            + ("MET" if med <= 2 * ball_s else "MISSED")
+        )
+    return lines
 
 
 def _peer_c_tau(e_prime: float) -> float:
