@@ -156,6 +156,11 @@ def _probe_writable(folder: Path, argument: str, shown: str) -> None:
         ) from None
 
 
+def _absolute(path: str | os.PathLike) -> Path:
+    """``path`` with ``~`` expanded, made absolute without resolving symlinks."""
+    return Path(os.path.abspath(Path(path).expanduser()))
+
+
 def _existing_ancestor(path: Path) -> Path:
     for parent in path.parents:
         if parent.exists():
@@ -171,7 +176,7 @@ def check_output_dir(path: str | os.PathLike, kind: ResultKind, *, argument: str
     created or changed.
     """
     shown = str(path)
-    out = Path(os.path.abspath(Path(path).expanduser()))
+    out = _absolute(path)
     if out.exists():
         if not out.is_dir():
             raise OutputError(argument, "a folder", shown, detail="it is an existing file")
@@ -242,7 +247,7 @@ def check_output_file(path: str | os.PathLike, *, argument: str) -> Path:
     new, or a file wamopt wrote (:func:`mark_html`, :func:`mark_png`), and its folder is
     writable. Returns the absolute path; raises :class:`OutputError` otherwise."""
     shown = str(path)
-    out = Path(os.path.abspath(Path(path).expanduser()))
+    out = _absolute(path)
     if out.is_dir():
         raise OutputError(argument, "a file name", shown, detail="it is an existing folder")
     if out.exists() and not (out.is_file() and _is_marked(out)):
@@ -319,7 +324,7 @@ def open_result_dir(
     result that this one lacks are removed; on an exception nothing in the folder changes.
     Raises :class:`OutputError` if the folder (re-checked under the lock) may not be written.
     """
-    out = Path(os.path.abspath(Path(path).expanduser()))
+    out = _absolute(path)
     created = not out.exists()
     if created or not out.is_dir():
         check_output_dir(out, kind, argument=argument)  # parents, writable; or: a file
