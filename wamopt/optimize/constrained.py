@@ -67,7 +67,6 @@ point).
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -243,19 +242,6 @@ class _Model:
         pt.dX = np.ascontiguousarray(J[:, :, self.cols])
         pt.dQ = sens.jvp(pt.dX)
         return True
-
-    @functools.cached_property
-    def A_band(self) -> tuple[np.ndarray, np.ndarray]:
-        """``A``'s rows as their non-zeros (it is pentadiagonal): columns and weights,
-        ``(n, b)`` each (zero-padded), so that ``A_i · v = Σ_b w[i, b] v[cols[i, b]]``."""
-        nz = self.A != 0.0
-        b = int(nz.sum(axis=1).max())
-        cols = np.zeros((self.A.shape[0], b), dtype=np.int64)
-        w = np.zeros((self.A.shape[0], b))
-        for r in range(self.A.shape[0]):
-            c = np.flatnonzero(nz[r])
-            cols[r, : c.size], w[r, : c.size] = c, self.A[r, c]
-        return cols, w
 
     def c_tau_gradient(self, pt: _Point) -> np.ndarray:
         V = self.D @ pt.ev.tracking.q  # (n, dof)
@@ -436,7 +422,7 @@ class _Solve:
         if self.acc.size:
             i, j, sg = self.acc.T
             # ∂q̈_ij/∂y = A_i · ∂Q_j/∂y, A banded: its few non-zeros of row i times dQ
-            cols, w = self.m.A_band
+            cols, w = self.m.pb.joint_acceleration_band
             G = np.einsum("rb,rbk->rk", w[i], pt.dQ[cols[i], j[:, None]])
             rows.append(-sg[:, None] * G / self.a_max)
         if self.tube.size:

@@ -312,6 +312,21 @@ class Problem:
         return G @ G
 
     @functools.cached_property
+    def joint_acceleration_band(self) -> tuple[np.ndarray, np.ndarray]:
+        """:attr:`joint_acceleration_operator`'s rows as their non-zeros (it is
+        pentadiagonal): columns and weights, ``(n, b)`` each (zero-padded), so that
+        ``A_i · v = Σ_b w[i, b] v[cols[i, b]]`` — for the rows of ``∂q̈/∂Y``. Cached."""
+        A = self.joint_acceleration_operator
+        nz = A != 0.0
+        b = int(nz.sum(axis=1).max())
+        cols = np.zeros((A.shape[0], b), dtype=np.int64)
+        w = np.zeros((A.shape[0], b))
+        for r in range(A.shape[0]):
+            c = np.flatnonzero(nz[r])
+            cols[r, : c.size], w[r, : c.size] = c, A[r, c]
+        return cols, w
+
+    @functools.cached_property
     def demonstration_peak_acceleration(self) -> float:
         """The largest ``|q̈|`` [rad/s²] of the IK of the demonstrated path (0 if it is not
         trackable). Cached; :meth:`with_obstacles` keeps it."""
