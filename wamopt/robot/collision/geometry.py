@@ -235,7 +235,7 @@ def _stack(hulls: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
 
 class ObstacleArrays:
     """The obstacles as arrays for the compiled kernels (``m`` obstacles): ``centers (m, 3)``
-    [m]; ``radii``/``radii_out (m,)`` [m], radii of balls about the centre inside and around
+    [m]; ``radii``/``outer_radii (m,)`` [m], radii of balls about the centre inside and around
     the obstacle (both the radius for a ball); ``kind (m,)``, ``par (m, 3)``, ``R (m, 3, 3)``
     of :func:`primitive_arrays`; ``spheres (m,)`` bool, the balls; ``gjk_kind``,
     ``gjk_par``, ``vs``, ``V``: the shapes for :mod:`~wamopt.robot.collision.gjk` (meshes:
@@ -245,7 +245,7 @@ class ObstacleArrays:
         self.spheres = np.array([isinstance(o, Sphere) for o in obstacles], dtype=np.bool_)
         self.centers = np.array([o.center for o in obstacles], dtype=np.float64).reshape(-1, 3)
         self.radii = np.array([o.inner_radius for o in obstacles], dtype=np.float64)
-        self.radii_out = np.array([o.outer_radius for o in obstacles], dtype=np.float64)
+        self.outer_radii = np.array([o.outer_radius for o in obstacles], dtype=np.float64)
         self.kind, self.par, self.R = primitive_arrays(obstacles)
         # the shapes for GJK (gjk.py): balls and meshes too, meshes by their hull vertices
         self.gjk_kind = self.kind.copy()
@@ -384,7 +384,7 @@ class ArmGeometry:
         low = np.empty((n, G, m))
         candidate_pairs_kernel(
             Rw, pw, self._bc_a, self._bc_b, self._bc_radius, self.link_of,
-            len(self.link_names), ob.centers, ob.radii, ob.radii_out, ob.kind, ob.par, ob.R,
+            len(self.link_names), ob.centers, ob.radii, ob.outer_radii, ob.kind, ob.par, ob.R,
             BOUND_SLACK, need, low,
         )  # fmt: skip
         return need, low
