@@ -40,7 +40,15 @@ Start (:func:`minimal_deviation_start`): the same machinery minimises
 ``E′ + μ Σ_k ‖y_k − p'_k‖² / m`` subject to the distance constraints from the
 demonstration's support points: a collision-free path of near-minimal E′ (E′ alone cannot
 see a rotation about the chord, the small displacement term picks the nearest one).
-Then a result exists for every ε at or above its E′.
+Then a result exists for every ε at or above its E′. SLSQP's metric there is E′'s Hessian for
+fixed ring rotations, which overstates E′'s curvature wherever the best-fit rotations absorb a
+bending (measured on ``wam4_table``: the true Hessian at the start is up to 10⁴ times
+smaller in some directions); BFGS then learns the true curvature one direction per iteration
+and creeps along the margin. So each round stops after as many iterations as there are
+variables, and a round that did not converge is finished by :func:`_linearised_start`:
+the distance constraints linearised at the current point, E′ itself (cheap: no IK) minimised
+under them within a trust region, repeated. It converges in a few lower-level evaluations,
+since E′'s curvature is exact there and the distances' curvature weighs little.
 
 Local optima: the problem has several (measured on ``wam4_ball``: c_τ 20.0 and 13.9 at
 ε = 1e-3, the detour above or in front of the ball). From the minimal-deviation start,
@@ -542,6 +550,90 @@ def _limit_step(
     return step(hi)
 
 
+def _start_objective(problem: Problem, Y: np.ndarray, weight: float) -> tuple[float, np.ndarray]:
+    """The start's objective ``E′ + μ Σ_k ‖y_k − p'_k‖² / m`` [m²] at the support points
+    ``Y (m, 3)`` and its gradient ``(m, 3)`` [m] (E′'s with the best-fit ring rotations
+    held fixed, exact by the envelope theorem); no IK."""
+    e, gE = problem.e_prime_and_gradient(Y)
+    dY = Y - problem.Y0
+    m = dY.shape[0]
+    return e + weight * float(np.sum(dY * dY)) / m, gE + 2.0 * weight * dY / m
+
+
+def _linear_rows(A: np.ndarray, b: np.ndarray, z0: np.ndarray) -> dict:
+    """SLSQP's inequality ``b + A (z − z0) ≥ 0`` (``A (r, K)``, ``b (r,)``)."""
+    return {"type": "ineq", "fun": lambda z: b + A @ (z - z0), "jac": lambda z: A}
+
+
+def _linearised_start(s: _Solve, pairs: np.ndarray) -> _Solve:
+    """Finish the start's problem (module docstring) from ``s.y_s``, with the distance
+    ``pairs (P, 2)`` known so far: a sequential linearisation of the distance constraints.
+
+    Each outer iteration linearises the constraint rows of :meth:`_Solve.cons` at the current
+    ``z``, ``c(z) + J (z' − z) ≥ 0``, and minimises the exact start objective
+    (:func:`_start_objective`, no IK) under them by SLSQP to ``slsqp_tolerance``, within the
+    trust region ``|y'_k − y_k| ≤ Δ`` [m] per coordinate; one lower-level evaluation then
+    decides. Acceptance and ``Δ``: the exact L1 merit ``f/f0 + ρ Σ max(0, −c_i)``, ``ρ`` at
+    least twice the largest multiplier of the subproblems, and the classical trust-region
+    update on its actual against its predicted decrease (Nocedal & Wright, Numerical
+    Optimization, Alg. 4.1 and §18.5). ``Δ`` starts at the deepest penetration below the
+    required distance plus ``constraint_activation`` (how far the arm may have to move).
+    Stops when the merit changes by less than ``start_tolerance`` and no pair came near the
+    margin; ``s`` keeps the best feasible point (:meth:`_Solve.remember`). Returns ``s``."""
+    m, o, pb, T = s.m, s.o, s.m.pb, s.T
+    s.pairs = np.array(pairs, dtype=np.int64).reshape(-1, 2)
+    pt = s.point(s.y_s)
+    if not pt.ev.ok:
+        return s
+    s.remember(s.y_s)
+    s.activate(pt)
+
+    def value(z: np.ndarray) -> tuple[float, np.ndarray]:
+        f, gY = _start_objective(pb, m.Y(s.yz(z)), o.start_weight)
+        return f / s.f0, T.T @ gY[m.rows].ravel() / s.f0
+
+    def violation(c: np.ndarray) -> float:
+        return float(np.maximum(-c, 0.0).sum())
+
+    D = pt.D[s.pairs[:, 0], s.pairs[:, 1]] if s.pairs.size else np.zeros(1)
+    delta = max(s.req - float(D.min()), 0.0) + o.constraint_activation
+    rho = 0.0
+    z = np.zeros(s.y_s.size)
+    for _ in range(o.max_iterations):
+        c0, J0 = s.cons(z), s.cons_jac(z)
+        f_z = value(z)[0]
+        A = np.vstack([J0, -T, T])  # the linearised rows, then the trust region's
+        while True:
+            b = np.concatenate([c0, np.full(2 * T.shape[0], delta)])
+            res = so.minimize(
+                value, z, jac=True, method="SLSQP", constraints=[_linear_rows(A, b, z)],
+                options={"maxiter": o.max_iterations, "ftol": o.slsqp_tolerance},
+            )  # fmt: skip
+            lam = np.asarray(res.multipliers, dtype=np.float64)[: c0.size]
+            rho = max(rho, 2.0 * float(np.abs(lam).max(initial=0.0)))
+            phi = f_z + rho * violation(c0)
+            zt = res.x
+            pt = s.point(s.yz(zt))
+            phi_t = value(zt)[0] + rho * violation(s.cons(zt)) if pt.ev.ok else math.inf
+            pred = phi - (float(res.fun) + rho * violation(c0 + J0 @ (zt - z)))
+            step = float(np.abs(T @ (zt - z)).max())
+            if phi_t <= phi or step <= s.hair_m:
+                break
+            delta = 0.5 * step  # rejected: a smaller region around z
+        if phi_t > phi:  # the region has shrunk to nothing
+            break
+        if phi - phi_t >= 0.75 * pred and step >= 0.99 * delta:
+            delta *= 2.0  # the model held up to the region's edge
+        elif phi - phi_t < 0.25 * pred:
+            delta = 0.5 * step
+        z = zt
+        s.remember(s.yz(z))
+        if not s.activate(pt) and phi - phi_t < o.start_tolerance:
+            break
+    s.last = s.yz(z)
+    return s
+
+
 @with_single_blas_thread  # small matrices: a second BLAS thread only waits
 def minimal_deviation_start(
     problem: Problem,
@@ -573,7 +665,17 @@ def minimal_deviation_start(
     if Y0 is None and probe.feasible(pt):  # the demonstration itself: E′ = 0 exactly
         return pt.ev
     H += 2.0 * o.start_weight / problem.Pc.shape[0] * np.eye(H.shape[0])
-    s, _, _ = _run(_Solve(model, "start", y_s, H, o, math.inf), [], None)
+    # K iterations: as many BFGS updates as variables; a round not converged by then creeps
+    # (module docstring) and the linearised iteration finishes it
+    capped = dataclasses.replace(o, max_iterations=min(o.max_iterations, y_s.size))
+    s, _, reason = _run(_Solve(model, "start", y_s, H, capped, math.inf), [], None)
+    if s.best is None and capped.max_iterations < o.max_iterations:
+        # not yet feasible, so not creeping along the margin: the full run
+        s, _, reason = _run(_Solve(model, "start", y_s, H, o, math.inf), [], None)
+    elif reason != "converged" and s.best is not None:
+        fin = _linearised_start(_Solve(model, "start", s.best[1], H, o, math.inf), s.pairs)
+        if fin.best is not None and fin.best[0] < s.best[0]:
+            s = fin
     if s.best is None:
         tube = (
             f" within optimizer.max_deviation = {o.max_deviation:g} m"
