@@ -665,17 +665,22 @@ def minimal_deviation_start(
     if Y0 is None and probe.feasible(pt):  # the demonstration itself: E′ = 0 exactly
         return pt.ev
     H += 2.0 * o.start_weight / problem.Pc.shape[0] * np.eye(H.shape[0])
-    # K iterations: as many BFGS updates as variables; a round not converged by then creeps
-    # (module docstring) and the linearised iteration finishes it
-    capped = dataclasses.replace(o, max_iterations=min(o.max_iterations, y_s.size))
-    s, _, reason = _run(_Solve(model, "start", y_s, H, capped, math.inf), [], None)
-    if s.best is None and capped.max_iterations < o.max_iterations:
-        # not yet feasible, so not creeping along the margin: the full run
-        s, _, reason = _run(_Solve(model, "start", y_s, H, o, math.inf), [], None)
-    elif reason != "converged" and s.best is not None:
+    # the first round, at most K iterations: as many BFGS updates as variables; a round not
+    # converged by then creeps (module docstring) and the linearised iteration finishes it
+    first = dataclasses.replace(
+        o, max_iterations=min(o.max_iterations, y_s.size), active_set_rounds=1
+    )
+    near = problem.required_distance + o.constraint_activation
+    n_first = _pairs(pt, near).shape[0] if pt.ev.ok and pt.D.size else 0  # as _Solve.activate
+    s, _, reason = _run(_Solve(model, "start", y_s, H, first, math.inf), [], None)
+    if s.best is not None and reason != "converged":
         fin = _linearised_start(_Solve(model, "start", s.best[1], H, o, math.inf), s.pairs)
         if fin.best is not None and fin.best[0] < s.best[0]:
             s = fin
+    elif s.best is None or (s.pairs.shape[0] > n_first and o.active_set_rounds > 1):
+        # not yet feasible (so not creeping along the margin), or converged with pairs that
+        # need a further round: the full run, whose first round is the one above
+        s, _, _ = _run(_Solve(model, "start", y_s, H, o, math.inf), [], None)
     if s.best is None:
         tube = (
             f" within optimizer.max_deviation = {o.max_deviation:g} m"
