@@ -42,13 +42,15 @@ demonstration's support points: a collision-free path of near-minimal E′ (E′
 see a rotation about the chord, the small displacement term picks the nearest one).
 Then a result exists for every ε at or above its E′. SLSQP's metric there is E′'s Hessian for
 fixed ring rotations, which overstates E′'s curvature wherever the best-fit rotations absorb a
-bending (measured on ``wam4_table``: the true Hessian at the start is up to 10⁴ times
-smaller in some directions); BFGS then learns the true curvature one direction per iteration
-and creeps along the margin. So each round stops after as many iterations as there are
-variables, and a round that did not converge is finished by :func:`_linearised_start`:
-the distance constraints linearised at the current point, E′ itself (cheap: no IK) minimised
-under them within a trust region, repeated. It converges in a few lower-level evaluations,
-since E′'s curvature is exact there and the distances' curvature weighs little.
+bending (measured on ``wam4_table``, central differences of the exact gradient: the true
+Hessian at the demonstration is about 10³ times smaller in its softest directions); BFGS then
+learns the true curvature one direction per iteration and creeps along the margin (84
+iterations there, 14 on ``wam4_ball``). So the first round stops after as many iterations as
+there are variables, and if it did not converge by then, :func:`_linearised_start` finishes
+it: the distance constraints linearised at the current point, E′ itself (cheap: no IK)
+minimised under them within a trust region, repeated; it takes 1–7 lower-level evaluations
+on the shipped scenarios, since E′'s curvature is exact there and the distances' weighs
+little. A first round that converged runs on as before.
 
 Local optima: the problem has several (measured on ``wam4_ball``: c_τ 20.0 and 13.9 at
 ε = 1e-3, the detour above or in front of the ball). From the minimal-deviation start,
@@ -565,6 +567,23 @@ def _linear_rows(A: np.ndarray, b: np.ndarray, z0: np.ndarray) -> dict:
     return {"type": "ineq", "fun": lambda z: b + A @ (z - z0), "jac": lambda z: A}
 
 
+def _row_multipliers(
+    res: so.OptimizeResult, value: Callable, A: np.ndarray, b: np.ndarray, z0: np.ndarray
+) -> np.ndarray:
+    """The KKT multipliers ``(r,)`` of the rows ``b + A (z − z0) ≥ 0`` at SLSQP's result:
+    SciPy's (``res.multipliers``, SciPy ≥ 1.15), else the least-squares fit of
+    ``∇f = Aᵀ λ`` on the rows active there."""
+    lam = getattr(res, "multipliers", None)
+    if lam is not None:
+        return np.asarray(lam, dtype=np.float64)
+    r = b + A @ (res.x - z0)
+    act = np.flatnonzero(r <= 1e-8 * max(1.0, float(np.abs(b).max(initial=0.0))))
+    out = np.zeros(b.size)
+    if act.size:
+        out[act] = np.linalg.lstsq(A[act].T, value(res.x)[1], rcond=None)[0]
+    return out
+
+
 def _linearised_start(s: _Solve, pairs: np.ndarray) -> _Solve:
     """Finish the start's problem (module docstring) from ``s.y_s``, with the distance
     ``pairs (P, 2)`` known so far: a sequential linearisation of the distance constraints.
@@ -609,7 +628,7 @@ def _linearised_start(s: _Solve, pairs: np.ndarray) -> _Solve:
                 value, z, jac=True, method="SLSQP", constraints=[_linear_rows(A, b, z)],
                 options={"maxiter": o.max_iterations, "ftol": o.slsqp_tolerance},
             )  # fmt: skip
-            lam = np.asarray(res.multipliers, dtype=np.float64)[: c0.size]
+            lam = _row_multipliers(res, value, A, b, z)[: c0.size]
             rho = max(rho, 2.0 * float(np.abs(lam).max(initial=0.0)))
             phi = f_z + rho * violation(c0)
             zt = res.x
@@ -641,7 +660,9 @@ def minimal_deviation_start(
     Y0: np.ndarray | None = None,
 ) -> Evaluation:
     """A collision-free start of near-minimal E′ (module docstring), from ``Y0 (m, 3)``
-    (default: the demonstration's support points ``problem.Y0``).
+    (default: the demonstration's support points ``problem.Y0``): SLSQP's first round for at
+    most as many iterations as free coordinates, then :func:`_linearised_start` if it did not
+    converge, else the remaining active-set rounds as in :func:`constrained_solve`.
 
     Raises
     ------
