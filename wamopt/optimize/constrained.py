@@ -169,6 +169,7 @@ class _Point:
     dX: np.ndarray | None = None  # (n, 3, K) ∂X/∂Y_F
     dQ: np.ndarray | None = None  # (n, dof, K) ∂Q/∂Y_F
     A: np.ndarray | None = None  # (n, dof) joint accelerations q̈ [rad/s²]
+    gE: np.ndarray | None = None  # (m, 3) ∂E′/∂Y [m], fixed ring rotations
 
 
 class _Model:
@@ -211,21 +212,21 @@ class _Model:
             Y = self.Y(y)
             X = pb.path(Y)
             if float(np.einsum("ij,ij->i", X, X).max()) > self.reach**2:
-                e = pb.e_prime_and_gradient(Y)[0]
-                return _Point(_out_of_reach(Y, X, e), np.zeros((0, 0)))
+                e, gE = pb.e_prime_and_gradient(Y)
+                return _Point(_out_of_reach(Y, X, e), np.zeros((0, 0)), gE=gE)
             tr = pb.track(X)
             ok = tr.success and (tr.converged is None or bool(tr.converged.all()))
             self.n_eval += 1
             c_tau = float(np.sum((self.D @ tr.q) ** 2)) if ok else math.inf
             D = pb.arm_distances(tr.q)
+            # the residual form: no cancellation near E′ = 0, where the start lives
+            e, gE = pb.e_prime_and_gradient(Y)
             ev = Evaluation(
                 Y=Y, X=X, tracking=tr, ok=ok, c_tau=c_tau, penalty=0.0, value=c_tau,
-                min_distance=float(D.min()) if D.size else math.inf,
-                # the residual form: no cancellation near E′ = 0, where the start lives
-                e_prime=pb.e_prime_and_gradient(Y)[0],
+                min_distance=float(D.min()) if D.size else math.inf, e_prime=e,
             )  # fmt: skip
             A = self.A @ tr.q if ok else None
-            pt = self._cache[key] = _Point(ev, D, A=A)
+            pt = self._cache[key] = _Point(ev, D, A=A, gE=gE)
         return pt
 
     def linearise(self, pt: _Point) -> bool:
@@ -375,7 +376,7 @@ class _Solve:
                 return np.zeros_like(z)
             g = self.m.c_tau_gradient(pt)
         else:
-            _, gE = self.m.pb.e_prime_and_gradient(pt.ev.Y)
+            gE = pt.gE
             dY = pt.ev.Y - self.m.pb.Y0
             gY = gE + 2.0 * self.o.start_weight * dY / dY.shape[0]
             g = gY[self.m.rows].ravel()
@@ -408,8 +409,7 @@ class _Solve:
         pb = self.m.pb
         rows = []
         if self.e_row:
-            _, gE = pb.e_prime_and_gradient(pt.ev.Y)
-            rows.append(-gE[self.m.rows].ravel()[None, :] / self.e_scale)
+            rows.append(-pt.gE[self.m.rows].ravel()[None, :] / self.e_scale)
         need = self.pairs.shape[0] + self.acc.shape[0] + self.tube.size
         if need and not self.m.linearise(pt):
             rows.append(np.zeros((need, self.y_s.size)))

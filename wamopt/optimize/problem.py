@@ -368,9 +368,10 @@ class Problem:
             d, g, ok = self.checker.distance_gradients(Q, pairs)
             out = list(zip(d.tolist(), g, strict=True))
             rest = np.flatnonzero(~ok)  # penetration or no closed form: FCL below
-            for t, pair in zip(rest, self.distance_gradients(Q, pairs[rest], exact=True, _fcl=True),
-                               strict=True):  # fmt: skip
-                out[t] = pair
+            if rest.size:  # (an empty FCL call still costs 0.1 ms)
+                fcl_pairs = self.distance_gradients(Q, pairs[rest], exact=True, _fcl=True)
+                for t, pair in zip(rest.tolist(), fcl_pairs, strict=True):
+                    out[t] = pair
             return out
         if self._fcl is None:
             self._fcl = CollisionChecker(
