@@ -352,3 +352,56 @@ def test_screens_shorten_on_while_none_beats_the_start(problem, start, monkeypat
     res = C.constrained_solve(problem, start, opts, _direct=True)
     assert len(calls) == 5  # 3 candidates, then 2 more: the second extra one beat the start
     assert res.evaluation.c_tau <= start.c_tau
+
+
+def test_row_multipliers_fit_agrees_with_scipys():
+    """Without SciPy's multipliers (SciPy < 1.15) the least-squares fit on the active rows
+    gives the same KKT multipliers: min ‖z − a‖² s.t. b + A (z − z0) ≥ 0, two rows active."""
+    import scipy.optimize as so
+
+    a = np.array([2.0, 1.0, 1.0])
+    A = np.array([[-1.0, 0.0, 0.0], [0.0, -1.0, -1.0], [0.0, 0.0, 1.0]])
+    z0 = np.zeros(3)
+    b = np.array([1.0, 0.5, 5.0])  # z_0 ≤ 1 and z_1 + z_2 ≤ 0.5 bind, z_2 ≥ -5 does not
+
+    def value(z):
+        return float((z - a) @ (z - a)), 2.0 * (z - a)
+
+    res = so.minimize(value, z0, jac=True, method="SLSQP",
+                      constraints=[C._linear_rows(A, b, z0)], options={"ftol": 1e-12})  # fmt: skip
+    scipy_lam = C._row_multipliers(res, value, A, b, z0)
+    del res["multipliers"]
+    fit = C._row_multipliers(res, value, A, b, z0)
+    # the closed form: z = (1, 0.25, 0.25), ∇f = 2 (z − a) = Aᵀ λ: λ = (2, 1.5, 0)
+    np.testing.assert_allclose(res.x, [1.0, 0.25, 0.25], atol=1e-8)
+    np.testing.assert_allclose(fit, [2.0, 1.5, 0.0], atol=1e-7)
+    np.testing.assert_allclose(scipy_lam, fit, atol=1e-7)
+
+
+def test_linearised_start_finishes_a_creeping_start_lower_and_feasible(monkeypatch):
+    """``wam4_table``: the first SLSQP round creeps along the table's margin and stops at its
+    cap; the linearised finish ends collision-free (python-fcl) with a lower start objective
+    than that round's best point."""
+    from pathlib import Path
+
+    from wamopt.robot import CollisionChecker
+    from wamopt.scenario import load_scenario, prepare
+
+    f = Path(__file__).resolve().parents[1] / "scenarios" / "wam4_table.toml"
+    pb = prepare(load_scenario(f)).problem
+    o = ConstrainedOptions()
+    seen = []
+    real = C._linearised_start
+
+    def spy(s, pairs):
+        # it starts at the capped round's best point: that point's objective
+        seen.append(C._start_objective(pb, s.m.Y(s.y_s), o.start_weight)[0])
+        return real(s, pairs)
+
+    monkeypatch.setattr(C, "_linearised_start", spy)
+    st = minimal_deviation_start(pb, o)
+    assert len(seen) == 1  # the round did not converge within its cap
+    f_start = C._start_objective(pb, st.Y, o.start_weight)[0]
+    assert f_start < seen[0]
+    fcl = CollisionChecker(pb.robot, pb.obstacles, backend="fcl", tool_point=pb.tool_point)
+    assert fcl.distances(st.tracking.q).distance.min() >= pb.required_distance
