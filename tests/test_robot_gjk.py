@@ -200,3 +200,32 @@ def test_compiled_gradients_match_finite_differences(arm):
         fd = central_differences(lambda q, j=j: checker.distances(q[0]).distance[0, j], Q[i][None])
         worst = max(worst, float(np.abs(fd[0] - g[t]).max()))
     assert worst < 5e-6
+
+
+def test_problem_takes_the_compiled_gradients_for_balls_on_mesh_links():
+    """``panda_ball`` (balls only, the Panda's mesh links): ``Problem.distance_gradients``
+    with ``exact=True`` returns the in-loop compiled backend's GJK gradients wherever that
+    backend has them (python-fcl pair by pair only where it has not), and they match
+    central differences of the distances."""
+    from pathlib import Path
+
+    from wamopt.scenario import load_scenario, prepare
+
+    f = Path(__file__).resolve().parents[1] / "scenarios" / "panda_ball.toml"
+    pb = prepare(load_scenario(f)).problem
+    assert pb.balls_only and pb.checker.backend == "compiled"
+    rng = np.random.default_rng(7)
+    Q = pb.evaluate(pb.Y0).tracking.q[::10]
+    Q = np.clip(Q + rng.normal(0.0, 0.05, Q.shape), pb.robot.lower, pb.robot.upper)
+    D = pb.arm_distances(Q)
+    pairs = np.argwhere(D < 0.3)
+    assert pairs.shape[0] >= 5
+    d, g, ok = pb.checker.distance_gradients(Q, pairs)
+    got = pb.distance_gradients(Q, pairs, exact=True)
+    assert ok.mean() > 0.9
+    for t in np.flatnonzero(ok):
+        assert got[t][0] == d[t]
+        np.testing.assert_array_equal(got[t][1], g[t])
+        i, j = pairs[t]
+        fd = central_differences(lambda q, j=j: pb.arm_distances(q)[0, j], Q[i][None])
+        np.testing.assert_allclose(g[t], fd[0], rtol=0, atol=5e-6)

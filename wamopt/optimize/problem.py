@@ -354,16 +354,15 @@ class Problem:
 
         Balls: ``exact=False``: nearest points from FCL's signed-distance query (GJK,
         ~1e-5 m; the paper method's repulsion and penalty use it, unchanged); ``True``:
-        exact wherever the pair is separated — the in-loop checker's closed form
-        (:meth:`CollisionChecker.distance_gradients`) if it has one, else FCL's closed-form
-        sphere–primitive query; GJK/EPA's only in contact. Other shapes: coal's GJK (EPA in
-        contact) either way (:meth:`CollisionChecker.witness_gradients`)."""
+        exact wherever the pair is separated — the in-loop checker's own gradients
+        (:meth:`CollisionChecker.distance_gradients`: the closed form on primitive chains,
+        the compiled backend's GJK nearest points on mesh links), else FCL's closed-form
+        sphere–primitive query; GJK/EPA's only in contact. Other shapes: the in-loop
+        checker's, else coal's GJK (EPA in contact) (:meth:`CollisionChecker.witness_gradients`)."""
         pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
-        # the closed form: ball-only problems on primitive chains, and the ball pairs of
-        # mixed ones (the checker marks the pairs it cannot do)
-        closed = self.checker is not None and (
-            self.checker.backend == "closed_form" or not self.balls_only
-        )
+        # the in-loop checker's own gradients: the closed form (ball pairs on primitive
+        # chains) or the compiled backend's GJK (the checker marks the pairs it cannot do)
+        closed = self.checker is not None and (self.checker.backend != "fcl" or not self.balls_only)
         if exact and closed and not _fcl:
             d, g, ok = self.checker.distance_gradients(Q, pairs)
             out = list(zip(d.tolist(), g, strict=True))
