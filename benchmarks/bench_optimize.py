@@ -153,7 +153,7 @@ def main() -> str:
         f"  central finite differences:     {1e3 * mf:8.2f} ms   ({6 * n_free} evaluations)",
         f"  speed-up: {mf / me:.0f}x   |g - g_FD| / |g_FD| = {rel:.1e}   cosine = {cos:.8f}",
     ]
-    lines += ["", *obstacle_scenarios(med), "", *constrained_frontier()]
+    lines += ["", *obstacle_scenarios(med), "", *other_scenarios(med), "", *constrained_frontier()]
     text = "\n".join(lines) + "\n"
     write_text(ROOT / "results" / "bench_optimize.txt", text)
     return text
@@ -161,14 +161,33 @@ def main() -> str:
 
 def obstacle_scenarios(ball_s: float) -> list[str]:
     """The shipped scenarios with boxes against ``wam4_ball``'s in-process solve (``ball_s``,
-    the median above): the whole run_scenario, medians of 5 after a warm-up."""
-    lines = [
+    the median above)."""
+    head = (
         "[obstacles beyond balls] in-process run_scenario, warm, against wam4_ball "
-        f"({ball_s:.3f} s); target <= 2x",
-        f"  {'scenario':<12} {'obstacles':>9} {'solve_s':>8} {'ratio':>6} {'init_s':>7} "
-        f"{'optim_s':>7} {'iters':>5} {'evals':>5}  target",
+        f"({ball_s:.3f} s); target <= 2x"
+    )
+    return [head, *_scenario_rows(("wam4_table", "panda_shelf"), ball_s, target=True)]
+
+
+def other_scenarios(ball_s: float) -> list[str]:
+    """Every other shipped scenario, the same way (no target: for comparison)."""
+    skip = {"wam4_ball", "wam4_table", "panda_shelf"}
+    names = sorted(f.stem for f in (ROOT / "scenarios").glob("*.toml") if f.stem not in skip)
+    head = (
+        "[other shipped scenarios] in-process run_scenario, warm, against wam4_ball "
+        f"({ball_s:.3f} s)"
+    )
+    return [head, *_scenario_rows(names, ball_s, target=False)]
+
+
+def _scenario_rows(names, ball_s: float, *, target: bool) -> list[str]:
+    """The whole run_scenario of each scenario: medians of 5 after a warm-up, and the ratio
+    to ``ball_s``; with ``target``, whether it is at most twice that."""
+    lines = [
+        f"  {'scenario':<14} {'obstacles':>9} {'solve_s':>8} {'ratio':>6} {'init_s':>7} "
+        f"{'optim_s':>7} {'iters':>5} {'evals':>5}" + ("  target" if target else "")
     ]
-    for name in ("wam4_table", "panda_shelf"):
+    for name in names:
         cfg = load_scenario(ROOT / "scenarios" / f"{name}.toml")
         run_scenario(cfg)  # warm-up: this scenario's kernels (boxes, GJK)
         totals, init, optim = [], [], []
@@ -180,11 +199,11 @@ def obstacle_scenarios(ball_s: float) -> list[str]:
             optim.append(run.result["timing"]["optimisation_s"])
         med = statistics.median(totals)
         r = run.result
+        verdict = ("  MET" if med <= 2 * ball_s else "  MISSED") if target else ""
         lines.append(
-            f"  {name:<12} {len(r['obstacles']):>9} {med:8.3f} {med / ball_s:6.2f} "
+            f"  {name:<14} {len(r['obstacles']):>9} {med:8.3f} {med / ball_s:6.2f} "
             f"{statistics.median(init):7.3f} {statistics.median(optim):7.3f} "
-            f"{r['iterations']:5d} {r['evaluations']:5d}  "
-            + ("MET" if med <= 2 * ball_s else "MISSED")
+            f"{r['iterations']:5d} {r['evaluations']:5d}{verdict}"
         )
     return lines
 
