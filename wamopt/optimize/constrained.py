@@ -335,16 +335,15 @@ class _Solve:
     def point(self, y: np.ndarray) -> _Point:
         return self.m.point(y)
 
-    def _f_start(self, pt: _Point) -> float:
-        pb = self.m.pb
-        dY = pt.ev.Y - pb.Y0
-        return pt.ev.e_prime + self.o.start_weight * float(np.sum(dY * dY)) / dY.shape[0]
+    def _start(self, pt: _Point) -> tuple[float, np.ndarray]:
+        """The start's objective and its gradient ``(m, 3)`` at ``pt`` (its E′ at hand)."""
+        return _start_objective(self.m.pb, pt.ev.Y, self.o.start_weight, pt.ev.e_prime, pt.gE)
 
     def f(self, y: np.ndarray) -> float:
         pt = self.point(y)
         if self.objective == "c_tau":
             return pt.ev.c_tau
-        return self._f_start(pt)
+        return self._start(pt)[0]
 
     def feasible(self, pt: _Point) -> bool:
         if not pt.ev.ok or (pt.D.size and pt.D.min() <= self.req):
@@ -386,10 +385,7 @@ class _Solve:
                 return np.zeros_like(z)
             g = self.m.c_tau_gradient(pt)
         else:
-            gE = pt.gE
-            dY = pt.ev.Y - self.m.pb.Y0
-            gY = gE + 2.0 * self.o.start_weight * dY / dY.shape[0]
-            g = gY[self.m.rows].ravel()
+            g = self._start(pt)[1][self.m.rows].ravel()
         return self.T.T @ g / self.f0
 
     def cons(self, z: np.ndarray) -> np.ndarray:
@@ -552,11 +548,19 @@ def _limit_step(
     return step(hi)
 
 
-def _start_objective(problem: Problem, Y: np.ndarray, weight: float) -> tuple[float, np.ndarray]:
+def _start_objective(
+    problem: Problem,
+    Y: np.ndarray,
+    weight: float,
+    e: float | None = None,
+    gE: np.ndarray | None = None,
+) -> tuple[float, np.ndarray]:
     """The start's objective ``E′ + μ Σ_k ‖y_k − p'_k‖² / m`` [m²] at the support points
     ``Y (m, 3)`` and its gradient ``(m, 3)`` [m] (E′'s with the best-fit ring rotations
-    held fixed, exact by the envelope theorem); no IK."""
-    e, gE = problem.e_prime_and_gradient(Y)
+    held fixed, exact by the envelope theorem); no IK. E′ and its gradient ``e``, ``gE``
+    are computed unless given."""
+    if e is None or gE is None:
+        e, gE = problem.e_prime_and_gradient(Y)
     dY = Y - problem.Y0
     m = dY.shape[0]
     return e + weight * float(np.sum(dY * dY)) / m, gE + 2.0 * weight * dY / m
