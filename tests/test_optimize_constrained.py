@@ -384,7 +384,6 @@ def test_linearised_start_finishes_a_creeping_start_lower_and_feasible(monkeypat
     than that round's best point."""
     from pathlib import Path
 
-    from wamopt.robot import CollisionChecker
     from wamopt.scenario import load_scenario, prepare
 
     f = Path(__file__).resolve().parents[1] / "scenarios" / "wam4_table.toml"

@@ -362,8 +362,10 @@ class Problem:
         pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
         # the in-loop checker's own gradients: the closed form (ball pairs on primitive
         # chains) or the compiled backend's GJK (the checker marks the pairs it cannot do)
-        closed = self.checker is not None and (self.checker.backend != "fcl" or not self.balls_only)
-        if exact and closed and not _fcl:
+        in_loop = self.checker is not None and (
+            self.checker.backend != "fcl" or not self.balls_only
+        )
+        if exact and in_loop and not _fcl:
             d, g, ok = self.checker.distance_gradients(Q, pairs)
             out = list(zip(d.tolist(), g, strict=True))
             rest = np.flatnonzero(~ok)  # penetration or no closed form: FCL below
