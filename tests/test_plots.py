@@ -37,13 +37,21 @@ def test_equal_aspect_draws_a_ball_round():
     assert per_metre[0] == pytest.approx(per_metre[2]) == pytest.approx(per_metre[1])
 
 
-def test_run_figure_panels(tmp_path: Path):
+@pytest.fixture(scope="module")
+def small(tmp_path_factory):
+    """The small scenario's configuration and run."""
     from wamopt.scenario import load_scenario, run_scenario
+
+    f = tmp_path_factory.mktemp("small") / "s.toml"
+    f.write_text(SMALL)
+    cfg = load_scenario(f)
+    return cfg, run_scenario(cfg)
+
+
+def test_run_figure_panels(tmp_path: Path, small):
     from wamopt.scenario.runner import optimization_figure
 
-    f = tmp_path / "s.toml"
-    f.write_text(SMALL)
-    fig = optimization_figure(run_scenario(load_scenario(f)))
+    fig = optimization_figure(small[1])
     ax3d, summed, vel, acc = fig.axes
     _check_3d(ax3d)
     assert summed.get_ylabel().endswith("[rad/s]") and vel.get_ylabel().endswith("[rad/s]")
@@ -66,6 +74,49 @@ def _figure_drawn_in(process: str, parent: int):
         ax = fig.add_subplot(1, 2, k, projection="3d" if k == 1 else None)
         ax.plot([0, 1], [1, 0], lw=3)
         ax.set_title(f"panel {k}")
+    return fig
+
+
+def test_the_run_frame_prepared_from_the_scenario_is_the_results(small):
+    """:func:`prepare_figure` builds the frame from the scenario, before the run: the same
+    picture as the figure built from the result alone."""
+    from wamopt.plotting import FigureProcess, figure_png
+    from wamopt.scenario import prepare_figure
+    from wamopt.scenario.runner import optimization_figure
+
+    cfg, run = small
+    figures = FigureProcess.here()
+    prepare_figure(figures, cfg)
+    figures.submit(optimization_figure, run)
+    assert figures.png() == figure_png(optimization_figure, run)
+
+
+def _frame_built_in(process: str, parent: int):
+    """The data-independent part of :func:`_filled`, built only in ``process``."""
+    import os
+
+    from matplotlib.figure import Figure
+
+    if (os.getpid() == parent) != (process == "parent"):
+        raise RuntimeError("built in the wrong process")
+    fig = Figure(figsize=(4, 2))
+    for k in (1, 2):
+        ax = fig.add_subplot(1, 2, k, projection="3d" if k == 1 else None)
+        ax.set_title(f"panel {k}")
+    return fig
+
+
+def _filled(process: str, parent: int, fig=None):
+    """:func:`_frame_built_in`'s figure (built here if not given) with its data, added only
+    in ``process``."""
+    import os
+
+    if (os.getpid() == parent) != (process == "parent"):
+        raise RuntimeError("drawn in the wrong process")
+    if fig is None:
+        fig = _frame_built_in(process, parent)
+    for ax in fig.axes:
+        ax.plot([0, 1], [1, 0], lw=3)
     return fig
 
 
@@ -131,3 +182,61 @@ def test_figure_process_draws_here_when_its_helpers_are_reaped_elsewhere():
             assert figures.png() == expected  # drawn here: the same bytes
     finally:
         signal.signal(signal.SIGCHLD, previous)
+
+
+def test_figure_process_builds_a_prepared_frame_in_its_helpers():
+    """The frame is built in the helpers (before the job), the data added there: the picture
+    drawn here in one piece, to rounding."""
+    import os
+
+    from wamopt.plotting import FigureProcess, figure_png
+
+    expected = _pixels(figure_png(_filled, "parent", os.getpid()))
+    with FigureProcess() as figures:
+        figures.prepare(_frame_built_in, "helper", os.getpid())
+        figures.submit(_filled, "helper", os.getpid())
+        got = _pixels(figures.png())  # neither built nor drawn here: that raises
+    assert got.shape == expected.shape
+    assert np.abs(got - expected).max() <= 2 / 255
+
+
+def test_figure_process_draws_here_when_its_frame_fails_in_the_helpers():
+    import os
+
+    from wamopt.plotting import FigureProcess, figure_png
+
+    expected = figure_png(_filled, "parent", os.getpid())
+    with FigureProcess() as figures:
+        figures.prepare(_frame_built_in, "parent", os.getpid())  # raises in the helpers
+        figures.submit(_filled, "parent", os.getpid())
+        assert figures.png() == expected
+
+
+def test_figure_process_here_uses_the_prepared_frame():
+    import os
+
+    from wamopt.plotting import FigureProcess, figure_png
+
+    figures = FigureProcess.here()
+    figures.prepare(_frame_built_in, "parent", os.getpid())
+    figures.submit(_filled, "parent", os.getpid())
+    assert figures.png() == figure_png(_filled, "parent", os.getpid())
+
+
+def test_helper_halves_are_laid_over_exactly():
+    """The second half's pixels (straight alpha) over the first: the rounded blend of every
+    pixel, as the whole band was blended before only the edges were."""
+    from wamopt.plotting import _over
+
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        h, w = rng.integers(1, 30, 2)
+        top = rng.integers(0, 256, (h, w, 4), dtype=np.uint8)
+        top[..., 3] = rng.choice([0, 0, 255, 255, 1, 128, 254], size=(h, w))
+        top[: h // 3, :, 3] = 0  # rows the band leaves out
+        bottom = rng.integers(0, 256, (h, w, 4), dtype=np.uint8)
+        bottom[..., 3] = 255
+        a = top[..., 3:].astype(np.int64)
+        blend = (top[..., :3] * a + bottom[..., :3] * (255 - a) + 127) // 255
+        got = _over(top, bottom)
+        assert np.array_equal(got[..., :3], blend) and np.array_equal(got[..., 3], bottom[..., 3])

@@ -80,6 +80,7 @@ def _run(args: argparse.Namespace) -> str | None:
         describe,
         format_summary,
         load_scenario,
+        prepare_figure,
         run_scenario,
         write_results,
     )
@@ -115,6 +116,7 @@ def _run(args: argparse.Namespace) -> str | None:
     print(f"scenario {cfg.name}: {cfg.description}".rstrip(": "), flush=True)
     # the plot's helper process imports matplotlib during the run (before its threads start)
     with FigureProcess(helper=not args.no_plot) as figures:
+        prepare_figure(figures, cfg)  # the figure's panels: built by the helpers during the solve
         # a first run compiles kernels: on a terminal say so, and never be silent for long
         run = run_scenario(
             cfg,

@@ -6,8 +6,10 @@ per axis and labelled axes with units: :func:`equal_aspect_3d`.
 A figure can be drawn in helper processes while this one still computes its data
 (:class:`FigureProcess`): importing matplotlib and drawing are pure Python, so a thread
 would only take turns with the work for the interpreter lock, while a process forked after
-the command's own imports imports matplotlib on the second core, in parallel; once the
-data is there, two of them draw half of the panels each.
+the command's own imports imports matplotlib on the second core, in parallel; meanwhile two
+of them build what the figure shows before the data exists (its panels, labels, the scene:
+:meth:`FigureProcess.prepare`), and once the data is there, each adds it and draws half of
+the panels.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ import io
 import os
 import pickle
 import signal
+import struct
 import sys
 from collections.abc import Callable
 from typing import Any
@@ -45,16 +48,17 @@ class FigureProcess:
     """One figure, drawn as PNG in helper processes (module docstring).
 
     Create it once this process has imported the modules of the figure's function (the
-    helpers, forked, share them), then :meth:`submit` the function and its (picklable)
-    arguments when the data is ready and take the file's bytes from :meth:`png`;
-    :meth:`close` ends the helpers. They only compute bytes: every file is written by this
-    process. Should they be missing (no ``fork``) or fail, :meth:`png` draws the figure
-    here, later: the same picture (to rounding where two panels' pixels overlap).
-    :meth:`here` makes one without helpers.
+    helpers, forked, share them), optionally :meth:`prepare` the figure's data-independent
+    part, then :meth:`submit` the function and its (picklable) arguments when the data is
+    ready and take the file's bytes from :meth:`png`; :meth:`close` ends the helpers. They
+    only compute bytes: every file is written by this process. Should they be missing (no
+    ``fork``) or fail, :meth:`png` draws the figure here, later: the same picture (to
+    rounding where two panels' pixels overlap). :meth:`here` makes one without helpers.
     """
 
     def __init__(self, *, helper: bool = True) -> None:
         self._pid = 0
+        self._frame: tuple[Callable[..., Any], tuple] | None = None
         self._job: tuple[Callable[..., Any], tuple, int] | None = None
         self._send = self._receive = -1
         if not helper or not hasattr(os, "fork"):
@@ -95,17 +99,32 @@ class FigureProcess:
         """One that draws in this process, when :meth:`png` is called."""
         return cls(helper=False)
 
+    def prepare(self, frame: Callable[..., Any], *args: Any) -> None:
+        """Have the helpers build the figure's data-independent part, ``frame(*args)`` (a
+        :class:`matplotlib.figure.Figure`), while this process computes the data:
+        :meth:`submit`'s function then gets it as its ``fig`` argument and only adds the
+        data (a quarter of the drawing's time after the solve). Once, before :meth:`submit`."""
+        self._frame = (frame, args)
+        self._tell(("frame", self._frame))
+
     def submit(self, make: Callable[..., Any], *args: Any, dpi: int = 100) -> None:
-        """Start drawing ``make(*args)`` (the helper is asked once)."""
+        """Start drawing ``make(*args)``, or ``make(*args, fig=frame)`` after :meth:`prepare`
+        (the helper is asked once)."""
         self._job = (make, args, dpi)
+        self._tell(("job", self._job))
+        if self._send >= 0:
+            os.close(self._send)
+            self._send = -1
+
+    def _tell(self, message: tuple) -> None:
+        """Send the helper one message (blocks while it still imports, if the pipe is full)."""
         if self._send < 0:
             return
         try:
-            with os.fdopen(self._send, "wb") as fh:  # blocks while the helper still imports
-                pickle.dump(self._job, fh, protocol=pickle.HIGHEST_PROTOCOL)
+            _send(self._send, pickle.dumps(message, protocol=pickle.HIGHEST_PROTOCOL))
         except (OSError, pickle.PicklingError):  # a dead helper: drawn here instead
-            pass
-        self._send = -1
+            os.close(self._send)
+            self._send = -1
 
     def png(self) -> bytes:
         """The submitted figure's PNG file."""
@@ -128,7 +147,7 @@ class FigureProcess:
             if ok:
                 return data
         make, args, dpi = self._job
-        return figure_png(make, *args, dpi=dpi)
+        return figure_png(_figure, self._frame, make, args, dpi=dpi)
 
     def close(self) -> None:
         """End the helper (at once if it is still drawing) and reap it."""
@@ -150,11 +169,40 @@ class FigureProcess:
         self.close()
 
 
+def _send(fd: int, data: bytes) -> None:
+    """Write one message: its length, then its bytes."""
+    view = memoryview(struct.pack("<Q", len(data)) + data)
+    while view:
+        view = view[os.write(fd, view) :]
+
+
+def _receive(fh: io.BufferedReader) -> bytes | None:
+    """Read one message of :func:`_send`; None at the end of the stream."""
+    head = fh.read(8)
+    if len(head) < 8:
+        return None
+    (size,) = struct.unpack("<Q", head)
+    data = fh.read(size)
+    if len(data) < size:
+        raise EOFError("a message cut short")
+    return data
+
+
+def _figure(frame: tuple[Callable[..., Any], tuple] | None, make: Callable[..., Any], args: tuple):
+    """The figure of a :class:`FigureProcess`: ``make(*args)``, given its frame if any."""
+    if frame is None:
+        return make(*args)
+    build, frame_args = frame
+    return make(*args, fig=build(*frame_args))
+
+
 def _serve(job_r: int, png_w: int) -> None:
-    """The helper: import matplotlib, fork a second helper, wait for the job, draw the first
-    half of the figure's axes while the second draws the rest (the parent waits for the
-    drawing, so both cores draw), lay the second half over the first, write the PNG's bytes
-    (nothing on a failure), and exit without running the parent's clean-up code."""
+    """The helper: import matplotlib, fork a second helper, and pass it every message of
+    the parent (the frame, if any, then the job). Each builds the frame as soon as it comes,
+    adds the job's data and draws the first half of the figure's axes, the second helper
+    the rest (the parent waits for the drawing, so both cores draw); this one lays the
+    second half over the first, writes the PNG's bytes (nothing on a failure), and both
+    exit without running the parent's clean-up code."""
     code = 1
     try:
         import importlib
@@ -171,19 +219,15 @@ def _serve(job_r: int, png_w: int) -> None:
         os.close(half_job_r)
         os.close(half_px_w)
         with os.fdopen(job_r, "rb") as fh:
-            job = fh.read()
-        # a dead second helper: this one draws it all
-        with contextlib.suppress(OSError), os.fdopen(half_job_w, "wb") as fh:
-            fh.write(job)
-        make, args, dpi = pickle.loads(job)
-        bottom = _draw_half(make, args, dpi, 0)
+            bottom, job = _draw_half(fh, 0, forward=half_job_w)
         with os.fdopen(half_px_r, "rb") as fh:
             top = fh.read()
         whole = os.waitstatus_to_exitcode(os.waitpid(half, 0)[1]) == 0
+        frame, (make, args, dpi) = job
         if whole and len(top) == bottom.nbytes:
             data = _png(_over(np.frombuffer(top, np.uint8).reshape(bottom.shape), bottom), dpi)
         else:
-            data = figure_png(make, *args, dpi=dpi)
+            data = figure_png(_figure, frame, make, args, dpi=dpi)
         with os.fdopen(png_w, "wb") as fh:
             fh.write(data)
         code = 0
@@ -196,21 +240,44 @@ def _serve_half(job_r: int, px_w: int) -> None:
     code = 1
     try:
         with os.fdopen(job_r, "rb") as fh:
-            make, args, dpi = pickle.loads(fh.read())
+            pixels = _draw_half(fh, 1)[0]
         with os.fdopen(px_w, "wb") as fh:
-            fh.write(_draw_half(make, args, dpi, 1).tobytes())
+            fh.write(pixels.tobytes())
         code = 0
     finally:
         os._exit(code)
 
 
-def _draw_half(make: Callable[..., Any], args: tuple, dpi: int, half: int) -> np.ndarray:
-    """RGBA pixels ``(h, w, 4)`` of the figure ``make(*args)`` with only its first (``half``
-    0, with the figure's own artists and background) or second half of axes (1, on a
-    transparent background)."""
+def _draw_half(
+    messages: io.BufferedReader, half: int, *, forward: int = -1
+) -> tuple[np.ndarray, tuple]:
+    """RGBA pixels ``(h, w, 4)`` of the figure of a :class:`FigureProcess`'s messages with
+    only its first (``half`` 0, with the figure's own artists and background) or second
+    half of axes (1, on a transparent background), and ``(frame, job)``. Each message read
+    is passed on to ``forward`` (closed at the job: a dead reader is not an error)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
-    fig = make(*args)
+    frame = fig = None
+    while True:
+        data = _receive(messages)
+        if data is None:
+            raise EOFError("no job was submitted")
+        if forward >= 0:
+            try:
+                _send(forward, data)
+            except OSError:  # a dead second helper: this one draws it all
+                os.close(forward)
+                forward = -1
+        kind, message = pickle.loads(data)
+        if kind == "job":
+            break
+        frame = message
+        with contextlib.suppress(Exception):  # else built with the job, and fails there
+            fig = frame[0](*frame[1])
+    if forward >= 0:
+        os.close(forward)
+    make, args, dpi = message
+    fig = _figure(frame, make, args) if fig is None else make(*args, fig=fig)
     fig.set_dpi(dpi)
     first = fig.axes[: (len(fig.axes) + 1) // 2]
     for artist in fig.get_children():
@@ -218,18 +285,24 @@ def _draw_half(make: Callable[..., Any], args: tuple, dpi: int, half: int) -> np
         artist.set_visible(in_first == (half == 0))
     canvas = FigureCanvasAgg(fig)
     canvas.draw()
-    return np.asarray(canvas.buffer_rgba())
+    return np.asarray(canvas.buffer_rgba()), (frame, message)
 
 
 def _over(top: np.ndarray, bottom: np.ndarray) -> np.ndarray:
     """The RGBA image ``top`` (straight alpha, as Agg draws) laid over the opaque ``bottom``."""
-    rows = np.flatnonzero(top[..., 3].any(axis=1))  # the second half's axes: a band
+    alpha = top[..., 3]
+    rows = np.flatnonzero(alpha.any(axis=1))  # the second half's axes: a band
     out = bottom.copy()
     if rows.size:
         band = slice(rows[0], rows[-1] + 1)
-        alpha = top[band, :, 3:].astype(np.uint16)
-        t = top[band, :, :3] * alpha + bottom[band, :, :3] * (255 - alpha) + 128
-        out[band, :, :3] = (t + (t >> 8)) >> 8  # t / 255, rounded, exactly
+        a, t, o = alpha[band], top[band, :, :3], out[band, :, :3]
+        # opaque pixels are copied (what the blend gives them), edges blended: a third of
+        # the time of blending the whole band
+        np.copyto(o, t, where=(a == 255)[..., None])
+        edge = np.nonzero((a > 0) & (a < 255))
+        w = a[edge][:, None].astype(np.uint16)
+        x = t[edge] * w + o[edge] * (255 - w) + 128
+        o[edge] = (x + (x >> 8)) >> 8  # x / 255, rounded, exactly
     return out
 
 

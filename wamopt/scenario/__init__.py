@@ -18,6 +18,7 @@ from wamopt.scenario.runner import (
     Setup,
     format_summary,
     prepare,
+    prepare_figure,
     run_scenario,
     write_results,
 )
@@ -33,6 +34,7 @@ __all__ = [
     "load_scenario",
     "parse_scenario",
     "prepare",
+    "prepare_figure",
     "run_scenario",
     "write_results",
 ]

@@ -36,7 +36,15 @@ if TYPE_CHECKING:  # types only: the runner loads the optimiser and the robot la
     from wamopt.optimize import Problem
     from wamopt.robot import IKOptions, RobotModel
 
-__all__ = ["ScenarioRun", "Setup", "format_summary", "prepare", "run_scenario", "write_results"]
+__all__ = [
+    "ScenarioRun",
+    "Setup",
+    "format_summary",
+    "prepare",
+    "prepare_figure",
+    "run_scenario",
+    "write_results",
+]
 
 #: Layout version of ``result.json`` (readers check it).
 RESULT_FORMAT = "wamopt-result/1"
@@ -141,7 +149,7 @@ def prepare(cfg: ScenarioConfig) -> Setup:
     idx = [k for _, k, _ in wps]
     if len(set(idx)) != len(idx):
         raise InputError("waypoints", "waypoints at distinct samples", idx)
-    obstacles_world = [o.obstacle for o in cfg.obstacles]
+    obstacles_world = _world_obstacles(cfg)
     obstacles = [ob.transformed(R_base, p_base) for ob in obstacles_world]
     q0 = cfg.robot.q0 if cfg.robot.q0 else None
     ik = cfg.ik.to_options()
@@ -367,6 +375,11 @@ def _solve(cfg: ScenarioConfig, progress: Callable[[dict], None] | None) -> Scen
     return ScenarioRun(result, initial.q, start.tracking.q, Q, X_init_world, descent.history)
 
 
+def _world_obstacles(cfg: ScenarioConfig) -> list:
+    """The scenario's robot-layer obstacles in the world frame."""
+    return [o.obstacle for o in cfg.obstacles]
+
+
 def _obstacle_label(ob: Any) -> str:
     """``"centre [...], radius r m"`` of a ball, ``"box 'name', centre [...]"`` otherwise."""
     c = list(ob.center)
@@ -384,21 +397,45 @@ def _display_path(p: Path) -> str:
         return str(p)
 
 
-def optimization_figure(run: ScenarioRun) -> Any:
-    """The run's figure (a :class:`matplotlib.figure.Figure`), in the style of the paper's
-    Fig. 6 plus what a roboticist checks before sending the motion to an arm: the paths with
-    the obstacles (true proportions), the summed absolute joint velocity of Eq. (19), and the
-    optimised motion's joint velocities and accelerations against the demonstration's."""
+def optimization_frame(scenario: str, obstacles: list[dict]) -> Any:
+    """The part of :func:`optimization_figure` known before the solve (a
+    :class:`matplotlib.figure.Figure`): the four panels with their fixed labels and titles,
+    and the obstacles (``result.json``'s ``obstacles``), so that a
+    :class:`~wamopt.plotting.FigureProcess` can build and draw it while the run solves."""
     from matplotlib.figure import Figure
 
-    from wamopt.robot import summed_abs_joint_velocity
-
-    r = run.result
-    t = np.asarray(r["times"])
     fig = Figure(figsize=(11, 8))
     # fixed margins: the constrained layout measured every label and took half the PNG's time
     fig.subplots_adjust(left=0.06, right=0.98, bottom=0.07, top=0.95, wspace=0.22, hspace=0.3)
     ax = fig.add_subplot(2, 2, 1, projection="3d")
+    for ob in obstacles:
+        plot_obstacle(ax, ob, alpha=0.35, resolution=24)
+    ax.set_title(f"{scenario}: end-effector paths")
+    ax2 = fig.add_subplot(2, 2, 2)
+    ax2.set(xlabel="t [s]", ylabel="Σ_j |joint velocity| [rad/s]")
+    # titles at a fixed height (y): else every draw measures the tick labels to lift them
+    # clear of top ticks, which these panels have none of (the same picture, sooner)
+    ax2.set_title("summed absolute joint velocity (c: Eq. 19)", y=1.0)
+    ax3, ax4 = fig.add_subplot(2, 2, 3), fig.add_subplot(2, 2, 4)
+    ax3.set(xlabel="t [s]", ylabel="joint velocity [rad/s]")
+    ax3.set_title("joint velocities (dashed: demonstrated)", y=1.0)
+    ax4.set(xlabel="t [s]", ylabel="joint acceleration [rad/s²]")
+    return fig
+
+
+def optimization_figure(run: ScenarioRun, fig: Any = None) -> Any:
+    """The run's figure (a :class:`matplotlib.figure.Figure`), in the style of the paper's
+    Fig. 6 plus what a roboticist checks before sending the motion to an arm: the paths with
+    the obstacles (true proportions), the summed absolute joint velocity of Eq. (19), and the
+    optimised motion's joint velocities and accelerations against the demonstration's.
+    ``fig``: the run's :func:`optimization_frame`, if built already (else built here)."""
+    from wamopt.robot import summed_abs_joint_velocity
+
+    r = run.result
+    t = np.asarray(r["times"])
+    if fig is None:
+        fig = optimization_frame(r["scenario"], r["obstacles"])
+    ax, ax2, ax3, ax4 = fig.axes
     paths = ("path_initial", "path_collision_free_start", "path_optimized")
     for key, label, style in zip(
         paths,
@@ -407,8 +444,6 @@ def optimization_figure(run: ScenarioRun) -> Any:
         strict=True,
     ):
         ax.plot(*np.asarray(r[key]).T, style, label=label, lw=1.5)
-    for ob in r["obstacles"]:
-        plot_obstacle(ax, ob, alpha=0.35, resolution=24)
     X = np.asarray(r["path_optimized"])
     W = X[np.asarray(r["waypoint_indices"], dtype=int)]
     if W.size:
@@ -417,42 +452,39 @@ def optimization_figure(run: ScenarioRun) -> Any:
     ax.scatter(*S.T, c="C0", s=6, label="support points")
     boxes = [obstacle_points(ob) for ob in r["obstacles"]]
     equal_aspect_3d(ax, np.vstack([*(np.asarray(r[k]) for k in paths), *boxes]))
-    ax.set_title(f"{r['scenario']}: end-effector paths")
     ax.legend(loc="upper left", fontsize=7)
 
-    ax2 = fig.add_subplot(2, 2, 2)
     for q, label, style in (
         (run.q_initial, f"demonstrated (c = {r['cost_demonstrated']:.3g})", "k--"),
         (run.q_start, f"collision-free start (c = {r['cost_initial']:.3g})", "C1-"),
         (run.q_optimized, f"optimised (c = {r['cost_final']:.3g})", "C0-"),
     ):
         ax2.plot(t, summed_abs_joint_velocity(q, t), style, label=label)
-    ax2.set(xlabel="t [s]", ylabel="Σ_j |joint velocity| [rad/s]")
-    # titles at a fixed height (y): else every draw measures the tick labels to lift them
-    # clear of top ticks, which these panels have none of (the same picture, sooner)
-    ax2.set_title("summed absolute joint velocity (c: Eq. 19)", y=1.0)
     ax2.legend(fontsize=8)
 
     # per joint: optimised solid, demonstrated dashed, one colour per joint
     dq_demo = np.gradient(run.q_initial, t, axis=0)
     dq = np.gradient(run.q_optimized, t, axis=0)
-    ax3, ax4 = fig.add_subplot(2, 2, 3), fig.add_subplot(2, 2, 4)
     for j, name in enumerate(r["joint_names"]):
         c = f"C{j % 10}"
         ax3.plot(t, dq[:, j], color=c, label=name)
         ax3.plot(t, dq_demo[:, j], color=c, ls="--", lw=0.8)
         ax4.plot(t, np.gradient(dq[:, j], t), color=c, label=name)
         ax4.plot(t, np.gradient(dq_demo[:, j], t), color=c, ls="--", lw=0.8)
-    ax3.set(xlabel="t [s]", ylabel="joint velocity [rad/s]")
-    ax3.set_title("joint velocities (dashed: demonstrated)", y=1.0)
     ax3.legend(fontsize=7, ncol=2)
-    ax4.set(xlabel="t [s]", ylabel="joint acceleration [rad/s²]")
     peak = r["peak_joint_acceleration"]
     # a smaller title: at the default size it runs past the figure's right edge
     ax4.set_title(
         f"joint accelerations, peak {peak:.2f} rad/s² (dashed: demonstrated)", fontsize=10, y=1.0
     )
     return fig
+
+
+def prepare_figure(figures: FigureProcess, cfg: ScenarioConfig) -> None:
+    """Have ``figures`` build the run's :func:`optimization_frame` while the run solves
+    (:meth:`~wamopt.plotting.FigureProcess.prepare`); :func:`write_results` adds the result."""
+    obstacles = [ob.parameters() for ob in _world_obstacles(cfg)]
+    figures.prepare(optimization_frame, cfg.name, obstacles)
 
 
 def write_results(
@@ -466,8 +498,8 @@ def write_results(
     rule of :mod:`wamopt.outputs`: only a new or empty folder or an earlier run result is
     written, only a result's own files are replaced, and a failed or killed write leaves the
     folder as it was. With ``figures`` (a :class:`~wamopt.plotting.FigureProcess` started
-    before the run), the plot is drawn there while this process writes the CSVs. Returns
-    the absolute folder path."""
+    before the run, given the run's frame by :func:`prepare_figure` if at all), the plot is
+    drawn there while this process writes the CSVs. Returns the absolute folder path."""
     t_write = time.perf_counter()
     r = run.result
     t = np.asarray(r["times"])[:, None]
