@@ -200,6 +200,38 @@ def test_figure_process_builds_a_prepared_frame_in_its_helpers():
     assert np.abs(got - expected).max() <= 2 / 255
 
 
+def _frame_with(payload: bytes, process: str, parent: int):
+    """:func:`_frame_built_in`, its arguments made large by ``payload``."""
+    return _frame_built_in(process, parent)
+
+
+def test_figure_process_prepare_never_waits_for_the_helpers():
+    """A frame larger than the pipe takes while the helper cannot read (here: stopped) is
+    sent in part; the rest goes with the job, and the picture is the same."""
+    import os
+    import signal
+
+    from wamopt.plotting import FigureProcess, figure_png
+
+    def waited(*_):
+        raise TimeoutError("prepare waited for the helper")
+
+    expected = _pixels(figure_png(_filled, "parent", os.getpid()))
+    previous = signal.signal(signal.SIGALRM, waited)
+    with FigureProcess() as figures:
+        os.kill(figures._pid, signal.SIGSTOP)
+        try:
+            signal.alarm(30)  # a failure, not a hung test, if prepare waited
+            figures.prepare(_frame_with, bytes(4 << 20), "helper", os.getpid())
+            signal.alarm(0)
+        finally:
+            signal.signal(signal.SIGALRM, previous)
+            os.kill(figures._pid, signal.SIGCONT)
+        figures.submit(_filled, "helper", os.getpid())
+        got = _pixels(figures.png())
+    assert np.abs(got - expected).max() <= 2 / 255
+
+
 def test_figure_process_draws_here_when_its_frame_fails_in_the_helpers():
     import os
 

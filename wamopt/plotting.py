@@ -60,6 +60,7 @@ class FigureProcess:
         self._pid = 0
         self._frame: tuple[Callable[..., Any], tuple] | None = None
         self._job: tuple[Callable[..., Any], tuple, int] | None = None
+        self._unsent = b""  # of the messages to the helper
         self._send = self._receive = -1
         if not helper or not hasattr(os, "fork"):
             return
@@ -103,28 +104,39 @@ class FigureProcess:
         """Have the helpers build the figure's data-independent part, ``frame(*args)`` (a
         :class:`matplotlib.figure.Figure`), while this process computes the data:
         :meth:`submit`'s function then gets it as its ``fig`` argument and only adds the
-        data (a quarter of the drawing's time after the solve). Once, before :meth:`submit`."""
+        data (a quarter of the drawing's time after the solve). Once, before :meth:`submit`;
+        never waits for the helpers (what the pipe does not take yet goes with the job)."""
         self._frame = (frame, args)
-        self._tell(("frame", self._frame))
+        self._tell(("frame", self._frame), wait=False)
 
     def submit(self, make: Callable[..., Any], *args: Any, dpi: int = 100) -> None:
         """Start drawing ``make(*args)``, or ``make(*args, fig=frame)`` after :meth:`prepare`
         (the helper is asked once)."""
         self._job = (make, args, dpi)
-        self._tell(("job", self._job))
+        self._tell(("job", self._job), wait=True)  # blocks while the helper still imports
         if self._send >= 0:
             os.close(self._send)
             self._send = -1
 
-    def _tell(self, message: tuple) -> None:
-        """Send the helper one message (blocks while it still imports, if the pipe is full)."""
+    def _tell(self, message: tuple, *, wait: bool) -> None:
+        """Send the helper one message, after the rest of the previous one; with ``wait``
+        False only what the pipe takes now."""
         if self._send < 0:
             return
+        sent = 0
         try:
-            _send(self._send, pickle.dumps(message, protocol=pickle.HIGHEST_PROTOCOL))
+            data = self._unsent + _framed(pickle.dumps(message, protocol=pickle.HIGHEST_PROTOCOL))
+            os.set_blocking(self._send, wait)
+            view = memoryview(data)
+            while sent < len(data):
+                sent += os.write(self._send, view[sent:])
+        except BlockingIOError:  # the pipe is full: the rest is sent with the next message
+            pass
         except (OSError, pickle.PicklingError):  # a dead helper: drawn here instead
             os.close(self._send)
             self._send = -1
+            return
+        self._unsent = data[sent:]
 
     def png(self) -> bytes:
         """The submitted figure's PNG file."""
@@ -169,15 +181,20 @@ class FigureProcess:
         self.close()
 
 
+def _framed(data: bytes) -> bytes:
+    """One message to a helper: its length, then its bytes."""
+    return struct.pack("<Q", len(data)) + data
+
+
 def _send(fd: int, data: bytes) -> None:
-    """Write one message: its length, then its bytes."""
-    view = memoryview(struct.pack("<Q", len(data)) + data)
+    """Write one message (:func:`_framed`)."""
+    view = memoryview(_framed(data))
     while view:
         view = view[os.write(fd, view) :]
 
 
 def _receive(fh: io.BufferedReader) -> bytes | None:
-    """Read one message of :func:`_send`; None at the end of the stream."""
+    """Read one message (:func:`_framed`); None at the end of the stream."""
     head = fh.read(8)
     if len(head) < 8:
         return None
