@@ -111,6 +111,42 @@ def test_fcl_and_closed_form_backends_agree_on_trajectory(wam):
     assert CollisionChecker(wam, obstacles).backend == "closed_form"  # auto picks the fast path
 
 
+@pytest.mark.parametrize("backend", ["fcl", "closed_form"])
+def test_obstacle_distances_are_the_reports_distances(wam, backend):
+    """``obstacle_distances`` (the optimiser's inner loop) is ``distances(Q).distance``: the
+    minimum over the geometries equals the closest link's; one configuration gives one row,
+    no obstacles no column."""
+    rng = np.random.default_rng(33)
+    Q = np.clip(wam.q_home + rng.normal(0, 0.3, (40, 4)), wam.lower, wam.upper)
+    obstacles = [Sphere(rng.uniform([-0.5, -0.5, 0.3], [0.8, 0.5, 1.2]), 0.1) for _ in range(5)]
+    checker = CollisionChecker(wam, obstacles, backend=backend)
+    rep = checker.distances(Q)
+    assert (rep.distance < 0).any() and (rep.distance > 0).any()
+    np.testing.assert_array_equal(checker.obstacle_distances(Q), rep.distance)
+    np.testing.assert_array_equal(checker.obstacle_distances(Q[3]), rep.distance[3:4])
+    assert CollisionChecker(wam, [], backend=backend).obstacle_distances(Q).shape == (40, 0)
+
+
+def test_checkers_of_one_robot_share_its_extracted_geometry():
+    """The geometry is extracted once per robot (a run builds several checkers), and a
+    checker's tool point does not leak into another's."""
+    panda = RobotModel.from_example_robot_data("panda")
+    far = [Sphere((2.0, 2.0, 2.0), 0.1)]
+    a = CollisionChecker(panda, far, tool_point=True)
+    b = CollisionChecker(panda, far, backend="fcl")
+    assert len(a.link_names) == len(b.link_names) + 1
+    assert all(x is y for x, y in zip(a._arm.geoms, b._arm.geoms, strict=False))
+    c = CollisionChecker(panda, far, links=["panda_hand"])
+    assert c.link_names == ("panda_hand",)
+    assert CollisionChecker(panda, far).link_names == b.link_names
+    q = panda.q_home
+    np.testing.assert_allclose(
+        a.distances(q).distance, CollisionChecker(panda, far).distances(q).distance, atol=1e-12
+    )
+    with pytest.raises(UnknownNameError):
+        CollisionChecker(panda, far, links=["no_such_link"])
+
+
 def test_several_obstacles_equal_single_obstacle_queries(wam):
     """A checker of several obstacles gives the same per-obstacle answers as separate checks."""
     rng = np.random.default_rng(32)

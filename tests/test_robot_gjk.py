@@ -146,6 +146,8 @@ def test_compiled_backend_matches_every_pair_queries(arm, tmp_path):
     checker = CollisionChecker(robot, obs)
     assert checker.backend == "compiled"
     rep = checker.distances(Q)
+    # the optimiser's table alone: the same numbers, without the per-link tables
+    np.testing.assert_array_equal(checker.obstacle_distances(Q), rep.distance)
     brute = every_pair_distances(checker, Q)
     assert (brute < 0).sum() > 5 and (brute > 0).sum() > 100
     sep = brute > 1e-3

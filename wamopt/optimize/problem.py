@@ -339,7 +339,7 @@ class Problem:
         """Arm–obstacle signed distances ``(n, k)`` [m] (minimum over links) of a trajectory."""
         if self.checker is None:
             return np.full((Q.shape[0], 0), np.inf)
-        return self.checker.distances(Q).distance
+        return self.checker.obstacle_distances(Q)
 
     def arm_penalty(self, D: np.ndarray) -> float:
         """ψ for the arm–obstacle distances ``D (n, k)``."""

@@ -208,19 +208,8 @@ class CollisionChecker:
     def distances(self, q: Any) -> DistanceReport:
         """Signed arm–obstacle distances for a configuration ``(dof,)`` or a joint trajectory
         ``(n, dof)``. Returns a :class:`DistanceReport` (``n = 1`` for a single ``q``)."""
-        Q = np.asarray(q, dtype=np.float64)
-        Q = self._robot.check_trajectory(Q[None, :] if Q.ndim == 1 else Q, "q")
-        n, m, arm = Q.shape[0], len(self._obstacles), self._arm
-        if self._backend == "closed_form":
-            G = np.empty((n, len(arm.geoms), m))
-            closed_form_kernel(
-                Q, *self._robot.chain.args, arm.g_chain, arm.g_R, arm.g_p, arm.g_kind,
-                arm.g_par, self._ob.centers, self._ob.radii, G,
-            )  # fmt: skip
-        elif self._compiled is not None:
-            G = self._compiled.distances(Q)
-        else:
-            G = self._fcl.distances(*arm.poses(Q))
+        G = self._geometry_distances(q)
+        n, m, arm = G.shape[0], len(self._obstacles), self._arm
         per_link = arm.per_link(G)
         if m == 0:
             closest = np.zeros((n, 0), dtype=np.int64)
@@ -235,6 +224,30 @@ class CollisionChecker:
             link_names=arm.link_names,
             obstacles=self._obstacles,
         )
+
+    def obstacle_distances(self, q: Any) -> np.ndarray:
+        """``DistanceReport.distance`` alone, ``array, shape (n, m)`` [m]: the minimum over the
+        arm's geometries per sample and obstacle, without the per-link tables (the
+        optimiser's inner loop needs only these)."""
+        G = self._geometry_distances(q)
+        return G.min(axis=1) if G.shape[2] else np.zeros((G.shape[0], 0))
+
+    def _geometry_distances(self, q: Any) -> np.ndarray:
+        """Signed distances ``(n, G, m)`` [m] of every geometry to every obstacle for ``q``
+        ``(dof,)`` or ``(n, dof)`` (``inf``: provably farther than the closest link)."""
+        Q = np.asarray(q, dtype=np.float64)
+        Q = self._robot.check_trajectory(Q[None, :] if Q.ndim == 1 else Q, "q")
+        n, m, arm = Q.shape[0], len(self._obstacles), self._arm
+        if self._backend == "closed_form":
+            G = np.empty((n, len(arm.geoms), m))
+            closed_form_kernel(
+                Q, *self._robot.chain.args, arm.g_chain, arm.g_R, arm.g_p, arm.g_kind,
+                arm.g_par, self._ob.centers, self._ob.radii, G,
+            )  # fmt: skip
+            return G
+        if self._compiled is not None:
+            return self._compiled.distances(Q)
+        return self._fcl.distances(*arm.poses(Q))
 
     def min_distance(self, q: Any) -> np.ndarray:
         """Minimum signed distance over all obstacles per sample, ``array, shape (n,)`` [m]."""

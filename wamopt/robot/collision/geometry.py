@@ -6,6 +6,7 @@ the arm leaves it uncovered; :class:`ArmGeometry` places it by forward kinematic
 from __future__ import annotations
 
 import math
+import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -139,7 +140,27 @@ def is_mesh(g: Any) -> bool:
     return hasattr(g, "vertices") and hasattr(g, "num_vertices")
 
 
+#: Each robot's extracted geometry per ``links`` selection: a run builds several checkers of
+#: one robot (the in-loop one, python-fcl's for witness points, the final verdict's), and a
+#: mesh's convex hull costs ~1 ms (the Panda's 15 ms per checker).
+_EXTRACTED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
 def extract_geometry(
+    robot: RobotModel, links: Sequence[str] | None
+) -> tuple[list[LinkGeometry], tuple[str, ...]]:
+    """The collision geometries of ``robot`` (of ``links`` only, if given) and the names of
+    the links they hang on; computed once per robot and selection (:data:`_EXTRACTED`: the
+    geometries are immutable), a new list each call."""
+    key = None if links is None else tuple(links)
+    done = _EXTRACTED.setdefault(robot, {})
+    if key not in done:
+        done[key] = _extract_geometry(robot, links)
+    geoms, names = done[key]
+    return list(geoms), names
+
+
+def _extract_geometry(
     robot: RobotModel, links: Sequence[str] | None
 ) -> tuple[list[LinkGeometry], tuple[str, ...]]:
     gm = robot.collision_model
