@@ -336,9 +336,30 @@ def test_continuation_ratio_is_validated(ratio):
         ConstrainedOptions(continuation_ratio=ratio)
 
 
+def test_the_start_itself_is_screened_only_if_no_candidate_beats_it(problem, start, monkeypatch):
+    """A screened solve runs ``start_candidates − 1`` shortened Newton steps; the start itself
+    (where SLSQP's first step is about the full Newton step) only if none got below its c_τ."""
+    firsts = []
+    real = C._Solve.__init__
+
+    def record(self, model, objective, y_s, *args, **kwargs):
+        firsts.append(np.array(y_s))
+        real(self, model, objective, y_s, *args, **kwargs)
+
+    monkeypatch.setattr(C._Solve, "__init__", record)
+    opts = ConstrainedOptions(e_prime_limit=0.05, start_candidates=3)
+    res = C.constrained_solve(problem, start, opts, _direct=True)
+    y_s = C._Model(problem, start.Y).y(start.Y)
+    screened = firsts[:-1]  # the last one is the finish
+    assert len(screened) == 2
+    assert all(np.linalg.norm(y0 - y_s) > 1e-6 for y0 in screened)
+    assert res.evaluation.c_tau < start.c_tau
+
+
 def test_screens_shorten_on_while_none_beats_the_start(problem, start, monkeypatch):
-    """If no screened start got below the start's c_τ, up to ``_EXTRA_CANDIDATES`` further
-    halvings of the Newton-step target are screened; one that does stops the search."""
+    """If no screened start got below the start's c_τ, the start itself and up to
+    ``_EXTRA_CANDIDATES`` further halvings of the Newton-step target are screened; one that
+    does stops the search."""
     calls = []
     real = C._screen_value
 
@@ -350,7 +371,7 @@ def test_screens_shorten_on_while_none_beats_the_start(problem, start, monkeypat
     monkeypatch.setattr(C, "_screen_value", none_better)
     opts = ConstrainedOptions(e_prime_limit=0.05, start_candidates=3)
     res = C.constrained_solve(problem, start, opts, _direct=True)
-    assert len(calls) == 5  # 3 candidates, then 2 more: the second extra one beat the start
+    assert len(calls) == 5  # 2 candidates, the start, 2 more: the second halving beat it
     assert res.evaluation.c_tau <= start.c_tau
 
 

@@ -54,15 +54,17 @@ little. A first round that converged runs on as before.
 
 Local optima: the problem has several (measured on ``wam4_ball``: c_τ 20.0 and 13.9 at
 ε = 1e-3, the detour above or in front of the ball). From the minimal-deviation start,
-where ∇E′ ≈ 0, SLSQP's first step cannot see the limit. So ``start_candidates`` SLSQP runs
-start from the start and from the start plus c_τ's Newton step shortened until
-E′ = min(ε, E′ of the full step)/2ᵏ (``k = 0, 1, …``); each is screened for
+where ∇E′ ≈ 0, SLSQP's first step cannot see the limit (it is about c_τ's full Gauss–Newton
+step). So ``start_candidates − 1`` SLSQP runs start from the start plus that Newton step
+shortened until E′ = min(ε, E′ of the full step)/2ᵏ (``k = 0, 1, …``); each is screened for
 ``screen_iterations`` iterations and the most promising one is run to convergence — ranked
 by its best feasible c_τ or, if smaller, c_τ at its last iterate inflated by that iterate's
 constraint violation (SLSQP's iterates become feasible only in the limit, so a short screen
 in the better basin often ends a hair outside it); if no screen got below the start's c_τ,
-the target is halved on and screened again, up to ``_EXTRA_CANDIDATES`` times. That is the
-solve at a loose ε (twice
+the start itself is screened, then the target is halved on and screened again, up to
+``_EXTRA_CANDIDATES`` times. (Measured on the eight shipped scenarios: a screen from the
+start itself never ranked first but on ``wam4_table``, where it tied the half step's; it
+cost 12–20 iterations each.) That is the solve at a loose ε (twice
 the E′ of c_τ's full Gauss–Newton step from the start, :func:`_loose_limit`), whose result
 is the free optimum. At a binding ε, a descent from the start finds the basin in front of the
 ball only for ε ≳ 3e-4 (c_τ 22.4 above it at 1e-4); so the cold solve continues from the
@@ -77,6 +79,7 @@ point).
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -124,12 +127,13 @@ class ConstrainedOptions:
     ``active_set_rounds``: rounds of the active set; ``max_deviation`` [m] or ``None``: the
     tube; ``start_weight`` μ of the start's displacement term (relative to E′);
     ``start_tolerance`` SLSQP's ``ftol`` for the start (its objective in units of 1e-4 m²:
-    the start needs a small E′, not its last digits); ``start_candidates``: SLSQP runs
-    whose best result is kept — from ``start`` and, for ``k = 0, 1, …``, from ``start``
-    plus c_τ's Newton step shortened until E′ = min(ε, E′ of the full step)/2ᵏ
-    (:func:`_limit_step`; the problem has
-    several local optima); with more than one, each runs ``screen_iterations`` SLSQP
-    iterations and the most promising (:func:`_screen_value`) continues to convergence;
+    the start needs a small E′, not its last digits); ``start_candidates``: with one, a
+    single SLSQP run from ``start``; with more, ``start_candidates − 1`` runs, for ``k = 0,
+    1, …`` from ``start`` plus c_τ's Newton step shortened until E′ = min(ε, E′ of the full
+    step)/2ᵏ (:func:`_limit_step`; the problem has several local optima), each
+    ``screen_iterations`` SLSQP iterations, and the most promising
+    (:func:`_screen_value`) continues to convergence (from ``start`` itself too if none
+    got below its c_τ);
     ``max_joint_acceleration`` [rad/s²] or ``None``: ``a_max``; ``acceleration_factor`` or
     ``None``: if no ``max_joint_acceleration``, ``a_max`` is this times the demonstration's
     peak ``|q̈|``
@@ -759,8 +763,9 @@ def constrained_solve(
     if not model.linearise(pt):
         return ConstrainedResult(start, 0, "tracking sensitivity unavailable", [], 1)
     H = model.gauss_newton(pt)
+    screened = options.start_candidates > 1
     starts = [y_s]
-    if options.start_candidates > 1:
+    if screened:
         # E′ of the full Newton step: shorter targets than it, never the same step twice
         g, HE, newton = _newton(problem, model, y_s, pt, H)
         top = min(options.e_prime_limit, newton)
@@ -769,7 +774,11 @@ def constrained_solve(
             target = max(top * 0.5**k, start.e_prime)
             return y_s + _limit_step(problem, model, y_s, g, H, HE, target)
 
-        starts += [candidate(k) for k in range(options.start_candidates - 1)]
+        # the start itself only if needed (below): where ∇E′ ≈ 0, SLSQP's first step from
+        # it is about c_τ's full Gauss–Newton step, the first candidate
+        n = options.start_candidates - 1
+        starts = [candidate(k) for k in range(n)]
+        more = itertools.chain([y_s], map(candidate, range(n, n + _EXTRA_CANDIDATES)))
     # several starts: screen each with a short budget, then finish the best
     screen = (
         dataclasses.replace(
@@ -777,7 +786,7 @@ def constrained_solve(
             max_iterations=min(options.screen_iterations, options.max_iterations),
             active_set_rounds=1,
         )
-        if len(starts) > 1
+        if screened
         else options
     )
     # SLSQP aims a hair inside ε, so that its tolerated violation stays within the limit
@@ -791,27 +800,24 @@ def constrained_solve(
         rows: list[dict] = []
         cand, n_it, why = _run(
             _Solve(model, "c_tau", y0, H, screen, limit, a_max), rows,
-            progress if len(starts) == 1 else None,
+            None if screened else progress,
         )  # fmt: skip
         its += n_it
         screens.append((_screen_value(cand), cand, why, rows))
 
     for y0 in starts:
         run_screen(y0)
-    # no screen got below the start's c_τ (each went astray, or stayed outside a limit): the
-    # steps were too long for this problem; shorten on, a few more times (measured: the C¹
-    # join with the ball 1 cm off, c_τ 20.3 in 3.3 s without, 13.86 in 0.4 s with one more)
-    k = options.start_candidates - 1
-    while (
-        len(starts) > 1
-        and k < options.start_candidates - 1 + _EXTRA_CANDIDATES
-        and min(v[0][0] for v in screens) >= start.c_tau
-    ):
-        run_screen(candidate(k))
-        k += 1
-    if len(starts) == 1:
+    if not screened:
         _, s, reason, history = screens[0]
     else:
+        # no screen got below the start's c_τ (each went astray, or stayed outside a
+        # limit): the steps were too long for this problem; screen the start itself, then
+        # shorten on, a few more times (measured: the C¹ join with the ball 1 cm off, c_τ
+        # 20.3 in 3.3 s without, 13.86 in 0.4 s with one more)
+        for y0 in more:
+            if min(v[0][0] for v in screens) < start.c_tau:
+                break
+            run_screen(y0)
         # finish the most promising screen from where it is most promising: its best
         # feasible point or its last iterate (SLSQP's iterates are feasible only in the
         # limit, so a short screen in the better basin often ends a hair outside)

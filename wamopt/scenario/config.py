@@ -406,9 +406,10 @@ class OptimizerConfig(_Section):
     start_candidates: int = _opt(
         3,
         "int",
-        "constrained: SLSQP runs, best kept: from the start and from the start plus c_tau's "
-        "Newton step shortened to E' = min(e_prime_limit, E' of the full step) / 2^k, "
-        "k = 0, 1, ...",
+        "constrained: 1 = one SLSQP run from the start; n > 1 = n - 1 screened runs, the "
+        "best kept, from the start plus c_tau's Newton step shortened to "
+        "E' = min(e_prime_limit, E' of the full step) / 2^k, k = 0, 1, ... (from the start "
+        "itself too if none got below its c_tau)",
         lo=1,
         hi=20,
     )
