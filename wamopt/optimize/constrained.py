@@ -735,6 +735,7 @@ def constrained_solve(
     *,
     _restart: bool = True,
     _direct: bool = False,
+    _lin: _Linearised | None = None,
 ) -> ConstrainedResult:
     """A local optimum of min c_τ subject to the constraints of the module docstring, from
     ``start`` with E′ ≤ ε: :func:`minimal_deviation_start`, or a previous solution (a warm
@@ -757,17 +758,15 @@ def constrained_solve(
         )
     if options.start_candidates > 1 and 0.0 < options.e_prime_limit < math.inf and not _direct:
         return _continuation(problem, start, options, progress, _restart)
-    model = _Model(problem, start.Y)
-    y_s = model.y(start.Y)
-    pt = model.point(y_s)
-    if not model.linearise(pt):
+    lin = _lin or _Linearised.at(problem, start)
+    if lin is None:
         return ConstrainedResult(start, 0, "tracking sensitivity unavailable", [], 1)
-    H = model.gauss_newton(pt)
+    model, y_s, H = lin.model, lin.y_s, lin.H
     screened = options.start_candidates > 1
     starts = [y_s]
     if screened:
         # E′ of the full Newton step: shorter targets than it, never the same step twice
-        g, HE, newton = _newton(problem, model, y_s, pt, H)
+        g, HE, newton = lin.newton()
         top = min(options.e_prime_limit, newton)
 
         def candidate(k: int) -> np.ndarray:
@@ -840,43 +839,61 @@ def constrained_solve(
     return ConstrainedResult(ev, its, reason, history, model.n_eval)
 
 
-def _newton(
-    problem: Problem, model: _Model, y_s: np.ndarray, pt: _Point, H: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, float]:
-    """c_τ's gradient at ``y_s``, E′'s fixed-rotation Hessian on the free coordinates, and
-    the E′ [m²] of c_τ's full Gauss–Newton step from ``y_s`` (``pt`` linearised)."""
-    HE = problem.e_prime_hessian()[np.ix_(model.cols, model.cols)]
-    g = model.c_tau_gradient(pt)
-    full = _limit_step(problem, model, y_s, g, H, HE, math.inf)
-    return g, HE, problem.e_prime(model.Y(y_s + full))
+@dataclass(eq=False)
+class _Linearised:
+    """A start's lower level linearised, shared by :func:`_loose_limit` and the solve from
+    it: the model, the free coordinates ``y_s``, their point (``dX``, ``dQ`` filled) and
+    c_τ's Gauss–Newton Hessian ``H`` there."""
+
+    problem: Problem
+    model: _Model
+    y_s: np.ndarray
+    pt: _Point
+    H: np.ndarray
+    _newton: tuple[np.ndarray, np.ndarray, float] | None = None
+
+    @classmethod
+    def at(cls, problem: Problem, start: Evaluation) -> _Linearised | None:
+        """``None`` if the start cannot be linearised (no IK sensitivity)."""
+        model = _Model(problem, start.Y)
+        y_s = model.y(start.Y)
+        pt = model.point(y_s)
+        if not model.linearise(pt):
+            return None
+        return cls(problem, model, y_s, pt, model.gauss_newton(pt))
+
+    def newton(self) -> tuple[np.ndarray, np.ndarray, float]:
+        """c_τ's gradient at ``y_s``, E′'s fixed-rotation Hessian on the free coordinates,
+        and the E′ [m²] of c_τ's full Gauss–Newton step from ``y_s`` (computed once)."""
+        if self._newton is None:
+            pb, model = self.problem, self.model
+            HE = pb.e_prime_hessian()[np.ix_(model.cols, model.cols)]
+            g = model.c_tau_gradient(self.pt)
+            full = _limit_step(pb, model, self.y_s, g, self.H, HE, math.inf)
+            self._newton = (g, HE, pb.e_prime(model.Y(self.y_s + full)))
+        return self._newton
 
 
-def _loose_limit(problem: Problem, start: Evaluation) -> float:
-    """A limit [m²] that does not bind where c_τ leads from ``start``: twice the E′ of c_τ's
-    full Gauss–Newton step (``inf`` if the start cannot be linearised)."""
-    model = _Model(problem, start.Y)
-    y_s = model.y(start.Y)
-    pt = model.point(y_s)
-    if not model.linearise(pt):
-        return math.inf
-    return 2.0 * _newton(problem, model, y_s, pt, model.gauss_newton(pt))[2]
+def _loose_limit(lin: _Linearised | None) -> float:
+    """A limit [m²] that does not bind where c_τ leads from the start linearised in ``lin``:
+    twice the E′ of c_τ's full Gauss–Newton step (``inf`` if it could not be linearised)."""
+    return math.inf if lin is None else 2.0 * lin.newton()[2]
 
 
 def _free_optimum(
     problem: Problem,
     start: Evaluation,
     options: ConstrainedOptions,
-    loose: float | None = None,
+    lin: _Linearised | None = None,
     _restart: bool = True,
 ) -> ConstrainedResult:
-    """The free optimum: the screened solve at ``loose`` [m²] (default
-    :func:`_loose_limit`). Not without any limit: SLSQP's path, and so the basin it ends in,
-    depends on the E′ row — measured on ``wam4_ball`` with the C¹ join, c_τ 20.1 at E′
+    """The free optimum: the screened solve at :func:`_loose_limit` (``lin``: ``start``
+    linearised, if at hand). Not without any limit: SLSQP's path, and so the basin it ends
+    in, depends on the E′ row — measured on ``wam4_ball`` with the C¹ join, c_τ 20.1 at E′
     2.2e-3 without the row against 13.8 at 1.5e-3 with it."""
-    if loose is None:
-        loose = _loose_limit(problem, start)
-    at = dataclasses.replace(options, e_prime_limit=loose)
-    return constrained_solve(problem, start, at, None, _restart=_restart, _direct=True)
+    lin = lin or _Linearised.at(problem, start)
+    at = dataclasses.replace(options, e_prime_limit=_loose_limit(lin))
+    return constrained_solve(problem, start, at, None, _restart=_restart, _direct=True, _lin=lin)
 
 
 def _descend(
@@ -919,10 +936,12 @@ def _continuation(
     continuation_ratio``; from the largest below the free optimum's E′, at most
     ``_MAX_RUNGS``) by :func:`_descend`."""
     eps, ratio = options.e_prime_limit, options.continuation_ratio
-    loose = _loose_limit(problem, start)
-    if eps >= loose:  # the limit is loose itself: solve at it directly
-        return constrained_solve(problem, start, options, progress, _restart=_restart, _direct=True)
-    free = _free_optimum(problem, start, options, loose, _restart)
+    lin = _Linearised.at(problem, start)
+    if eps >= _loose_limit(lin):  # the limit is loose itself: solve at it directly
+        return constrained_solve(
+            problem, start, options, progress, _restart=_restart, _direct=True, _lin=lin
+        )
+    free = _free_optimum(problem, start, options, lin, _restart)
     e_free = free.evaluation.e_prime
     if e_free <= eps:  # the limit does not bind: the free optimum is the answer
         return free
