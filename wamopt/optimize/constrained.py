@@ -54,15 +54,17 @@ little. A first round that converged runs on as before.
 
 Local optima: the problem has several (measured on ``wam4_ball``: c_τ 20.0 and 13.9 at
 ε = 1e-3, the detour above or in front of the ball). From the minimal-deviation start,
-where ∇E′ ≈ 0, SLSQP's first step cannot see the limit. So ``start_candidates`` SLSQP runs
-start from the start and from the start plus c_τ's Newton step shortened until
-E′ = min(ε, E′ of the full step)/2ᵏ (``k = 0, 1, …``); each is screened for
+where ∇E′ ≈ 0, SLSQP's first step cannot see the limit (it is about c_τ's full Gauss–Newton
+step). So ``start_candidates − 1`` SLSQP runs start from the start plus that Newton step
+shortened until E′ = min(ε, E′ of the full step)/2ᵏ (``k = 0, 1, …``); each is screened for
 ``screen_iterations`` iterations and the most promising one is run to convergence — ranked
 by its best feasible c_τ or, if smaller, c_τ at its last iterate inflated by that iterate's
 constraint violation (SLSQP's iterates become feasible only in the limit, so a short screen
 in the better basin often ends a hair outside it); if no screen got below the start's c_τ,
-the target is halved on and screened again, up to ``_EXTRA_CANDIDATES`` times. That is the
-solve at a loose ε (twice
+the start itself is screened, then the target is halved on and screened again, up to
+``_EXTRA_CANDIDATES`` times. (Measured on the eight shipped scenarios: a screen from the
+start itself never ranked first but on ``wam4_table``, where it tied the half step's; it
+cost 12–20 iterations each.) That is the solve at a loose ε (twice
 the E′ of c_τ's full Gauss–Newton step from the start, :func:`_loose_limit`), whose result
 is the free optimum. At a binding ε, a descent from the start finds the basin in front of the
 ball only for ε ≳ 3e-4 (c_τ 22.4 above it at 1e-4); so the cold solve continues from the
@@ -77,6 +79,7 @@ point).
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -124,12 +127,13 @@ class ConstrainedOptions:
     ``active_set_rounds``: rounds of the active set; ``max_deviation`` [m] or ``None``: the
     tube; ``start_weight`` μ of the start's displacement term (relative to E′);
     ``start_tolerance`` SLSQP's ``ftol`` for the start (its objective in units of 1e-4 m²:
-    the start needs a small E′, not its last digits); ``start_candidates``: SLSQP runs
-    whose best result is kept — from ``start`` and, for ``k = 0, 1, …``, from ``start``
-    plus c_τ's Newton step shortened until E′ = min(ε, E′ of the full step)/2ᵏ
-    (:func:`_limit_step`; the problem has
-    several local optima); with more than one, each runs ``screen_iterations`` SLSQP
-    iterations and the most promising (:func:`_screen_value`) continues to convergence;
+    the start needs a small E′, not its last digits); ``start_candidates``: with one, a
+    single SLSQP run from ``start``; with more, ``start_candidates − 1`` runs, for ``k = 0,
+    1, …`` from ``start`` plus c_τ's Newton step shortened until E′ = min(ε, E′ of the full
+    step)/2ᵏ (:func:`_limit_step`; the problem has several local optima), each
+    ``screen_iterations`` SLSQP iterations, and the most promising
+    (:func:`_screen_value`) continues to convergence (from ``start`` itself too if none
+    got below its c_τ);
     ``max_joint_acceleration`` [rad/s²] or ``None``: ``a_max``; ``acceleration_factor`` or
     ``None``: if no ``max_joint_acceleration``, ``a_max`` is this times the demonstration's
     peak ``|q̈|``
@@ -731,6 +735,7 @@ def constrained_solve(
     *,
     _restart: bool = True,
     _direct: bool = False,
+    _lin: _Linearised | None = None,
 ) -> ConstrainedResult:
     """A local optimum of min c_τ subject to the constraints of the module docstring, from
     ``start`` with E′ ≤ ε: :func:`minimal_deviation_start`, or a previous solution (a warm
@@ -753,23 +758,26 @@ def constrained_solve(
         )
     if options.start_candidates > 1 and 0.0 < options.e_prime_limit < math.inf and not _direct:
         return _continuation(problem, start, options, progress, _restart)
-    model = _Model(problem, start.Y)
-    y_s = model.y(start.Y)
-    pt = model.point(y_s)
-    if not model.linearise(pt):
+    lin = _lin or _Linearised.at(problem, start)
+    if lin is None:
         return ConstrainedResult(start, 0, "tracking sensitivity unavailable", [], 1)
-    H = model.gauss_newton(pt)
+    model, y_s, H = lin.model, lin.y_s, lin.H
+    screened = options.start_candidates > 1
     starts = [y_s]
-    if options.start_candidates > 1:
+    if screened:
         # E′ of the full Newton step: shorter targets than it, never the same step twice
-        g, HE, newton = _newton(problem, model, y_s, pt, H)
+        g, HE, newton = lin.newton()
         top = min(options.e_prime_limit, newton)
 
         def candidate(k: int) -> np.ndarray:
             target = max(top * 0.5**k, start.e_prime)
             return y_s + _limit_step(problem, model, y_s, g, H, HE, target)
 
-        starts += [candidate(k) for k in range(options.start_candidates - 1)]
+        # the start itself only if needed (below): where ∇E′ ≈ 0, SLSQP's first step from
+        # it is about c_τ's full Gauss–Newton step, the first candidate
+        n = options.start_candidates - 1
+        starts = [candidate(k) for k in range(n)]
+        more = itertools.chain([y_s], map(candidate, range(n, n + _EXTRA_CANDIDATES)))
     # several starts: screen each with a short budget, then finish the best
     screen = (
         dataclasses.replace(
@@ -777,7 +785,7 @@ def constrained_solve(
             max_iterations=min(options.screen_iterations, options.max_iterations),
             active_set_rounds=1,
         )
-        if len(starts) > 1
+        if screened
         else options
     )
     # SLSQP aims a hair inside ε, so that its tolerated violation stays within the limit
@@ -791,27 +799,24 @@ def constrained_solve(
         rows: list[dict] = []
         cand, n_it, why = _run(
             _Solve(model, "c_tau", y0, H, screen, limit, a_max), rows,
-            progress if len(starts) == 1 else None,
+            None if screened else progress,
         )  # fmt: skip
         its += n_it
         screens.append((_screen_value(cand), cand, why, rows))
 
     for y0 in starts:
         run_screen(y0)
-    # no screen got below the start's c_τ (each went astray, or stayed outside a limit): the
-    # steps were too long for this problem; shorten on, a few more times (measured: the C¹
-    # join with the ball 1 cm off, c_τ 20.3 in 3.3 s without, 13.86 in 0.4 s with one more)
-    k = options.start_candidates - 1
-    while (
-        len(starts) > 1
-        and k < options.start_candidates - 1 + _EXTRA_CANDIDATES
-        and min(v[0][0] for v in screens) >= start.c_tau
-    ):
-        run_screen(candidate(k))
-        k += 1
-    if len(starts) == 1:
+    if not screened:
         _, s, reason, history = screens[0]
     else:
+        # no screen got below the start's c_τ (each went astray, or stayed outside a
+        # limit): the steps were too long for this problem; screen the start itself, then
+        # shorten on, a few more times (measured: the C¹ join with the ball 1 cm off, c_τ
+        # 20.3 in 3.3 s without, 13.86 in 0.4 s with one more)
+        for y0 in more:
+            if min(v[0][0] for v in screens) < start.c_tau:
+                break
+            run_screen(y0)
         # finish the most promising screen from where it is most promising: its best
         # feasible point or its last iterate (SLSQP's iterates are feasible only in the
         # limit, so a short screen in the better basin often ends a hair outside)
@@ -834,43 +839,61 @@ def constrained_solve(
     return ConstrainedResult(ev, its, reason, history, model.n_eval)
 
 
-def _newton(
-    problem: Problem, model: _Model, y_s: np.ndarray, pt: _Point, H: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, float]:
-    """c_τ's gradient at ``y_s``, E′'s fixed-rotation Hessian on the free coordinates, and
-    the E′ [m²] of c_τ's full Gauss–Newton step from ``y_s`` (``pt`` linearised)."""
-    HE = problem.e_prime_hessian()[np.ix_(model.cols, model.cols)]
-    g = model.c_tau_gradient(pt)
-    full = _limit_step(problem, model, y_s, g, H, HE, math.inf)
-    return g, HE, problem.e_prime(model.Y(y_s + full))
+@dataclass(eq=False)
+class _Linearised:
+    """A start's lower level linearised, shared by :func:`_loose_limit` and the solve from
+    it: the model, the free coordinates ``y_s``, their point (``dX``, ``dQ`` filled) and
+    c_τ's Gauss–Newton Hessian ``H`` there."""
+
+    problem: Problem
+    model: _Model
+    y_s: np.ndarray
+    pt: _Point
+    H: np.ndarray
+    _newton: tuple[np.ndarray, np.ndarray, float] | None = None
+
+    @classmethod
+    def at(cls, problem: Problem, start: Evaluation) -> _Linearised | None:
+        """``None`` if the start cannot be linearised (no IK sensitivity)."""
+        model = _Model(problem, start.Y)
+        y_s = model.y(start.Y)
+        pt = model.point(y_s)
+        if not model.linearise(pt):
+            return None
+        return cls(problem, model, y_s, pt, model.gauss_newton(pt))
+
+    def newton(self) -> tuple[np.ndarray, np.ndarray, float]:
+        """c_τ's gradient at ``y_s``, E′'s fixed-rotation Hessian on the free coordinates,
+        and the E′ [m²] of c_τ's full Gauss–Newton step from ``y_s`` (computed once)."""
+        if self._newton is None:
+            pb, model = self.problem, self.model
+            HE = pb.e_prime_hessian()[np.ix_(model.cols, model.cols)]
+            g = model.c_tau_gradient(self.pt)
+            full = _limit_step(pb, model, self.y_s, g, self.H, HE, math.inf)
+            self._newton = (g, HE, pb.e_prime(model.Y(self.y_s + full)))
+        return self._newton
 
 
-def _loose_limit(problem: Problem, start: Evaluation) -> float:
-    """A limit [m²] that does not bind where c_τ leads from ``start``: twice the E′ of c_τ's
-    full Gauss–Newton step (``inf`` if the start cannot be linearised)."""
-    model = _Model(problem, start.Y)
-    y_s = model.y(start.Y)
-    pt = model.point(y_s)
-    if not model.linearise(pt):
-        return math.inf
-    return 2.0 * _newton(problem, model, y_s, pt, model.gauss_newton(pt))[2]
+def _loose_limit(lin: _Linearised | None) -> float:
+    """A limit [m²] that does not bind where c_τ leads from the start linearised in ``lin``:
+    twice the E′ of c_τ's full Gauss–Newton step (``inf`` if it could not be linearised)."""
+    return math.inf if lin is None else 2.0 * lin.newton()[2]
 
 
 def _free_optimum(
     problem: Problem,
     start: Evaluation,
     options: ConstrainedOptions,
-    loose: float | None = None,
+    lin: _Linearised | None = None,
     _restart: bool = True,
 ) -> ConstrainedResult:
-    """The free optimum: the screened solve at ``loose`` [m²] (default
-    :func:`_loose_limit`). Not without any limit: SLSQP's path, and so the basin it ends in,
-    depends on the E′ row — measured on ``wam4_ball`` with the C¹ join, c_τ 20.1 at E′
+    """The free optimum: the screened solve at :func:`_loose_limit` (``lin``: ``start``
+    linearised, if at hand). Not without any limit: SLSQP's path, and so the basin it ends
+    in, depends on the E′ row — measured on ``wam4_ball`` with the C¹ join, c_τ 20.1 at E′
     2.2e-3 without the row against 13.8 at 1.5e-3 with it."""
-    if loose is None:
-        loose = _loose_limit(problem, start)
-    at = dataclasses.replace(options, e_prime_limit=loose)
-    return constrained_solve(problem, start, at, None, _restart=_restart, _direct=True)
+    lin = lin or _Linearised.at(problem, start)
+    at = dataclasses.replace(options, e_prime_limit=_loose_limit(lin))
+    return constrained_solve(problem, start, at, None, _restart=_restart, _direct=True, _lin=lin)
 
 
 def _descend(
@@ -913,10 +936,12 @@ def _continuation(
     continuation_ratio``; from the largest below the free optimum's E′, at most
     ``_MAX_RUNGS``) by :func:`_descend`."""
     eps, ratio = options.e_prime_limit, options.continuation_ratio
-    loose = _loose_limit(problem, start)
-    if eps >= loose:  # the limit is loose itself: solve at it directly
-        return constrained_solve(problem, start, options, progress, _restart=_restart, _direct=True)
-    free = _free_optimum(problem, start, options, loose, _restart)
+    lin = _Linearised.at(problem, start)
+    if eps >= _loose_limit(lin):  # the limit is loose itself: solve at it directly
+        return constrained_solve(
+            problem, start, options, progress, _restart=_restart, _direct=True, _lin=lin
+        )
+    free = _free_optimum(problem, start, options, lin, _restart)
     e_free = free.evaluation.e_prime
     if e_free <= eps:  # the limit does not bind: the free optimum is the answer
         return free
