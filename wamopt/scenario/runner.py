@@ -401,7 +401,7 @@ def optimization_frame(scenario: str, obstacles: list[dict]) -> Any:
     """The part of :func:`optimization_figure` known before the solve (a
     :class:`matplotlib.figure.Figure`): the four panels with their fixed labels and titles,
     and the obstacles (``result.json``'s ``obstacles``), so that a
-    :class:`~wamopt.plotting.FigureProcess` can build and draw it while the run solves."""
+    :class:`~wamopt.plotting.FigureProcess` can build it while the run solves."""
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(11, 8))
