@@ -23,7 +23,10 @@ Targets (2-core machine): first run <= 20 s and never more than 1 s silent; warm
 
 Wall times depend on what else the machine runs: the file records the load average before
 and after, and the CPU time [s] of the runs (the process and the processes it waited for,
-e.g. the first run's second compile process), which load changes less.
+e.g. the first run's second compile process), which load changes less. The speed of the
+(virtual) machine itself varies too — by 30 % within an hour on the sandbox these numbers
+are taken in — so the file also records a fixed pure-Python reference workload before and
+after (:func:`reference_seconds`), to compare numbers taken at different times.
 """
 
 from __future__ import annotations
@@ -94,13 +97,26 @@ def sweep_file(folder: Path, points: int) -> Path:
     return f
 
 
+def reference_seconds(repeats: int = 3) -> float:
+    """Median wall time [s] of a fixed pure-Python workload (a 10⁷-step integer loop): how
+    fast this machine runs the interpreter right now."""
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        total = 0
+        for i in range(10_000_000):
+            total += i
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
 def main(quick: bool = False) -> str:
     repeats = 1 if quick else 3
     lines = [
         "wamopt start-up benchmarks (each a fresh process; medians)",
         f"python {platform.python_version()}, {platform.machine()}, {os.cpu_count()} cpus, "
         f"{time.strftime('%Y-%m-%d %H:%M:%S', time.gmtime())} UTC, load average before "
-        f"{os.getloadavg()[0]:.2f}",
+        f"{os.getloadavg()[0]:.2f}, reference workload {reference_seconds():.2f} s",
         "",
     ]
     with tempfile.TemporaryDirectory(prefix="wamopt-startup-") as tmp:
@@ -152,7 +168,10 @@ def main(quick: bool = False) -> str:
             f"12-point sweep, default workers     {td:7.2f} s   (ratio {td / t1:.2f}; "
             "target <= 1)"
         )
-    lines.append(f"load average after                 {os.getloadavg()[0]:7.2f}")
+    lines.append(
+        f"load average after                 {os.getloadavg()[0]:7.2f}, reference workload "
+        f"{reference_seconds():.2f} s"
+    )
     text = "\n".join(lines) + "\n"
     print(text, end="")
     if not quick:
