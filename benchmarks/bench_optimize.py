@@ -213,7 +213,7 @@ def _peer_c_tau(e_prime: float) -> float:
     return float(np.interp(e_prime, [p[0] for p in PEER], [p[1] for p in PEER]))
 
 
-def _median_time(fn, repeats: int = 3):
+def _median_time(fn, repeats: int = 5):
     times, out = [], None
     for _ in range(repeats):
         t0 = time.perf_counter()
