@@ -13,7 +13,7 @@ import math
 import numpy as np
 from numba import njit
 
-from wamopt.deformation.rotations import RANK1_TOL, arun, arun_work, minimal_rotation
+from wamopt.deformation.rotations import RANK1_TOL, arun2, minimal_rotation
 
 __all__ = ["ring_energy", "ring_rotations"]
 
@@ -130,7 +130,6 @@ def ring_rotations(A, B, w, R_out, cond_out):
     b1 = np.empty(d)
     b2 = np.empty(d)
     H = np.empty((d, d))
-    work, lam = arun_work()
     for i in range(n):
         # Ring edges: to the previous sample (if any) first, then to the next.
         j1 = i - 1 if i > 0 else i + 1
@@ -148,7 +147,7 @@ def ring_rotations(A, B, w, R_out, cond_out):
             for r in range(d):
                 for c in range(d):
                     H[r, c] = w1 * a1[r] * b1[c] + w2 * a2[r] * b2[c]
-            cond_out[i] = arun(H, R_out[i], work, lam)
+            cond_out[i] = arun2(H, R_out[i])  # 2-D: not arun, so 3-D runs skip its compile
 
 
 @njit(cache=True)

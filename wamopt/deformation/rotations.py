@@ -21,7 +21,7 @@ from numba import njit
 
 from wamopt.so3 import log_axis_angle, rodrigues_into
 
-__all__ = ["arun", "arun_batch", "arun_work", "minimal_rotation", "slerp"]
+__all__ = ["arun", "arun2", "arun_batch", "arun_work", "minimal_rotation", "slerp"]
 
 #: Ratio σ₂/σ₁ of the covariance below which a 3-D fit is rank 1 (twist undetermined).
 RANK1_TOL = 1e-6
@@ -82,6 +82,30 @@ def arun_work():
 
 
 @njit(cache=True)
+def arun2(H, R_out):
+    """:func:`arun` in 2-D, in closed form: the angle ``atan2(H₀₁ − H₁₀, H₀₀ + H₁₁)``;
+    returns 1, or 0 (and the identity) when ``H`` is zero. A kernel of its own so that a
+    caller that only fits 2-D rotations (besides 3-D ones in closed form) does not compile
+    the 3-D fit."""
+    y = H[0, 1] - H[1, 0]
+    x = H[0, 0] + H[1, 1]
+    if x == 0.0 and y == 0.0:
+        R_out[0, 0] = 1.0
+        R_out[0, 1] = 0.0
+        R_out[1, 0] = 0.0
+        R_out[1, 1] = 1.0
+        return 0.0
+    th = math.atan2(y, x)
+    c = math.cos(th)
+    s = math.sin(th)
+    R_out[0, 0] = c
+    R_out[0, 1] = -s
+    R_out[1, 0] = s
+    R_out[1, 1] = c
+    return 1.0
+
+
+@njit(cache=True)
 def arun(H, R_out, work, lam_work):  # noqa: C901 - a compiled kernel (pyproject.toml, [tool.ruff.lint.mccabe])
     """Proper rotation ``R_out`` (written in place) maximising ``tr(R_out H)``.
 
@@ -101,24 +125,8 @@ def arun(H, R_out, work, lam_work):  # noqa: C901 - a compiled kernel (pyproject
         cannot determine the twist about the single spanned direction), ``1`` or ``0`` in 2-D
         (0 when ``H`` is zero).
     """
-    d = H.shape[0]
-    if d == 2:
-        y = H[0, 1] - H[1, 0]
-        x = H[0, 0] + H[1, 1]
-        if x == 0.0 and y == 0.0:
-            R_out[0, 0] = 1.0
-            R_out[0, 1] = 0.0
-            R_out[1, 0] = 0.0
-            R_out[1, 1] = 1.0
-            return 0.0
-        th = math.atan2(y, x)
-        c = math.cos(th)
-        s = math.sin(th)
-        R_out[0, 0] = c
-        R_out[0, 1] = -s
-        R_out[1, 0] = s
-        R_out[1, 1] = c
-        return 1.0
+    if H.shape[0] == 2:
+        return arun2(H, R_out)
     # 3-D: H = U Σ Vᵀ from the eigen-decomposition of HᵀH; R = V diag(1, 1, det V) Uᵀ with
     # u₃ = u₁ × u₂ so that det U = +1 (this also covers rank-2 H, the 1-ring of a path).
     A = work[0]
