@@ -845,7 +845,6 @@ class _Linearised:
     it: the model, the free coordinates ``y_s``, their point (``dX``, ``dQ`` filled) and
     c_τ's Gauss–Newton Hessian ``H`` there."""
 
-    problem: Problem
     model: _Model
     y_s: np.ndarray
     pt: _Point
@@ -860,13 +859,14 @@ class _Linearised:
         pt = model.point(y_s)
         if not model.linearise(pt):
             return None
-        return cls(problem, model, y_s, pt, model.gauss_newton(pt))
+        return cls(model, y_s, pt, model.gauss_newton(pt))
 
     def newton(self) -> tuple[np.ndarray, np.ndarray, float]:
         """c_τ's gradient at ``y_s``, E′'s fixed-rotation Hessian on the free coordinates,
         and the E′ [m²] of c_τ's full Gauss–Newton step from ``y_s`` (computed once)."""
         if self._newton is None:
-            pb, model = self.problem, self.model
+            model = self.model
+            pb = model.pb
             HE = pb.e_prime_hessian()[np.ix_(model.cols, model.cols)]
             g = model.c_tau_gradient(self.pt)
             full = _limit_step(pb, model, self.y_s, g, self.H, HE, math.inf)
