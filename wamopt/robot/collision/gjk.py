@@ -107,6 +107,15 @@ def _copy_support(X, F, src, dst, c):
         X[dst, t], F[dst, t] = X[src, t], F[src, t]
 
 
+@njit(cache=True, inline="always")
+def _edge_dots(W, v, ab0, ab1, ab2, ac0, ac1, ac2):
+    """``(−ab · W[v], −ac · W[v])``: Ericson's ``d`` pair of the triangle's vertex ``v``
+    (the offsets of the origin along the edges ab and ac, seen from ``W[v]``)."""
+    d_ab = -(ab0 * W[v, 0] + ab1 * W[v, 1] + ab2 * W[v, 2])
+    d_ac = -(ac0 * W[v, 0] + ac1 * W[v, 1] + ac2 * W[v, 2])
+    return d_ab, d_ac
+
+
 @njit(cache=True)
 def _triangle(W, i, j, k, X, F, r):
     """Closest point of triangle ``W[i] W[j] W[k]`` to the origin (Ericson, "Real-Time
@@ -115,21 +124,18 @@ def _triangle(W, i, j, k, X, F, r):
     the squared distance. A degenerate triangle: the best of its edges."""
     ab0, ab1, ab2 = W[j, 0] - W[i, 0], W[j, 1] - W[i, 1], W[j, 2] - W[i, 2]
     ac0, ac1, ac2 = W[k, 0] - W[i, 0], W[k, 1] - W[i, 1], W[k, 2] - W[i, 2]
-    d1 = -(ab0 * W[i, 0] + ab1 * W[i, 1] + ab2 * W[i, 2])
-    d2 = -(ac0 * W[i, 0] + ac1 * W[i, 1] + ac2 * W[i, 2])
+    d1, d2 = _edge_dots(W, i, ab0, ab1, ab2, ac0, ac1, ac2)
     if d1 <= 0.0 and d2 <= 0.0:
         X[r, 0], F[r, 0] = i, 1.0
         return 1, _dot(W, i, i)
-    d3 = -(ab0 * W[j, 0] + ab1 * W[j, 1] + ab2 * W[j, 2])
-    d4 = -(ac0 * W[j, 0] + ac1 * W[j, 1] + ac2 * W[j, 2])
+    d3, d4 = _edge_dots(W, j, ab0, ab1, ab2, ac0, ac1, ac2)
     if d3 >= 0.0 and d4 <= d3:
         X[r, 0], F[r, 0] = j, 1.0
         return 1, _dot(W, j, j)
     vc = d1 * d4 - d3 * d2
     if vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
         return _segment(W, i, j, X, F, r)
-    d5 = -(ab0 * W[k, 0] + ab1 * W[k, 1] + ab2 * W[k, 2])
-    d6 = -(ac0 * W[k, 0] + ac1 * W[k, 1] + ac2 * W[k, 2])
+    d5, d6 = _edge_dots(W, k, ab0, ab1, ab2, ac0, ac1, ac2)
     if d6 >= 0.0 and d5 <= d6:
         X[r, 0], F[r, 0] = k, 1.0
         return 1, _dot(W, k, k)
