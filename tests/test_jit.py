@@ -133,3 +133,54 @@ def test_a_second_process_still_running_ends_with_the_monitor(tmp_path, monkeypa
         kernel(np.arange(3.0))
         proc = jit._background
     assert proc.poll() is not None and jit._background is None  # not left running
+
+
+_CACHED_KERNELS = """
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def doubled(x):
+    out = np.empty_like(x)  # an allocation: the runtime (NRT) must be up
+    for i in range(x.shape[0]):
+        out[i] = 2.0 * x[i]
+    return out
+
+
+@njit(cache=True)
+def tripled(x):
+    return 3.0 * x
+"""
+
+
+def _cached_kernel_run(folder, code: str) -> list:
+    import json
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    path = os.pathsep.join([str(folder), str(Path(__file__).resolve().parents[1])])
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(folder / "cache"), "PYTHONPATH": path}
+    out = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
+    )
+    return json.loads(out.stdout)
+
+
+def test_cli_cache_loading_loads_cached_kernels_and_still_compiles_the_rest(tmp_path):
+    """With the command line's cache loading a cached kernel loads without numba's registry
+    refresh (its lowering modules stay unimported) and runs; a kernel not in the cache then
+    compiles as usual, and numba's LLVM-lock announcements are gone."""
+    (tmp_path / "cached_kernels.py").write_text(_CACHED_KERNELS)
+    fill = "import json, numpy as np, cached_kernels as k; k.doubled(np.ones(3)); print('[]')"
+    assert _cached_kernel_run(tmp_path, fill) == []
+    check = (
+        "import json, sys, numpy as np, llvmlite.binding as ll, cached_kernels as k; "
+        "from wamopt.jit import use_cli_cache_loading as u; applied = u(); "
+        "a = k.doubled(np.arange(3.0)).tolist(); hit = sum(k.doubled.stats.cache_hits.values()); "
+        "lazy = 'numba.np.arraymath' not in sys.modules; b = k.tripled(np.ones(2)).tolist(); "
+        "print(json.dumps([applied, u(), a, hit, lazy, b, len(ll.ffi.lib._lock._cblist)]))"
+    )
+    assert _cached_kernel_run(tmp_path, check) == [True, True, [0, 2, 4], 1, True, [3, 3], 0]

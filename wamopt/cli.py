@@ -74,6 +74,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 def _run(args: argparse.Namespace) -> str | None:
     """``wamopt run`` up to its result folder (returned; None after ``--options``)."""
+    from wamopt.jit import use_cli_cache_loading
     from wamopt.outputs import RUN, check_output_dir
     from wamopt.plotting import FigureProcess
     from wamopt.scenario import (
@@ -85,6 +86,7 @@ def _run(args: argparse.Namespace) -> str | None:
         write_results,
     )
 
+    use_cli_cache_loading()  # numba is imported now; no kernel is loaded yet
     if args.options:
         print(describe())
         return None

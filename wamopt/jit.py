@@ -36,6 +36,7 @@ __all__ = [
     "KernelSpec",
     "await_background",
     "kernel_signature",
+    "use_cli_cache_loading",
     "use_cli_compile_settings",
 ]
 
@@ -159,6 +160,43 @@ def use_cli_compile_settings() -> bool:
         return False
     for key, value in CLI_NUMBA_SETTINGS.items():
         os.environ.setdefault(key, value)
+    return True
+
+
+def use_cli_cache_loading() -> bool:
+    """Load cached kernels without numba's registry refresh (the command line's processes,
+    once numba is imported; idempotent). Before each cache lookup numba refreshes its
+    target context: it imports and installs every typing and lowering registry it has, a
+    sixth of a warm run's time, though a kernel loaded from the cache needs only the
+    runtime (NRT) of it. A compile still refreshes first (numba's compiler does), so a cache
+    miss compiles as before. Returns False, changing nothing, on a numba whose cache lacks
+    the methods this relies on.
+
+    numba also announces every call into LLVM as a pair of ``numba:llvm_lock`` events,
+    which only its compile statistics read; loading the kernels calls into LLVM ten
+    thousand times (listing each cached module's symbols), so those announcements go too."""
+    import llvmlite.binding as ll
+    from numba.core import caching
+    from numba.core.runtime import rtsys
+
+    cache = caching.Cache
+    if getattr(cache.load_overload, "_wamopt_no_refresh", False):
+        return True
+    if not all(hasattr(cache, a) for a in ("_load_overload", "_guard_against_spurious_io_errors")):
+        return False
+    lock = getattr(getattr(ll.ffi, "lib", None), "_lock", None)
+    for acquire, release in list(getattr(lock, "_cblist", ())):
+        if getattr(acquire, "__module__", "") == "numba.core.base":
+            ll.ffi.unregister_lock_callback(acquire, release)
+
+    def load_overload(self: caching.Cache, sig: object, target_context: object) -> object:
+        rtsys.initialize(target_context)  # what a loaded kernel calls into
+        with self._guard_against_spurious_io_errors():
+            return self._load_overload(sig, target_context)
+        return None  # (an I/O error was swallowed: compiled instead)
+
+    load_overload._wamopt_no_refresh = True  # type: ignore[attr-defined]
+    cache.load_overload = load_overload  # type: ignore[method-assign]
     return True
 
 
