@@ -34,6 +34,15 @@ def _axis_rotation(axis, angle, out):
     rodrigues_into(axis[0], axis[1], axis[2], math.cos(angle), math.sin(angle), out)
 
 
+@njit(cache=True, inline="always")
+def _before(R_out, j, a, b):
+    """Entry ``(a, b)`` of the rotation before chain joint ``j``: the identity for ``j = 0``,
+    else ``R_out[j − 1]``."""
+    if j == 0:
+        return 1.0 if a == b else 0.0
+    return R_out[j - 1, a, b]
+
+
 @njit(cache=True)
 def chain_frames(q, Rj, pj, axis, kind, qi, Re, pe, R_out, p_out):  # noqa: C901 - a compiled kernel (pyproject.toml, [tool.ruff.lint.mccabe])
     """World poses of every chain joint (after its motion) and of the end-effector.
@@ -41,34 +50,43 @@ def chain_frames(q, Rj, pj, axis, kind, qi, Re, pe, R_out, p_out):  # noqa: C901
     ``R_out (k+1, 3, 3)``, ``p_out (k+1, 3)``: entry ``j < k`` is chain joint ``j``, entry
     ``k`` the end-effector frame. A revolute joint's rotation does not move its origin or
     axis, so ``p_out[j]`` and ``R_out[j] @ axis[j]`` are the joint's origin and world axis.
+
+    No allocation (this runs several times per IK iteration): the running pose is entry
+    ``j − 1`` of the outputs, the end-effector slot ``R_out[k]`` holds ``pose · placement_j``
+    until it is written last, and the joint's rotation is built in ``R_out[j]`` and
+    multiplied in place column by column (each column of the product needs only the same
+    column of the rotation).
     """
     k = Rj.shape[0]
-    R = np.eye(3)
-    p = np.zeros(3)
-    Rm = np.empty((3, 3))
-    Rn = np.empty((3, 3))
+    Rn = R_out[k]  # scratch until the end-effector's pose is written
     for j in range(k):
-        # pose = pose * placement_j
+        # pose = pose * placement_j (the pose before joint j: the identity, or entry j - 1)
         for a in range(3):
-            s = p[a]
+            s = 0.0 if j == 0 else p_out[j - 1, a]
             for b in range(3):
-                s += R[a, b] * pj[j, b]
+                s += _before(R_out, j, a, b) * pj[j, b]
             p_out[j, a] = s
         for a in range(3):
             for b in range(3):
                 s = 0.0
                 for c in range(3):
-                    s += R[a, c] * Rj[j, c, b]
+                    s += _before(R_out, j, a, c) * Rj[j, c, b]
                 Rn[a, b] = s
         # pose = pose * motion_j(q)
+        Rm = R_out[j]
         if kind[j] == REVOLUTE:
             _axis_rotation(axis[j], q[qi[j]], Rm)
-            for a in range(3):
-                for b in range(3):
-                    s = 0.0
-                    for c in range(3):
-                        s += Rn[a, c] * Rm[c, b]
-                    R[a, b] = s
+            for b in range(3):
+                s0 = 0.0
+                s1 = 0.0
+                s2 = 0.0
+                for c in range(3):
+                    s0 += Rn[0, c] * Rm[c, b]
+                    s1 += Rn[1, c] * Rm[c, b]
+                    s2 += Rn[2, c] * Rm[c, b]
+                Rm[0, b] = s0
+                Rm[1, b] = s1
+                Rm[2, b] = s2
         else:
             d = q[qi[j]]
             for a in range(3):
@@ -78,21 +96,18 @@ def chain_frames(q, Rj, pj, axis, kind, qi, Re, pe, R_out, p_out):  # noqa: C901
                 p_out[j, a] += s * d
             for a in range(3):
                 for b in range(3):
-                    R[a, b] = Rn[a, b]
-        for a in range(3):
-            p[a] = p_out[j, a]
-            for b in range(3):
-                R_out[j, a, b] = R[a, b]
+                    Rm[a, b] = Rn[a, b]
     for a in range(3):
-        s = p[a]
+        s = 0.0 if k == 0 else p_out[k - 1, a]
         for b in range(3):
-            s += R[a, b] * pe[b]
+            s += _before(R_out, k, a, b) * pe[b]
         p_out[k, a] = s
+    for a in range(3):  # the end-effector's rotation, into the scratch slot at last
         for b in range(3):
             s = 0.0
             for c in range(3):
-                s += R[a, c] * Re[c, b]
-            R_out[k, a, b] = s
+                s += _before(R_out, k, a, c) * Re[c, b]
+            Rn[a, b] = s
 
 
 @njit(cache=True)
