@@ -111,6 +111,26 @@ def test_kernels_match_pinocchio(arms):
             np.testing.assert_allclose(J, robot.jacobian(q), atol=1e-12)
 
 
+def test_chain_frames_end_effector_pose_matches_pinocchio(arms):
+    """The IK's 6-D tracking reads the end-effector rotation of ``chain_frames`` (its scratch
+    slot, written last); positions and the joint axes are checked above through fk and J."""
+    from wamopt.robot import _kernels as K
+
+    rng = np.random.default_rng(5)
+    for robot in arms:
+        c = robot.chain
+        k = c.Rj.shape[0]
+        for q in rng.uniform(np.maximum(robot.lower, -np.pi), np.minimum(robot.upper, np.pi),
+                             size=(20, robot.dof)):  # fmt: skip
+            R_f = np.full((k + 1, 3, 3), np.nan)  # no entry may be left unwritten
+            p_f = np.full((k + 1, 3), np.nan)
+            K.chain_frames(q, *c.args, R_f, p_f)
+            T = robot.fk_pose(q)
+            np.testing.assert_allclose(R_f[k], T[:3, :3], atol=1e-12)
+            np.testing.assert_allclose(p_f[k], T[:3, 3], atol=1e-12)
+            assert np.isfinite(R_f).all() and np.isfinite(p_f).all()
+
+
 def test_position_hessian_matches_finite_differences(arms):
     rng = np.random.default_rng(3)
     h = 1e-6
