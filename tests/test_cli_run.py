@@ -79,6 +79,26 @@ def test_the_garbage_collector_is_back_on_after_a_run(tmp_path):
         gc.enable()
 
 
+def test_a_run_skips_scipys_docstring_notes_only():
+    """``wamopt run`` imports SciPy without the array-API notes SciPy appends to docstrings
+    (in a fresh interpreter): the docstrings otherwise begin as SciPy's (unparsed: laid out
+    as written), the functions and SciPy's table of their array-API support are the same."""
+    code = (
+        "import json, sys; from wamopt.cli import _without_scipy_doc_notes as skip; "
+        "skip() if len(sys.argv) > 1 else None; import scipy.optimize as o; "
+        "from scipy._lib._array_api import xp_capabilities_table as t; d = o.rosen.__doc__; "
+        "print(json.dumps(['Array API Standard Support' in d, d.split()[:40], "
+        "len(t), o.rosen([1.0, 1.0])]))"
+    )
+    run = [sys.executable, "-c", code]
+    plain, skipped = (
+        json.loads(subprocess.run([*run, *extra], capture_output=True, text=True).stdout)
+        for extra in ([], ["skip"])
+    )
+    assert plain[0] and not skipped[0]
+    assert plain[1:] == skipped[1:]
+
+
 def test_progress_and_summary_are_printed(tmp_path, capsys):
     f = _write(tmp_path, SMALL)
     rc = main(["run", str(f), "--out", str(tmp_path / "o"), "--no-plot",

@@ -72,8 +72,42 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+class _UnparsedDoc:
+    """Stands in for SciPy's docstring parser (:func:`_without_scipy_doc_notes`): the
+    docstring comes back as it was, the note appended to it is dropped."""
+
+    def __init__(self, f: object) -> None:
+        self._doc = getattr(f, "__doc__", None) or ""
+        self._notes: list[str] = []
+
+    def __getitem__(self, section: str) -> list[str]:
+        return self._notes
+
+    def __str__(self) -> str:
+        return "\n" + self._doc  # the caller drops the first line (a signature)
+
+
+def _without_scipy_doc_notes() -> None:
+    """Before SciPy's modules are imported: SciPy (>= 1.17) parses the docstrings of some
+    280 functions while ``scipy.optimize`` imports, to append a note to each (on their
+    array-API or batch support) — a tenth of a warm run's imports, for docstrings a run
+    never shows. This process skips the notes (the functions, and SciPy's table of their
+    array-API support, stay as they are). Does nothing if SciPy lacks that parser or its
+    modules that use it are imported already."""
+    if any(m in sys.modules for m in ("scipy.optimize", "scipy.sparse", "scipy.linalg")):
+        return  # their functions' docstrings are done
+    try:
+        from scipy._lib import _array_api, _util
+    except ImportError:  # pragma: no cover - another SciPy layout: nothing to skip
+        return
+    for module in (_array_api, _util):  # the two that decorate with notes
+        if hasattr(module, "FunctionDoc"):
+            module.FunctionDoc = _UnparsedDoc
+
+
 def _run(args: argparse.Namespace) -> str | None:
     """``wamopt run`` up to its result folder (returned; None after ``--options``)."""
+    _without_scipy_doc_notes()  # before the imports below import SciPy
     from wamopt.jit import use_cli_cache_loading
     from wamopt.outputs import RUN, check_output_dir
     from wamopt.plotting import FigureProcess
