@@ -79,24 +79,30 @@ def test_the_garbage_collector_is_back_on_after_a_run(tmp_path):
         gc.enable()
 
 
-def test_a_run_skips_scipys_docstring_notes_only():
+def test_a_run_imports_scipy_without_its_docstring_notes_and_unused_numpy_modules():
     """``wamopt run`` imports SciPy without the array-API notes SciPy appends to docstrings
-    (in a fresh interpreter): the docstrings otherwise begin as SciPy's (unparsed: laid out
-    as written), the functions and SciPy's table of their array-API support are the same."""
+    and without the numpy submodules its array-API layer would import (in a fresh
+    interpreter): the docstrings otherwise begin as SciPy's (unparsed: laid out as
+    written), the functions and SciPy's table of their array-API support are the same, and
+    those numpy submodules import when used, in numpy's namespace and in SciPy's copy."""
     code = (
-        "import json, sys; from wamopt.cli import _without_scipy_doc_notes as skip; "
-        "skip() if len(sys.argv) > 1 else None; import scipy.optimize as o; "
+        "import json, sys; from wamopt.cli import _lean_scipy_import as lean; "
+        "lean() if len(sys.argv) > 1 else None; import numpy as np, scipy.optimize as o; "
         "from scipy._lib._array_api import xp_capabilities_table as t; d = o.rosen.__doc__; "
-        "print(json.dumps(['Array API Standard Support' in d, d.split()[:40], "
-        "len(t), o.rosen([1.0, 1.0])]))"
+        "unused = [m in sys.modules for m in ('numpy.f2py', 'numpy.testing', 'numpy.ma')]; "
+        "from scipy._lib.array_api_compat import numpy as xnp; "
+        "print(json.dumps([unused, 'Array API Standard Support' in d, d.split()[:40], "
+        "len(t), o.rosen([1.0, 1.0]), xnp.ma.MaskedArray is np.ma.MaskedArray, "
+        "callable(np.f2py.run_main), callable(np.testing.assert_equal)]))"
     )
     run = [sys.executable, "-c", code]
-    plain, skipped = (
+    plain, lean = (
         json.loads(subprocess.run([*run, *extra], capture_output=True, text=True).stdout)
-        for extra in ([], ["skip"])
+        for extra in ([], ["lean"])
     )
-    assert plain[0] and not skipped[0]
-    assert plain[1:] == skipped[1:]
+    assert plain[:2] == [[True, True, True], True]
+    assert lean[:2] == [[False, False, False], False]
+    assert plain[2:] == lean[2:] and lean[-3:] == [True, True, True]
 
 
 def test_progress_and_summary_are_printed(tmp_path, capsys):

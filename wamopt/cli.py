@@ -26,6 +26,7 @@ import os
 import signal
 import sys
 import threading
+import types
 from collections.abc import Iterator, Sequence
 
 from wamopt.errors import InputError, WamoptError
@@ -73,8 +74,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 class _UnparsedDoc:
-    """Stands in for SciPy's docstring parser (:func:`_without_scipy_doc_notes`): the
-    docstring comes back as it was, the note appended to it is dropped."""
+    """Stands in for SciPy's docstring parser (:func:`_lean_scipy_import`): the docstring
+    comes back as it was, the note appended to it is dropped."""
 
     def __init__(self, f: object) -> None:
         self._doc = getattr(f, "__doc__", None) or ""
@@ -87,19 +88,48 @@ class _UnparsedDoc:
         return "\n" + self._doc  # the caller drops the first line (a signature)
 
 
-def _without_scipy_doc_notes() -> None:
-    """Before SciPy's modules are imported: SciPy (>= 1.17) parses the docstrings of some
-    280 functions while ``scipy.optimize`` imports, to append a note to each (on their
-    array-API or batch support) — a tenth of a warm run's imports, for docstrings a run
-    never shows. This process skips the notes (the functions, and SciPy's table of their
-    array-API support, stay as they are). Does nothing if SciPy lacks that parser or its
-    modules that use it are imported already."""
-    if any(m in sys.modules for m in ("scipy.optimize", "scipy.sparse", "scipy.linalg")):
-        return  # their functions' docstrings are done
+class _LazySubmodule(types.ModuleType):
+    """Stands in for a numpy submodule (:func:`_lean_scipy_import`): imports the real one
+    at the first attribute asked of it, and answers with the real one's."""
+
+    def __getattr__(self, name: str) -> object:
+        import importlib
+
+        return getattr(importlib.import_module(self.__name__), name)
+
+
+#: numpy submodules a run never uses that SciPy's array-API layer would import: together
+#: a tenth of a second (numpy.f2py alone two thirds of it).
+_UNUSED_NUMPY = ("f2py", "testing", "ma")
+
+
+def _lean_scipy_import() -> None:
+    """Import SciPy's base the lean way, before anything else imports SciPy (>= 1.17):
+
+    * its array-API layer copies numpy's namespace, every lazily loaded submodule included,
+      which imports :data:`_UNUSED_NUMPY`: stand-ins take their place in the copy (and
+      import the real module if ever used); numpy's own namespace stays as it was;
+    * while ``scipy.optimize`` imports, SciPy parses the docstrings of some 280 functions
+      to append a note to each (on their array-API or batch support), a tenth of the
+      run's imports, for docstrings a run never shows: this process skips the notes (the
+      functions, and SciPy's table of their array-API support, stay as they are).
+
+    Does nothing if SciPy is imported already or has another layout."""
+    if any(m.startswith("scipy") for m in sys.modules):
+        return
+    import numpy as np
+
+    standins = [n for n in _UNUSED_NUMPY if n not in vars(np) and f"numpy.{n}" not in sys.modules]
+    for name in standins:
+        setattr(np, name, _LazySubmodule(f"numpy.{name}"))
     try:
         from scipy._lib import _array_api, _util
     except ImportError:  # pragma: no cover - another SciPy layout: nothing to skip
         return
+    finally:
+        for name in standins:
+            if isinstance(vars(np).get(name), _LazySubmodule):
+                delattr(np, name)
     for module in (_array_api, _util):  # the two that decorate with notes
         if hasattr(module, "FunctionDoc"):
             module.FunctionDoc = _UnparsedDoc
@@ -107,7 +137,7 @@ def _without_scipy_doc_notes() -> None:
 
 def _run(args: argparse.Namespace) -> str | None:
     """``wamopt run`` up to its result folder (returned; None after ``--options``)."""
-    _without_scipy_doc_notes()  # before the imports below import SciPy
+    _lean_scipy_import()  # before the imports below import SciPy
     from wamopt.jit import use_cli_cache_loading
     from wamopt.outputs import RUN, check_output_dir
     from wamopt.plotting import FigureProcess
