@@ -156,15 +156,6 @@ def _run(args: argparse.Namespace) -> str | None:
         return None
     if args.scenario is None:
         raise InputError("SCENARIO", "a scenario TOML file (or --options)", detail="missing")
-    cfg = load_scenario(args.scenario, args.set or [])
-    out = args.out or f"runs/{cfg.name}"
-    check_output_dir(out, RUN)  # before the solve, not after it
-    if args.view:
-        from wamopt.viz.cli import check_host
-
-        check_host(args.host)  # before the work, not after it
-    elif args.host != "127.0.0.1":
-        raise InputError("--host", "--view with it (the address the viewer listens on)")
 
     header_printed = False
 
@@ -179,9 +170,19 @@ def _run(args: argparse.Namespace) -> str | None:
             flush=True,
         )
 
-    print(f"scenario {cfg.name}: {cfg.description}".rstrip(": "), flush=True)
-    # the plot's helper process imports matplotlib during the run (before its threads start)
+    # the plot's helper process, forked once the figure's modules are imported (and before
+    # any thread starts), imports matplotlib while this one reads the scenario and solves
     with FigureProcess(helper=not args.no_plot) as figures:
+        cfg = load_scenario(args.scenario, args.set or [])
+        out = args.out or f"runs/{cfg.name}"
+        check_output_dir(out, RUN)  # before the solve, not after it
+        if args.view:
+            from wamopt.viz.cli import check_host
+
+            check_host(args.host)  # before the work, not after it
+        elif args.host != "127.0.0.1":
+            raise InputError("--host", "--view with it (the address the viewer listens on)")
+        print(f"scenario {cfg.name}: {cfg.description}".rstrip(": "), flush=True)
         prepare_figure(figures, cfg)  # the figure's panels: built by the helpers during the solve
         # a first run compiles kernels: on a terminal say so, and never be silent for long
         run = run_scenario(
