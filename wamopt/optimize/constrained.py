@@ -106,6 +106,10 @@ _E_ROUNDOFF = 1e-20
 _MAX_RUNGS = 6
 #: Further halvings of the Newton-step target when no screened start beat the start's c_τ.
 _EXTRA_CANDIDATES = 3
+#: The start's linearised subproblem (:func:`_start_subproblem`): SLSQP runs at most, each
+#: from the exact Hessian at the previous one's end, and iterations of each but the last.
+_SUB_RUNS = 3
+_SUB_ITERATIONS = 20
 
 __all__ = [
     "ConstrainedOptions",
@@ -570,6 +574,88 @@ def _start_objective(
     return e + weight * float(np.sum(dY * dY)) / m, gE + 2.0 * weight * dY / m
 
 
+#: The start objective's gradient at support point ``j`` depends on the points ``j − 2 … j + 2``
+#: only (its two edges lie in the rings of ``j − 1``, ``j``, ``j + 1``, each ring's rotation
+#: fitted to that point and its two neighbours): the Hessian's block half-bandwidth.
+_RING_BAND = 2
+
+
+def _start_hessian(problem: Problem, Y: np.ndarray, weight: float, h: float = 1e-6) -> np.ndarray:
+    """The start objective's Hessian ``(3m, 3m)`` [1] at ``Y (m, 3)`` [m] with the best-fit ring
+    rotations re-fitted (:func:`_start_objective`'s exact gradient, central differences of step
+    ``h`` [m]), unlike :meth:`Problem.e_prime_hessian`, which holds them fixed. The Hessian is
+    block-banded (:data:`_RING_BAND`), so the points ``j ≡ c (mod 2·band + 1)`` are displaced
+    together, one coordinate at a time: ``2 · 3 · 5 = 30`` gradients for any ``m`` (the
+    Curtis–Powell–Reid grouping; Nocedal & Wright, Numerical Optimization, §8.1). Symmetrised.
+    """
+    m = Y.shape[0]
+    width = 2 * _RING_BAND + 1
+    H = np.zeros((m, 3, m, 3))
+    for c, a in itertools.product(range(width), range(3)):
+        cols = np.arange(c, m, width)
+        E = np.zeros_like(Y)
+        E[cols, a] = h
+        dg = (
+            _start_objective(problem, Y + E, weight)[1]
+            - _start_objective(problem, Y - E, weight)[1]
+        ) / (2.0 * h)  # (m, 3): column (j, a) of H for each j in cols, in rows j ± band
+        for j in cols:
+            lo, hi = max(j - _RING_BAND, 0), min(j + _RING_BAND + 1, m)
+            H[lo:hi, :, j, a] = dg[lo:hi]
+    H = H.reshape(3 * m, 3 * m)
+    return 0.5 * (H + H.T)
+
+
+def _start_subproblem(
+    model: _Model,
+    y_k: np.ndarray,
+    c: np.ndarray,
+    J: np.ndarray,
+    delta: float,
+    f0: float,
+    weight: float,
+    floor: float,
+    maxiter: int,
+    ftol: float,
+) -> tuple[np.ndarray, float, np.ndarray]:
+    """The linearised subproblem of :func:`_linearised_start`: the step ``d (K,)`` [m] that
+    minimises the start objective (:func:`_start_objective`) ``/ f0`` at the free coordinates
+    ``y_k + d`` of ``model`` (no IK) subject to ``c + J d ≥ 0`` (``c (r,)``,
+    ``J (r, K)`` per metre) and ``|d_k| ≤ delta`` [m].
+
+    SLSQP starts from the identity as its Hessian, so each run is in the variables ``w`` of
+    ``d = d_0 + U w`` with ``U = V |Λ|^(−1/2)`` from the eigenpairs of the exact Hessian at
+    ``y_k + d_0`` (:func:`_start_hessian`; the absolute values, at least ``floor``, make it
+    positive definite: the modified Newton method, Nocedal & Wright, Numerical Optimization,
+    §3.4). The rotations' re-fitting makes that Hessian change along a long step: after
+    ``_SUB_ITERATIONS`` iterations the run restarts from a Hessian at its end, up to
+    ``_SUB_RUNS`` runs, the last for at most ``maxiter``. Returns ``d``, the objective there
+    and the rows' KKT multipliers ``(r,)`` (:func:`_row_multipliers`)."""
+    pb, K = model.pb, y_k.size
+    d = np.zeros(K)
+    for run in range(_SUB_RUNS):
+        H = _start_hessian(pb, model.Y(y_k + d), weight)[np.ix_(model.cols, model.cols)]
+        lam, V = np.linalg.eigh(H / f0)
+        U = V / np.sqrt(np.maximum(np.abs(lam), floor))
+
+        def value(w: np.ndarray, d: np.ndarray = d, U: np.ndarray = U) -> tuple[float, np.ndarray]:
+            f, gY = _start_objective(pb, model.Y(y_k + d + U @ w), weight)
+            return f / f0, U.T @ gY[model.rows].ravel() / f0
+
+        A = np.vstack([J @ U, -U, U])  # the linearised rows, then the trust region's
+        b = np.concatenate([c + J @ d, delta - d, delta + d])
+        w0 = np.zeros(K)
+        last = run == _SUB_RUNS - 1
+        res = so.minimize(
+            value, w0, jac=True, method="SLSQP", constraints=[_linear_rows(A, b, w0)],
+            options={"maxiter": maxiter if last else _SUB_ITERATIONS, "ftol": ftol},
+        )  # fmt: skip
+        d = d + U @ res.x
+        if res.status != 9:  # 9: the iteration limit; else converged (or SLSQP gave up)
+            break
+    return d, float(res.fun), _row_multipliers(res, value, A, b, w0)[: c.size]
+
+
 def _linear_rows(A: np.ndarray, b: np.ndarray, z0: np.ndarray) -> dict:
     """SLSQP's inequality ``b + A (z − z0) ≥ 0`` (``A (r, K)``, ``b (r,)``)."""
     return {"type": "ineq", "fun": lambda z: b + A @ (z - z0), "jac": lambda z: A}
@@ -598,15 +684,17 @@ def _linearised_start(s: _Solve, pairs: np.ndarray) -> _Solve:
 
     Each outer iteration linearises the constraint rows of :meth:`_Solve.cons` at the current
     ``z``, ``c(z) + J (z' − z) ≥ 0``, and minimises the exact start objective
-    (:func:`_start_objective`, no IK) under them by SLSQP to ``slsqp_tolerance``, within the
-    trust region ``|y'_k − y_k| ≤ Δ`` [m] per coordinate; one lower-level evaluation then
-    decides. Acceptance and ``Δ``: the exact L1 merit ``f/f0 + ρ Σ max(0, −c_i)``, ``ρ`` at
-    least twice the largest multiplier of the subproblems, and the classical trust-region
-    update on its actual against its predicted decrease (Nocedal & Wright, Numerical
-    Optimization, Alg. 4.1 and §18.5). ``Δ`` starts at the deepest penetration below the
-    required distance plus ``constraint_activation`` (how far the arm may have to move).
-    Stops when the merit changes by less than ``start_tolerance`` and no pair came near the
-    margin; ``s`` keeps the best feasible point (:meth:`_Solve.remember`). Returns ``s``."""
+    (:func:`_start_objective`, no IK) under them to ``slsqp_tolerance``, within the trust
+    region ``|y'_k − y_k| ≤ Δ`` [m] per coordinate (:func:`_start_subproblem`: SLSQP in the
+    metric of the exact Hessian, whose rotations are re-fitted, not ``s.T``'s); one
+    lower-level evaluation then decides. Acceptance and ``Δ``: the exact L1 merit
+    ``f/f0 + ρ Σ max(0, −c_i)``, ``ρ`` at least twice the largest multiplier of the
+    subproblems, and the classical trust-region update on its actual against its predicted
+    decrease (Nocedal & Wright, Numerical Optimization, Alg. 4.1 and §18.5). ``Δ`` starts at
+    the deepest penetration below the required distance plus ``constraint_activation`` (how
+    far the arm may have to move). Stops when the merit changes by less than
+    ``start_tolerance`` and no pair came near the margin; ``s`` keeps the best feasible point
+    (:meth:`_Solve.remember`). Returns ``s``."""
     m, o, pb, T = s.m, s.o, s.m.pb, s.T
     s.pairs = np.array(pairs, dtype=np.int64).reshape(-1, 2)
     pt = s.point(s.y_s)
@@ -626,24 +714,24 @@ def _linearised_start(s: _Solve, pairs: np.ndarray) -> _Solve:
     delta = max(s.req - float(D.min()), 0.0) + o.constraint_activation
     rho = 0.0
     z = np.zeros(s.y_s.size)
+    floor = 2.0 * o.start_weight / pb.Pc.shape[0] / s.f0  # the displacement term's curvature
+    Tinv = np.linalg.inv(T)
     for _ in range(o.max_iterations):
         c0, J0 = s.cons(z), s.cons_jac(z)
         f_z = value(z)[0]
-        A = np.vstack([J0, -T, T])  # the linearised rows, then the trust region's
+        Jy = J0 @ Tinv  # the rows per metre of y
         while True:
-            b = np.concatenate([c0, np.full(2 * T.shape[0], delta)])
-            res = so.minimize(
-                value, z, jac=True, method="SLSQP", constraints=[_linear_rows(A, b, z)],
-                options={"maxiter": o.max_iterations, "ftol": o.slsqp_tolerance},
+            d, f_t, lam = _start_subproblem(
+                m, s.yz(z), c0, Jy, delta, s.f0, o.start_weight, floor,
+                o.max_iterations, o.slsqp_tolerance,
             )  # fmt: skip
-            lam = _row_multipliers(res, value, A, b, z)[: c0.size]
             rho = max(rho, 2.0 * float(np.abs(lam).max(initial=0.0)))
             phi = f_z + rho * violation(c0)
-            zt = res.x
+            zt = z + Tinv @ d
             pt = s.point(s.yz(zt))
             phi_t = value(zt)[0] + rho * violation(s.cons(zt)) if pt.ev.ok else math.inf
-            pred = phi - (float(res.fun) + rho * violation(c0 + J0 @ (zt - z)))
-            step = float(np.abs(T @ (zt - z)).max())
+            pred = phi - (f_t + rho * violation(c0 + Jy @ d))
+            step = float(np.abs(d).max())
             if phi_t <= phi or step <= s.hair_m:
                 break
             delta = 0.5 * step  # rejected: a smaller region around z
@@ -697,7 +785,7 @@ def minimal_deviation_start(
     # the first round, at most K iterations: as many BFGS updates as variables; a round not
     # converged by then creeps (module docstring) and the linearised iteration finishes it
     first = dataclasses.replace(
-        o, max_iterations=min(o.max_iterations, y_s.size), active_set_rounds=1
+        o, max_iterations=min(o.max_iterations, max(1, y_s.size // 3)), active_set_rounds=1
     )
     near = problem.required_distance + o.constraint_activation
     n_first = _pairs(pt, near).shape[0] if pt.ev.ok and pt.D.size else 0  # as _Solve.activate
