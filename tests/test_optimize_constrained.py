@@ -425,3 +425,58 @@ def test_linearised_start_finishes_a_creeping_start_lower_and_feasible(monkeypat
     assert f_start < seen[0]
     fcl = CollisionChecker(pb.robot, pb.obstacles, backend="fcl", tool_point=pb.tool_point)
     assert fcl.distances(st.tracking.q).distance.min() >= pb.required_distance
+
+
+def test_start_hessian_matches_dense_central_differences(problem, rng):
+    """The banded start Hessian (rotations re-fitted, 30 gradients) equals central differences
+    of the exact gradient one coordinate at a time, and is not the fixed-rotation one."""
+    Y = problem.Y0 + rng.normal(scale=0.01, size=problem.Y0.shape)
+    w, h = 1e-3, 1e-6
+    H = C._start_hessian(problem, Y, w, h)
+    K = Y.size
+    dense = np.empty((K, K))
+    for k in range(K):
+        E = np.zeros(K)
+        E[k] = h
+        E = E.reshape(Y.shape)
+        gp = C._start_objective(problem, Y + E, w)[1]
+        gm = C._start_objective(problem, Y - E, w)[1]
+        dense[:, k] = ((gp - gm) / (2.0 * h)).ravel()
+    dense = 0.5 * (dense + dense.T)
+    np.testing.assert_allclose(H, dense, rtol=0.0, atol=1e-9 * np.abs(dense).max())
+    fixed = problem.e_prime_hessian() + 2.0 * w / Y.shape[0] * np.eye(K)
+    assert np.abs(H - fixed).max() > 1e-3 * np.abs(fixed).max()
+
+
+def test_start_subproblem_matches_plain_slsqp(problem, rng):
+    """The linearised subproblem in the exact Hessian's metric (restarted) reaches the
+    minimiser of plain SLSQP in ``d`` (identity metric, the trust region as bounds, run to a
+    tight tolerance): min f(y_k + d) s.t. c + J d ≥ 0, |d|∞ ≤ Δ, with three rows that keep
+    ``y_k + d`` 5 mm off the unconstrained minimiser ``y0`` (the demonstration)."""
+    import scipy.optimize as so
+
+    model = C._Model(problem, problem.Y0)
+    y_k = model.y(problem.Y0) + rng.normal(scale=0.01, size=model.cols.size)
+    K, w, f0, delta = y_k.size, 1e-3, 1e-4, 0.02
+    J = rng.normal(size=(3, K))
+    J /= np.linalg.norm(J, axis=1)[:, None]
+    y0 = model.y(problem.Y0)
+    c = J @ (y_k - y0) - 5e-3  # at d = y0 − y_k each row is 5 mm short
+    floor = 2.0 * w / problem.Pc.shape[0] / f0
+    d, f, lam = C._start_subproblem(model, y_k, c, J, delta, f0, w, floor, 500, 1e-12)
+
+    def value(d):
+        f, gY = C._start_objective(problem, model.Y(y_k + d), w)
+        return f / f0, gY[model.rows].ravel() / f0
+
+    ref = so.minimize(
+        value, np.zeros(K), jac=True, method="SLSQP", bounds=[(-delta, delta)] * K,
+        constraints=[C._linear_rows(J, c, np.zeros(K))], options={"maxiter": 5000, "ftol": 1e-14},
+    )  # fmt: skip
+    assert ref.success
+    assert np.all(c + J @ d >= -1e-9) and np.abs(d).max() <= delta * (1 + 1e-9)
+    assert f == pytest.approx(value(d)[0], rel=1e-12)
+    assert ref.fun > 1e-3  # not the trivial return to y0
+    assert f <= ref.fun * (1 + 1e-7)
+    np.testing.assert_allclose(d, ref.x, atol=1e-6)
+    assert lam.max() > 0.0  # a row binds
