@@ -366,7 +366,10 @@ def test_screens_shorten_on_while_none_beats_the_start(problem, start, monkeypat
     def none_better(s):
         value, y = real(s)
         calls.append(value)
-        return (math.inf, y) if len(calls) <= 4 else (value, y)  # the 5th screen succeeds
+        if len(calls) <= 4:
+            return math.inf, y
+        # the 5th screen succeeds: below the start's c_τ whatever its own value
+        return min(value, 0.5 * start.c_tau), y
 
     monkeypatch.setattr(C, "_screen_value", none_better)
     opts = ConstrainedOptions(e_prime_limit=0.05, start_candidates=3)
