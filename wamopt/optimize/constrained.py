@@ -595,18 +595,19 @@ def _start_hessian(problem: Problem, Y: np.ndarray, weight: float, h: float = 1e
     """
     m = Y.shape[0]
     width = 2 * _RING_BAND + 1
+    groups = list(itertools.product(range(width), range(3)))  # (c, a)
+    E = np.zeros((len(groups), m, 3))
+    for k, (c, a) in enumerate(groups):
+        E[k, c::width, a] = h
+    Ys = np.concatenate([Y + E, Y - E])
+    # the start objective's gradient: E′'s plus the displacement term's (linear in Y)
+    G = problem.e_prime_gradients(Ys) + 2.0 * weight * (Ys - problem.Y0) / m
+    dG = (G[: len(groups)] - G[len(groups) :]) / (2.0 * h)  # (15, m, 3)
     H = np.zeros((m, 3, m, 3))
-    for c, a in itertools.product(range(width), range(3)):
-        cols = np.arange(c, m, width)
-        E = np.zeros_like(Y)
-        E[cols, a] = h
-        dg = (
-            _start_objective(problem, Y + E, weight)[1]
-            - _start_objective(problem, Y - E, weight)[1]
-        ) / (2.0 * h)  # (m, 3): column (j, a) of H for each j in cols, in rows j ± band
-        for j in cols:
+    for k, (c, a) in enumerate(groups):
+        for j in range(c, m, width):  # column (j, a) of H, in rows j ± band
             lo, hi = max(j - _RING_BAND, 0), min(j + _RING_BAND + 1, m)
-            H[lo:hi, :, j, a] = dg[lo:hi]
+            H[lo:hi, :, j, a] = dG[k, lo:hi]
     H = H.reshape(3 * m, 3 * m)
     return 0.5 * (H + H.T)
 

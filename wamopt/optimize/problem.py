@@ -279,6 +279,28 @@ class Problem:
         value = float(np.sum(w * fwd * fwd) + np.sum(w * bwd * bwd))
         return value, g
 
+    def e_prime_gradients(self, Ys: np.ndarray) -> np.ndarray:
+        """``∂E′/∂Y`` at each of ``Ys (b, m, 3)`` [m], ``(b, m, 3)`` [m]: the formula of
+        :meth:`e_prime_and_gradient` with the array operations batched over the ``b`` paths (for
+        difference quotients of the gradient, :func:`~wamopt.optimize.constrained._start_hessian`).
+        """
+        Ys = np.ascontiguousarray(Ys, dtype=np.float64)
+        b, m = Ys.shape[:2]
+        R = np.empty((b, m, 3, 3))
+        cond = np.empty(m)
+        for k in range(b):
+            ring_rotations(Ys[k], self.Pc, self._edge_w, R[k], cond)
+        dy, dp = np.diff(Ys, axis=1), np.diff(self.Pc, axis=0)
+        w = self._edge_w[:, None]
+        fwd = np.einsum("kiab,kib->kia", R[:, :-1], dy) - dp
+        bwd = np.einsum("kiab,kib->kia", R[:, 1:], -dy) + dp
+        gf = 2.0 * w * np.einsum("kiba,kib->kia", R[:, :-1], fwd)
+        gb = 2.0 * w * np.einsum("kiba,kib->kia", R[:, 1:], bwd)
+        g = np.zeros_like(Ys)
+        g[:, 1:] += gf - gb
+        g[:, :-1] += gb - gf
+        return g
+
     def e_prime_hessian(self) -> np.ndarray:
         """``∂²E′/∂Y²`` for fixed ring rotations, ``array, shape (3m, 3m)``: ``2 ⊗ I₃`` times
         the weighted path Laplacian of each ring's two edges (independent of ``Y``, since
