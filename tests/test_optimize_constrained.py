@@ -451,6 +451,14 @@ def test_start_hessian_matches_dense_central_differences(problem, rng):
     assert np.abs(H - fixed).max() > 1e-3 * np.abs(fixed).max()
 
 
+def test_batched_e_prime_gradients_match_single_ones(problem, rng):
+    """``Problem.e_prime_gradients`` gives ``e_prime_and_gradient``'s gradient path by path."""
+    Ys = problem.Y0 + rng.normal(scale=0.02, size=(4, *problem.Y0.shape))
+    G = problem.e_prime_gradients(Ys)
+    for Y, g in zip(Ys, G, strict=True):
+        np.testing.assert_allclose(g, problem.e_prime_and_gradient(Y)[1], rtol=0.0, atol=1e-14)
+
+
 def test_start_subproblem_matches_plain_slsqp(problem, rng):
     """The linearised subproblem in the exact Hessian's metric (restarted) reaches the
     minimiser of plain SLSQP in ``d`` (identity metric, the trust region as bounds, run to a
