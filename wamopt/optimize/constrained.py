@@ -45,17 +45,20 @@ fixed ring rotations, which overstates E′'s curvature wherever the best-fit ro
 bending (measured on ``wam4_table``, central differences of the exact gradient: the true
 Hessian at the demonstration is about 10³ times smaller in its softest directions); BFGS then
 learns the true curvature one direction per iteration and creeps along the margin (84
-iterations there, 14 on ``wam4_ball``). So the first round stops after a third as many
-iterations as there are variables, and if it did not converge by then,
-:func:`_linearised_start` finishes it: the distance constraints linearised at the current point,
-E′ itself (cheap: no IK) minimised under them within a trust region, repeated. That
-subproblem is solved in the metric of E′'s exact Hessian (rotations re-fitted, by banded
-central differences), so it does not creep in turn; the finish takes 1–6 lower-level
-evaluations on the shipped scenarios. (Measured on the eight: the cap K/3 instead of K cuts
-the start from 42–63 to 16–25 evaluations where the round creeps, every final c_τ equal to
-within 1e-9 relative; K/4 stops ``panda_ball``'s round, converged at 11 of 36, early, and
-its solve ends in another local optimum, c_τ 3e-4 higher.) A first round that converged runs
-on as before.
+iterations there, 14 on ``wam4_ball``). So the first round stops after 16 iterations, and if
+it did not converge by then, :func:`_linearised_start` finishes it: the distance constraints
+linearised at the current point, E′ itself (cheap: no IK) minimised under them within a trust
+region, repeated. That subproblem is solved in the metric of E′'s exact Hessian (rotations
+re-fitted, by banded central differences), so it does not creep in turn; the finish takes 2–6
+lower-level evaluations on the shipped scenarios. Measured on the eight: where an obstacle
+binds, the rounds reach the margin within 1–6 iterations, and two converge unaided, within 11
+(``panda_ball``) and 14 (``wam4_ball``); 16 instead of one per variable (36–66) cuts the
+start from 42–63 to 19–24 evaluations where the round creeps, and every final c_τ is
+unchanged to 1e-9 relative. The start problem has two local minima on ``panda_shelf``
+(start objective 2.27e-6 and 4.16e-6 m²) and the round's end decides between them: caps
+14–18 and ≥ 28 lead to the lower (so did the old cap, 36), 8–13 and 19–27 to the higher;
+elsewhere every cap from 12 to 30 gives the same start. A first round that converged runs on
+as before.
 
 Local optima: the problem has several (measured on ``wam4_ball``: c_τ 20.0 and 13.9 at
 ε = 1e-3, the detour above or in front of the ball). From the minimal-deviation start,
@@ -111,6 +114,8 @@ _E_ROUNDOFF = 1e-20
 _MAX_RUNGS = 6
 #: Further halvings of the Newton-step target when no screened start beat the start's c_τ.
 _EXTRA_CANDIDATES = 3
+#: The start's first SLSQP round at most (:func:`minimal_deviation_start`; module docstring).
+_FIRST_ROUND_ITERATIONS = 16
 #: The start's linearised subproblem (:func:`_start_subproblem`): SLSQP runs at most, each
 #: from the exact Hessian at the previous one's end, and iterations of each but the last.
 _SUB_RUNS = 3
@@ -763,8 +768,8 @@ def minimal_deviation_start(
 ) -> Evaluation:
     """A collision-free start of near-minimal E′ (module docstring), from ``Y0 (m, 3)``
     (default: the demonstration's support points ``problem.Y0``): SLSQP's first round for at
-    most a third as many iterations as free coordinates, then :func:`_linearised_start` if it
-    did not converge, else the remaining active-set rounds as in :func:`constrained_solve`.
+    most ``_FIRST_ROUND_ITERATIONS`` iterations, then :func:`_linearised_start` if it did not
+    converge, else the remaining active-set rounds as in :func:`constrained_solve`.
 
     Raises
     ------
@@ -788,10 +793,10 @@ def minimal_deviation_start(
     if Y0 is None and probe.feasible(pt):  # the demonstration itself: E′ = 0 exactly
         return pt.ev
     H += 2.0 * o.start_weight / problem.Pc.shape[0] * np.eye(H.shape[0])
-    # the first round, at most K/3 iterations; a round not converged by then creeps (module
-    # docstring) and the linearised iteration finishes it
+    # the first round, at most _FIRST_ROUND_ITERATIONS; a round not converged by then creeps
+    # (module docstring) and the linearised iteration finishes it
     first = dataclasses.replace(
-        o, max_iterations=min(o.max_iterations, max(1, y_s.size // 3)), active_set_rounds=1
+        o, max_iterations=min(o.max_iterations, _FIRST_ROUND_ITERATIONS), active_set_rounds=1
     )
     near = problem.required_distance + o.constraint_activation
     n_first = _pairs(pt, near).shape[0] if pt.ev.ok and pt.D.size else 0  # as _Solve.activate
