@@ -262,29 +262,19 @@ class Problem:
         """E′ and ``∂E′/∂Y (m, 3)`` [m]. With ``r_ij = R_i (y_j − y_i) − (p'_j − p'_i)`` and the
         best-fit ring rotations ``R_i`` held fixed — exact, since they minimise E′ (envelope
         theorem) — ``∂E′/∂y_j = 2 Σ_i w_ij R_iᵀ r_ij − 2 Σ_k w_jk R_jᵀ r_jk``."""
-        Y = np.ascontiguousarray(Y, dtype=np.float64)
-        R = np.empty((Y.shape[0], 3, 3))
-        ring_rotations(Y, self.Pc, self._edge_w, R, np.empty(Y.shape[0]))
-        dy, dp = np.diff(Y, axis=0), np.diff(self.Pc, axis=0)
-        w = self._edge_w[:, None]
-        fwd = np.einsum("iab,ib->ia", R[:-1], dy) - dp  # ring of i, edge to i + 1
-        bwd = np.einsum("iab,ib->ia", R[1:], -dy) + dp  # ring of i + 1, edge to i
-        gf = 2.0 * w * np.einsum("iba,ib->ia", R[:-1], fwd)
-        gb = 2.0 * w * np.einsum("iba,ib->ia", R[1:], bwd)
-        g = np.zeros_like(Y)
-        g[1:] += gf
-        g[:-1] -= gf
-        g[:-1] += gb
-        g[1:] -= gb
-        value = float(np.sum(w * fwd * fwd) + np.sum(w * bwd * bwd))
-        return value, g
+        values, grads = self._e_prime_batch(np.asarray(Y, dtype=np.float64)[None])
+        return float(values[0]), grads[0]
 
     def e_prime_gradients(self, Ys: np.ndarray) -> np.ndarray:
-        """``∂E′/∂Y`` at each of ``Ys (b, m, 3)`` [m], ``(b, m, 3)`` [m]: the formula of
-        :meth:`e_prime_and_gradient` with the array operations batched over the ``b`` paths (for
-        difference quotients of the gradient, :func:`~wamopt.optimize.constrained._start_hessian`).
-        """
-        Ys = np.ascontiguousarray(Ys, dtype=np.float64)
+        """``∂E′/∂Y`` at each of ``Ys (b, m, 3)`` [m], ``(b, m, 3)`` [m], as
+        :meth:`e_prime_and_gradient` (for difference quotients of the gradient,
+        :func:`~wamopt.optimize.constrained._start_hessian`)."""
+        return self._e_prime_batch(np.asarray(Ys, dtype=np.float64))[1]
+
+    def _e_prime_batch(self, Ys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """E′ ``(b,)`` [m²] and its gradient ``(b, m, 3)`` [m] at each of ``Ys (b, m, 3)``
+        (:meth:`e_prime_and_gradient`'s formula, the array operations batched over paths)."""
+        Ys = np.ascontiguousarray(Ys)
         b, m = Ys.shape[:2]
         R = np.empty((b, m, 3, 3))
         cond = np.empty(m)
@@ -292,14 +282,19 @@ class Problem:
             ring_rotations(Ys[k], self.Pc, self._edge_w, R[k], cond)
         dy, dp = np.diff(Ys, axis=1), np.diff(self.Pc, axis=0)
         w = self._edge_w[:, None]
-        fwd = np.einsum("kiab,kib->kia", R[:, :-1], dy) - dp
-        bwd = np.einsum("kiab,kib->kia", R[:, 1:], -dy) + dp
+        fwd = np.einsum("kiab,kib->kia", R[:, :-1], dy) - dp  # ring of i, edge to i + 1
+        bwd = np.einsum("kiab,kib->kia", R[:, 1:], -dy) + dp  # ring of i + 1, edge to i
         gf = 2.0 * w * np.einsum("kiba,kib->kia", R[:, :-1], fwd)
         gb = 2.0 * w * np.einsum("kiba,kib->kia", R[:, 1:], bwd)
         g = np.zeros_like(Ys)
-        g[:, 1:] += gf - gb
-        g[:, :-1] += gb - gf
-        return g
+        g[:, 1:] += gf
+        g[:, :-1] -= gf
+        g[:, :-1] += gb
+        g[:, 1:] -= gb
+        values = np.array(
+            [np.sum(w * f * f) + np.sum(w * r * r) for f, r in zip(fwd, bwd, strict=True)]
+        )
+        return values, g
 
     def e_prime_hessian(self) -> np.ndarray:
         """``∂²E′/∂Y²`` for fixed ring rotations, ``array, shape (3m, 3m)``: ``2 ⊗ I₃`` times
