@@ -45,12 +45,20 @@ fixed ring rotations, which overstates E′'s curvature wherever the best-fit ro
 bending (measured on ``wam4_table``, central differences of the exact gradient: the true
 Hessian at the demonstration is about 10³ times smaller in its softest directions); BFGS then
 learns the true curvature one direction per iteration and creeps along the margin (84
-iterations there, 14 on ``wam4_ball``). So the first round stops after as many iterations as
-there are variables, and if it did not converge by then, :func:`_linearised_start` finishes
-it: the distance constraints linearised at the current point, E′ itself (cheap: no IK)
-minimised under them within a trust region, repeated; it takes 1–7 lower-level evaluations
-on the shipped scenarios, since E′'s curvature is exact there and the distances' weighs
-little. A first round that converged runs on as before.
+iterations there, 14 on ``wam4_ball``). So the first round stops after 16 iterations, and if
+it did not converge by then, :func:`_linearised_start` finishes it: the distance constraints
+linearised at the current point, E′ itself (cheap: no IK) minimised under them within a trust
+region, repeated. That subproblem is solved in the metric of E′'s exact Hessian (rotations
+re-fitted, by banded central differences), so it does not creep in turn; the finish takes 2–6
+lower-level evaluations on the shipped scenarios. Measured on the eight: where an obstacle
+binds, the rounds reach the margin within 1–6 iterations, and two converge unaided, within 11
+(``panda_ball``) and 14 (``wam4_ball``); 16 instead of one per variable (36–66) cuts the
+start from 42–63 to 19–24 evaluations where the round creeps, and every final c_τ is
+unchanged to 1e-9 relative. The start problem has two local minima on ``panda_shelf``
+(start objective 2.27e-6 and 4.16e-6 m²) and the round's end decides between them: caps
+14–18 and ≥ 28 lead to the lower (so did the old cap, 36), 8–13 and 19–27 to the higher;
+elsewhere every cap from 12 to 30 gives the same start. A first round that converged runs on
+as before.
 
 Local optima: the problem has several (measured on ``wam4_ball``: c_τ 20.0 and 13.9 at
 ε = 1e-3, the detour above or in front of the ball). From the minimal-deviation start,
@@ -106,6 +114,12 @@ _E_ROUNDOFF = 1e-20
 _MAX_RUNGS = 6
 #: Further halvings of the Newton-step target when no screened start beat the start's c_τ.
 _EXTRA_CANDIDATES = 3
+#: The start's first SLSQP round at most (:func:`minimal_deviation_start`; module docstring).
+_FIRST_ROUND_ITERATIONS = 16
+#: The start's linearised subproblem (:func:`_start_subproblem`): SLSQP runs at most, each
+#: from the exact Hessian at the previous one's end, and iterations of each but the last.
+_SUB_RUNS = 3
+_SUB_ITERATIONS = 20
 
 __all__ = [
     "ConstrainedOptions",
@@ -570,6 +584,89 @@ def _start_objective(
     return e + weight * float(np.sum(dY * dY)) / m, gE + 2.0 * weight * dY / m
 
 
+#: The start objective's gradient at support point ``j`` depends on the points ``j − 2 … j + 2``
+#: only (its two edges lie in the rings of ``j − 1``, ``j``, ``j + 1``, each ring's rotation
+#: fitted to that point and its two neighbours): the Hessian's block half-bandwidth.
+_RING_BAND = 2
+
+
+def _start_hessian(problem: Problem, Y: np.ndarray, weight: float, h: float = 1e-6) -> np.ndarray:
+    """The start objective's Hessian ``(3m, 3m)`` [1] at ``Y (m, 3)`` [m] with the best-fit ring
+    rotations re-fitted (:func:`_start_objective`'s exact gradient, central differences of step
+    ``h`` [m]), unlike :meth:`Problem.e_prime_hessian`, which holds them fixed. The Hessian is
+    block-banded (:data:`_RING_BAND`), so the points ``j ≡ c (mod 2·band + 1)`` are displaced
+    together, one coordinate at a time: ``2 · 3 · 5 = 30`` gradients for any ``m`` (the
+    Curtis–Powell–Reid grouping; Nocedal & Wright, Numerical Optimization, §8.1). Symmetrised.
+    """
+    m = Y.shape[0]
+    width = 2 * _RING_BAND + 1
+    groups = list(itertools.product(range(width), range(3)))  # (c, a)
+    E = np.zeros((len(groups), m, 3))
+    for k, (c, a) in enumerate(groups):
+        E[k, c::width, a] = h
+    Ys = np.concatenate([Y + E, Y - E])
+    # the start objective's gradient: E′'s plus the displacement term's (linear in Y)
+    G = problem.e_prime_gradients(Ys) + 2.0 * weight * (Ys - problem.Y0) / m
+    dG = (G[: len(groups)] - G[len(groups) :]) / (2.0 * h)  # (15, m, 3)
+    H = np.zeros((m, 3, m, 3))
+    for k, (c, a) in enumerate(groups):
+        for j in range(c, m, width):  # column (j, a) of H, in rows j ± band
+            lo, hi = max(j - _RING_BAND, 0), min(j + _RING_BAND + 1, m)
+            H[lo:hi, :, j, a] = dG[k, lo:hi]
+    H = H.reshape(3 * m, 3 * m)
+    return 0.5 * (H + H.T)
+
+
+def _start_subproblem(
+    model: _Model,
+    y_k: np.ndarray,
+    c: np.ndarray,
+    J: np.ndarray,
+    delta: float,
+    f0: float,
+    weight: float,
+    floor: float,
+    maxiter: int,
+    ftol: float,
+) -> tuple[np.ndarray, float, np.ndarray]:
+    """The linearised subproblem of :func:`_linearised_start`: the step ``d (K,)`` [m] that
+    minimises the start objective (:func:`_start_objective`) ``/ f0`` at the free coordinates
+    ``y_k + d`` of ``model`` (no IK) subject to ``c + J d ≥ 0`` (``c (r,)``,
+    ``J (r, K)`` per metre) and ``|d_k| ≤ delta`` [m].
+
+    SLSQP starts from the identity as its Hessian, so each run is in the variables ``w`` of
+    ``d = d_0 + U w`` with ``U = V |Λ|^(−1/2)`` from the eigenpairs of the exact Hessian at
+    ``y_k + d_0`` (:func:`_start_hessian`; the absolute values, at least ``floor``, make it
+    positive definite: the modified Newton method, Nocedal & Wright, Numerical Optimization,
+    §3.4). The rotations' re-fitting makes that Hessian change along a long step: after
+    ``_SUB_ITERATIONS`` iterations the run restarts from a Hessian at its end, up to
+    ``_SUB_RUNS`` runs, the last for at most ``maxiter``. Returns ``d``, the objective there
+    and the rows' KKT multipliers ``(r,)`` (:func:`_row_multipliers`)."""
+    pb, K = model.pb, y_k.size
+    d = np.zeros(K)
+    for run in range(_SUB_RUNS):
+        H = _start_hessian(pb, model.Y(y_k + d), weight)[np.ix_(model.cols, model.cols)]
+        lam, V = np.linalg.eigh(H / f0)
+        U = V / np.sqrt(np.maximum(np.abs(lam), floor))
+
+        def value(w: np.ndarray, d: np.ndarray = d, U: np.ndarray = U) -> tuple[float, np.ndarray]:
+            f, gY = _start_objective(pb, model.Y(y_k + d + U @ w), weight)
+            return f / f0, U.T @ gY[model.rows].ravel() / f0
+
+        A = np.vstack([J @ U, -U, U])  # the linearised rows, then the trust region's
+        b = np.concatenate([c + J @ d, delta - d, delta + d])
+        w0 = np.zeros(K)
+        last = run == _SUB_RUNS - 1
+        res = so.minimize(
+            value, w0, jac=True, method="SLSQP", constraints=[_linear_rows(A, b, w0)],
+            options={"maxiter": maxiter if last else _SUB_ITERATIONS, "ftol": ftol},
+        )  # fmt: skip
+        d = d + U @ res.x
+        if res.status != 9:  # 9: the iteration limit; else converged (or SLSQP gave up)
+            break
+    return d, float(res.fun), _row_multipliers(res, value, A, b, w0)[: c.size]
+
+
 def _linear_rows(A: np.ndarray, b: np.ndarray, z0: np.ndarray) -> dict:
     """SLSQP's inequality ``b + A (z − z0) ≥ 0`` (``A (r, K)``, ``b (r,)``)."""
     return {"type": "ineq", "fun": lambda z: b + A @ (z - z0), "jac": lambda z: A}
@@ -598,15 +695,17 @@ def _linearised_start(s: _Solve, pairs: np.ndarray) -> _Solve:
 
     Each outer iteration linearises the constraint rows of :meth:`_Solve.cons` at the current
     ``z``, ``c(z) + J (z' − z) ≥ 0``, and minimises the exact start objective
-    (:func:`_start_objective`, no IK) under them by SLSQP to ``slsqp_tolerance``, within the
-    trust region ``|y'_k − y_k| ≤ Δ`` [m] per coordinate; one lower-level evaluation then
-    decides. Acceptance and ``Δ``: the exact L1 merit ``f/f0 + ρ Σ max(0, −c_i)``, ``ρ`` at
-    least twice the largest multiplier of the subproblems, and the classical trust-region
-    update on its actual against its predicted decrease (Nocedal & Wright, Numerical
-    Optimization, Alg. 4.1 and §18.5). ``Δ`` starts at the deepest penetration below the
-    required distance plus ``constraint_activation`` (how far the arm may have to move).
-    Stops when the merit changes by less than ``start_tolerance`` and no pair came near the
-    margin; ``s`` keeps the best feasible point (:meth:`_Solve.remember`). Returns ``s``."""
+    (:func:`_start_objective`, no IK) under them to ``slsqp_tolerance``, within the trust
+    region ``|y'_k − y_k| ≤ Δ`` [m] per coordinate (:func:`_start_subproblem`: SLSQP in the
+    metric of the exact Hessian, whose rotations are re-fitted, not ``s.T``'s); one
+    lower-level evaluation then decides. Acceptance and ``Δ``: the exact L1 merit
+    ``f/f0 + ρ Σ max(0, −c_i)``, ``ρ`` at least twice the largest multiplier of the
+    subproblems, and the classical trust-region update on its actual against its predicted
+    decrease (Nocedal & Wright, Numerical Optimization, Alg. 4.1 and §18.5). ``Δ`` starts at
+    the deepest penetration below the required distance plus ``constraint_activation`` (how
+    far the arm may have to move). Stops when the merit changes by less than
+    ``start_tolerance`` and no pair came near the margin; ``s`` keeps the best feasible point
+    (:meth:`_Solve.remember`). Returns ``s``."""
     m, o, pb, T = s.m, s.o, s.m.pb, s.T
     s.pairs = np.array(pairs, dtype=np.int64).reshape(-1, 2)
     pt = s.point(s.y_s)
@@ -626,24 +725,24 @@ def _linearised_start(s: _Solve, pairs: np.ndarray) -> _Solve:
     delta = max(s.req - float(D.min()), 0.0) + o.constraint_activation
     rho = 0.0
     z = np.zeros(s.y_s.size)
+    floor = 2.0 * o.start_weight / pb.Pc.shape[0] / s.f0  # the displacement term's curvature
+    Tinv = np.linalg.inv(T)
     for _ in range(o.max_iterations):
         c0, J0 = s.cons(z), s.cons_jac(z)
         f_z = value(z)[0]
-        A = np.vstack([J0, -T, T])  # the linearised rows, then the trust region's
+        Jy = J0 @ Tinv  # the rows per metre of y
         while True:
-            b = np.concatenate([c0, np.full(2 * T.shape[0], delta)])
-            res = so.minimize(
-                value, z, jac=True, method="SLSQP", constraints=[_linear_rows(A, b, z)],
-                options={"maxiter": o.max_iterations, "ftol": o.slsqp_tolerance},
+            d, f_t, lam = _start_subproblem(
+                m, s.yz(z), c0, Jy, delta, s.f0, o.start_weight, floor,
+                o.max_iterations, o.slsqp_tolerance,
             )  # fmt: skip
-            lam = _row_multipliers(res, value, A, b, z)[: c0.size]
             rho = max(rho, 2.0 * float(np.abs(lam).max(initial=0.0)))
             phi = f_z + rho * violation(c0)
-            zt = res.x
+            zt = z + Tinv @ d
             pt = s.point(s.yz(zt))
             phi_t = value(zt)[0] + rho * violation(s.cons(zt)) if pt.ev.ok else math.inf
-            pred = phi - (float(res.fun) + rho * violation(c0 + J0 @ (zt - z)))
-            step = float(np.abs(T @ (zt - z)).max())
+            pred = phi - (f_t + rho * violation(c0 + Jy @ d))
+            step = float(np.abs(d).max())
             if phi_t <= phi or step <= s.hair_m:
                 break
             delta = 0.5 * step  # rejected: a smaller region around z
@@ -669,7 +768,7 @@ def minimal_deviation_start(
 ) -> Evaluation:
     """A collision-free start of near-minimal E′ (module docstring), from ``Y0 (m, 3)``
     (default: the demonstration's support points ``problem.Y0``): SLSQP's first round for at
-    most as many iterations as free coordinates, then :func:`_linearised_start` if it did not
+    most ``_FIRST_ROUND_ITERATIONS`` iterations, then :func:`_linearised_start` if it did not
     converge, else the remaining active-set rounds as in :func:`constrained_solve`.
 
     Raises
@@ -694,10 +793,10 @@ def minimal_deviation_start(
     if Y0 is None and probe.feasible(pt):  # the demonstration itself: E′ = 0 exactly
         return pt.ev
     H += 2.0 * o.start_weight / problem.Pc.shape[0] * np.eye(H.shape[0])
-    # the first round, at most K iterations: as many BFGS updates as variables; a round not
-    # converged by then creeps (module docstring) and the linearised iteration finishes it
+    # the first round, at most _FIRST_ROUND_ITERATIONS; a round not converged by then creeps
+    # (module docstring) and the linearised iteration finishes it
     first = dataclasses.replace(
-        o, max_iterations=min(o.max_iterations, y_s.size), active_set_rounds=1
+        o, max_iterations=min(o.max_iterations, _FIRST_ROUND_ITERATIONS), active_set_rounds=1
     )
     near = problem.required_distance + o.constraint_activation
     n_first = _pairs(pt, near).shape[0] if pt.ev.ok and pt.D.size else 0  # as _Solve.activate
