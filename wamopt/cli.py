@@ -78,6 +78,7 @@ class _UnparsedDoc:
     comes back as it was, the note appended to it is dropped."""
 
     def __init__(self, f: object) -> None:
+        self._f = f
         self._doc = getattr(f, "__doc__", None) or ""
         self._notes: list[str] = []
 
@@ -86,6 +87,12 @@ class _UnparsedDoc:
 
     def __str__(self) -> str:
         return "\n" + self._doc  # the caller drops the first line (a signature)
+
+    def __getattr__(self, name: str) -> object:
+        # anything else a newer SciPy asks of its parser: the real one's, not a crash
+        from scipy._lib._docscrape import FunctionDoc
+
+        return getattr(FunctionDoc(self._f), name)
 
 
 class _LazySubmodule(types.ModuleType):
