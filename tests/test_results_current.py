@@ -23,3 +23,16 @@ def test_committed_wam4_ball_result_is_what_head_produces():
     assert committed["cost_final"] == pytest.approx(fresh["cost_final"], rel=1e-9)
     for key in ("e_prime", "jerk_integral", "peak_joint_acceleration", "ripple_index"):
         assert committed[key] == pytest.approx(fresh[key], rel=1e-6), key
+
+
+def test_readme_quick_start_summary_is_the_committed_result():
+    """The summary block the README shows under the quick start is ``format_summary`` of the
+    committed ``results/wam4_ball/result.json`` (all but the time, which varies by machine)."""
+    from wamopt.scenario.runner import format_summary
+
+    committed = json.loads((ROOT / "results" / "wam4_ball" / "result.json").read_text())
+    expected = [ln for ln in format_summary(committed).splitlines() if not ln.startswith("time")]
+    readme = (ROOT / "README.md").read_text()
+    blocks = readme.split("```")[1::2]  # the fenced blocks' contents
+    shown = next(b for b in blocks if b.lstrip("\n").startswith("c_tau demonstrated"))
+    assert shown.strip("\n").splitlines() == expected
