@@ -86,7 +86,7 @@ def test_a_run_imports_scipy_without_its_docstring_notes_and_unused_numpy_module
     written), the functions and SciPy's table of their array-API support are the same, and
     those numpy submodules import when used, in numpy's namespace and in SciPy's copy."""
     code = (
-        "import json, sys; from wamopt.cli import _lean_scipy_import as lean; "
+        "import json, sys; from wamopt._lean_import import lean_scipy_import as lean; "
         "lean() if len(sys.argv) > 1 else None; import numpy as np, scipy.optimize as o; "
         "from scipy._lib._array_api import xp_capabilities_table as t; d = o.rosen.__doc__; "
         "unused = [m in sys.modules for m in ('numpy.f2py', 'numpy.testing', 'numpy.ma')]; "

@@ -4,8 +4,8 @@ Layers, lowest first (a module may import its own unit and every lower layer; un
 share a layer are independent and import nothing of each other):
 
 0. foundation — ``wamopt.errors``, ``registry``, ``_validate``, ``io``, ``outputs`` (the
-   output-safety rule), ``so3``, ``jit``, ``_blas``, ``plotting``: helpers every layer
-   uses. They import only each other.
+   output-safety rule), ``so3``, ``jit``, ``_blas``, ``_lean_import``, ``plotting``:
+   helpers every layer uses. They import only each other.
 1. core — ``wamopt.deformation`` (the paper's lower level, §3) | ``wamopt.robot`` (arms,
    IK, cost, collision). Neither imports the other: the deformation core runs without
    any robot library, the robot layer without the deformation code.
@@ -51,6 +51,7 @@ LAYERS: tuple[tuple[tuple[str, ...], ...], ...] = (
             "wamopt.so3",
             "wamopt.jit",
             "wamopt._blas",
+            "wamopt._lean_import",
             "wamopt.plotting",
         ),
     ),
