@@ -32,7 +32,7 @@ import numpy as np
 
 from wamopt.io import write_text
 from wamopt.optimize import motion_quality
-from wamopt.robot import velocity_operator
+from wamopt.robot import joint_velocity_cost, velocity_operator
 from wamopt.scenario import load_scenario, prepare
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -106,8 +106,8 @@ class _Peer:
         self.tool = plant.GetFrameByName("tool")
         n = pb.times.size
         self.s = np.linspace(0.0, 1.0, n)
-        D = velocity_operator(pb.times)
-        self.DtD = np.asarray((D.T @ D).todense()) if hasattr(D, "todense") else D.T @ D
+        D = velocity_operator(pb.times)  # sparse
+        self.DtD = (D.T @ D).toarray()
         self.q_demo = pb.track(pb.P).q
 
     def solve(self, lam: float) -> dict:
@@ -165,17 +165,11 @@ class _Peer:
         Cv = result.GetSolution(C)
         Q = B @ Cv.T
         X = self.robot.fk_positions(Q)
-        c_tau = float(np.sum((velocity_operator(pb.times) @ Q) ** 2))
-        e = pb.e_prime(X[pb.S])
-        D = pb.arm_distances(Q)
         row = {
             "lambda": lam,
-            "e_prime": e,
-            "c_tau": c_tau,
-            "min_distance": float(D.min()),
-            "end_error": float(
-                max(np.linalg.norm(X[0] - pb.P[0]), np.linalg.norm(X[-1] - pb.P[-1]))
-            ),
+            "e_prime": pb.e_prime(X[pb.S]),
+            "c_tau": joint_velocity_cost(Q, pb.times),
+            "min_distance": float(pb.arm_distances(Q).min()),
             "time_s": wall,
             "status": result.get_solution_result().name,
         }
@@ -188,7 +182,7 @@ def main() -> str:
     pb = peer.problem
     q_demo = peer.q_demo
     demo = motion_quality(q_demo, pb.P, pb.P, pb.times)
-    c_demo = float(np.sum((velocity_operator(pb.times) @ q_demo) ** 2))
+    c_demo = joint_velocity_cost(q_demo, pb.times)
     lines = [
         "A general-purpose peer on wam4_ball: Drake KinematicTrajectoryOptimization + SNOPT",
         f"python {platform.python_version()}, drake {metadata.version('drake')}, "
