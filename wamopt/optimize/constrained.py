@@ -605,8 +605,9 @@ def _start_hessian(problem: Problem, Y: np.ndarray, weight: float, h: float = 1e
     for k, (c, a) in enumerate(groups):
         E[k, c::width, a] = h
     Ys = np.concatenate([Y + E, Y - E])
-    # the start objective's gradient: E′'s plus the displacement term's (linear in Y)
-    G = problem.e_prime_gradients(Ys) + 2.0 * weight * (Ys - problem.Y0) / m
+    # the start objective's gradient at each, from E′'s gradients taken in one batch
+    G = np.array([_start_objective(problem, Yb, weight, 0.0, gE)[1]
+                  for Yb, gE in zip(Ys, problem.e_prime_gradients(Ys), strict=True)])  # fmt: skip
     dG = (G[: len(groups)] - G[len(groups) :]) / (2.0 * h)  # (15, m, 3)
     H = np.zeros((m, 3, m, 3))
     for k, (c, a) in enumerate(groups):
