@@ -93,16 +93,43 @@ def robot_mask(png: Path) -> np.ndarray:
 SEEK = "a.play(); a.pause(); a.seek({t});"
 
 
+#: The corner mark a player call leaves once it has run (magenta: no robot's hue).
+CALLED_MARK = (
+    "const m = document.createElement('div'); m.style.cssText = 'position:fixed;left:0;"
+    "top:0;width:4px;height:4px;background:#ff00ff;z-index:99'; document.body.appendChild(m);"
+)
+
+
 def with_player_call(page: Path, out: Path, js: str) -> Path:
     """A copy of the static ``page`` that runs ``js`` on meshcat's animation player
     (``a = viewer.animator``, whose ``play`` the Animations → play control calls) once
-    the page has loaded the clip."""
+    the page has loaded the clip, then draws :data:`CALLED_MARK` in its top-left corner."""
     script = (
         "<script>(function call() { const a = viewer.animator;"
-        " if (!a.actions.length) { setTimeout(call, 20); return; } " + js + " })();</script>"
+        " if (!a.actions.length) { setTimeout(call, 20); return; } "
+        + js
+        + " "
+        + CALLED_MARK
+        + " })();</script>"
     )
     out.write_text(page.read_text().replace("</body>", script + "</body>", 1))
     return out
+
+
+def player_called(png: Path) -> bool:
+    """Whether the screenshot shows :data:`CALLED_MARK`: the page's player call has run."""
+    return tuple(np.asarray(Image.open(png).convert("RGB"))[1, 1]) == (255, 0, 255)
+
+
+def screenshot_sought(url: str, out: Path, *, budget_ms: int, attempts: int = 3) -> None:
+    """Screenshot a page of :func:`with_player_call` that seeks (and pauses) its clip, with a
+    longer virtual-time budget while the call has not run yet (on a slow machine the clip
+    may load after the budget is spent; once sought the page stands still)."""
+    for i in range(attempts):
+        screenshot(url, out, budget_ms=budget_ms * (i + 1))
+        if player_called(out):
+            return
+    raise AssertionError(f"the player call of {url} did not run in {attempts} renders")
 
 
 @pytest.fixture(scope="module")
@@ -129,7 +156,7 @@ def test_live_viewer_shows_robot_and_obstacle_at_the_start(result_dir, tmp_path)
     assert proc.poll() is not None
     page = write_static_html(result_dir, tmp_path / "static.html", ORANGE_ONLY)
     start = with_player_call(page, tmp_path / "s0.html", SEEK.format(t=0.0))
-    screenshot(start.as_uri(), tmp_path / "s0.png", budget_ms=3000)
+    screenshot_sought(start.as_uri(), tmp_path / "s0.png", budget_ms=3000)
     changed = int(np.sum(robot_mask(tmp_path / "live.png") ^ robot_mask(tmp_path / "s0.png")))
     print(f"live vs the clip at t = 0: {changed} robot pixels differ")
     assert changed <= 20
@@ -181,7 +208,10 @@ def test_page_opens_at_the_start_and_the_animation_plays(result_dir, tmp_path):
     for name, budget in [("default", 1000), ("default", 3000), ("seek_start", 3000),
                          ("seek_end", 3000), ("play", 1000), ("play", 3000)]:  # fmt: skip
         out = tmp_path / f"{name}_{budget}.png"
-        screenshot(pages[name].as_uri(), out, budget_ms=budget)
+        if name.startswith("seek"):
+            screenshot_sought(pages[name].as_uri(), out, budget_ms=budget)
+        else:
+            screenshot(pages[name].as_uri(), out, budget_ms=budget)
         masks[name, budget] = robot_mask(out)
         assert masks[name, budget].sum() >= MIN_ROBOT, (name, budget)
 
