@@ -76,6 +76,36 @@ def test_objective_and_constraint_gradients_are_exact(problem, start, objective)
         assert rel(Jc[r], fd_c[r]) < 1e-5, r
 
 
+def test_recentre_moves_the_frame_to_the_lagrangian_metric_only_where_e_prime_binds(
+    problem, start, rng
+):
+    """A later active-set round restarts at ``y`` with ``Tᵀ (H_GN(y) + μ ∂²E′) T / f₀ = I``,
+    ``μ = λ f₀ / ε``; with the E′ row's multiplier 0 the frame stays. The changed variables
+    still map to what SLSQP's callbacks see (gradient against central differences)."""
+    o = ConstrainedOptions(e_prime_limit=0.01)
+    model = C._Model(problem, start.Y)
+    y_s = model.y(start.Y)
+    pt = model.point(y_s)
+    assert model.linearise(pt)
+    s = C._Solve(model, "c_tau", y_s, model.gauss_newton(pt), o, o.e_prime_limit)
+    y = y_s + 1e-3 * rng.standard_normal(y_s.size)
+    T0 = s.T.copy()
+    assert not s.recentre(y, np.array([0.0, 0.3]))  # E′ does not bind: nothing moves
+    assert np.array_equal(s.T, T0) and s.origin is y_s
+    lam = 0.02
+    assert s.recentre(y, np.array([lam, 0.3]))
+    np.testing.assert_allclose(s.yz(np.zeros(y.size)), y, rtol=0, atol=0)
+    q = model.point(y)
+    HE = problem.e_prime_hessian()[np.ix_(model.cols, model.cols)]
+    H = model.gauss_newton(q) + lam * s.f0 / s.e_scale * HE
+    M = s.T.T @ H @ s.T / s.f0
+    np.testing.assert_allclose(M, np.eye(y.size), rtol=0, atol=1e-6)
+    z = 1e-3 * np.linspace(-1.0, 1.0, y.size)
+    h = 1e-4
+    fd = np.array([(s.fun(z + h * e) - s.fun(z - h * e)) / (2 * h) for e in np.eye(y.size)])
+    assert rel(s.jac(z), fd) < 1e-5
+
+
 def test_start_is_collision_free_with_small_deviation(problem, start):
     assert start.e_prime < 1e-4
     assert start.min_distance > problem.required_distance

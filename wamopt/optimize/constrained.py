@@ -30,7 +30,12 @@ Active set: distance constraints only for the (sample, ball) pairs within
 ``constraint_activation`` of the margin at the start of a round, acceleration constraints
 only for the entries with ``|q̈_ij| ≥ 0.8 a_max``; a round ends at SLSQP's
 optimum, and if any other pair comes near the margin (or entry near ``a_max``) there, it
-joins the set and the next round starts from there.
+joins the set and the next round starts from there — where the E′ limit binds, in the
+metric of the Lagrangian's Hessian estimate ``H_GN + μ ∂²E′/∂Y²`` at that point (μ SLSQP's
+multiplier of the E′ row; :meth:`_Solve.recentre`), not the start's ``H_GN``: measured on
+``wam4_ball`` at ε = 1e-4, the same optimum (c_τ to 3e-9 relative) in 205 instead of 258
+lower-level evaluations, 220 instead of 350 with the C¹ join; at the other limits and on the
+other shipped scenarios no later round has a binding E′ row, and nothing changes.
 Every evaluated point that satisfies every constraint is remembered; the result is the
 best of them, so it is feasible and never costs more than a feasible start. A start above
 ``a_max`` (a via point's corner) is repaired by SLSQP: if no screened candidate reached a
@@ -332,10 +337,8 @@ class _Solve:
         self.y_s = y_s
         # scale: the objective is 1 at the start (c_τ), or in units of 1e-4 m² (E′)
         self.f0 = max(abs(self.f(y_s)), 1e-12) if objective == "c_tau" else 1e-4
-        K = y_s.size
-        H = 0.5 * (H + H.T) / self.f0
-        H += 1e-8 * np.trace(H) / K * np.eye(K)
-        self.T = np.linalg.inv(np.linalg.cholesky(H)).T  # y = y_s + T z: Hessian I in z
+        self.origin = y_s  # y = origin + T z (moved by recentre)
+        self.T = self._frame(H)
         self.best: tuple[float, np.ndarray] | None = None
         self.last = y_s  # where SLSQP ended
         self.pairs = np.zeros((0, 2), dtype=np.int64)
@@ -347,6 +350,35 @@ class _Solve:
         pb = model.pb
         moving = np.setdiff1d(np.arange(pb.P.shape[0]), pb.waypoint_indices)
         self.tube = moving if options.max_deviation is not None else np.zeros(0, np.int64)
+
+    def _frame(self, H: np.ndarray) -> np.ndarray:
+        """``T`` with ``Tᵀ (H / f₀) T = I`` (a ridge of 1e-8 of the mean eigenvalue): SLSQP's
+        start Hessian, the identity in ``z``, is then ``H`` [objective units / m²]."""
+        K = H.shape[0]
+        H = 0.5 * (H + H.T) / self.f0
+        H += 1e-8 * np.trace(H) / K * np.eye(K)
+        return np.linalg.inv(np.linalg.cholesky(H)).T
+
+    def recentre(self, y: np.ndarray, multipliers: np.ndarray) -> bool:
+        """Before a further active-set round from ``y``: if the E′ row binds there (SLSQP's
+        multiplier ``λ > 0`` of its first row), ``z = 0`` moves to ``y`` and the metric to
+        the Lagrangian's Hessian estimate ``H_GN(y) + μ ∂²E′/∂Y²`` (``μ = λ f₀ / ε`` in
+        units of c_τ per m²; E′'s Hessian for fixed ring rotations). Else, or if ``y``
+        cannot be linearised, nothing changes (returns False). Why: the new round's SLSQP
+        starts from the identity in ``z``, so it would learn E′'s curvature again, one
+        direction per iteration — measured on ``wam4_ball`` at ε = 1e-4, the second round
+        took 38 iterations (75 evaluations) to move c_τ by 1e-3 onto the new rows."""
+        if not (self.e_row and multipliers.size and multipliers[0] > 0.0):
+            return False
+        pt = self.point(y)
+        if not self.m.linearise(pt):
+            return False
+        m = self.m
+        HE = m.pb.e_prime_hessian()[np.ix_(m.cols, m.cols)]
+        mu = float(multipliers[0]) * self.f0 / self.e_scale
+        self.T = self._frame(m.gauss_newton(pt) + mu * HE)
+        self.origin = y
+        return True
 
     # --- values --------------------------------------------------------------------------
 
@@ -385,7 +417,7 @@ class _Solve:
     # --- SLSQP callbacks in z ------------------------------------------------------------
 
     def yz(self, z: np.ndarray) -> np.ndarray:
-        return self.y_s + self.T @ z
+        return self.origin + self.T @ z
 
     def fun(self, z: np.ndarray) -> float:
         y = self.yz(z)
@@ -521,9 +553,12 @@ def _run(
         iterations += int(res.nit)
         reason = "converged" if res.success else f"SLSQP: {res.message}"
         z = res.x
-        s.remember(s.yz(z))
-        if not s.activate(s.point(s.yz(z))):
+        y = s.yz(z)
+        s.remember(y)
+        if not s.activate(s.point(y)):
             break
+        if s.recentre(y, res.multipliers):
+            z = np.zeros_like(z)
     s.last = s.yz(z)
     return s, iterations, reason
 
