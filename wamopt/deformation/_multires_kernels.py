@@ -156,10 +156,9 @@ def mean_stretch(shat, k):
 
 
 @njit(cache=True)
-def adapt_kernel(  # noqa: C901 - a compiled kernel (pyproject.toml, [tool.ruff.lint.mccabe])
+def adapt_kernel(
     Pc,
     wc,
-    wa,
     lo,
     di,
     up,
@@ -175,55 +174,32 @@ def adapt_kernel(  # noqa: C901 - a compiled kernel (pyproject.toml, [tool.ruff.
     iterations,
     adaptive,
     scale_adaption,
-    warm_start,
     Phat_out,
     Rhat_out,
     shat_out,
     That_out,
     taken_out,
 ):
-    """Trajectory adaption of §3.4 (Table 1) on the support points.
+    """Trajectory adaption of §3.4 (Table 1) on the support points, the two
+    Laplacian-coordinate variants (``variant`` 0: tangent rotations, 1: Arun's ring fits;
+    ARAP is :func:`arap_adapt_kernel`, a kernel of its own so that a run without it does
+    not compile it).
 
-    Inputs are the support points ``Pc`` (m, d), their edge weights ``wc`` (m − 1,) (and
-    ``wa`` for the coarse ARAP energy),
+    Inputs are the support points ``Pc`` (m, d), their edge weights ``wc`` (m − 1,),
     Laplacian bands ``lo, di, up`` and coordinates ``delta_c`` (Eq. (9)), tangents ``Tc``,
     edge lengths ``ec`` and the constraints (hard: ``fixed``/``fixval``; soft: ``cidx``,
     ``cval`` with weight ``cw``). Writes ``P̂``, ``R̂``, ``ŝ`` and ``T̂``, and into
     ``taken_out`` (1,) the number of iterations whose result they are. Returns 0 or
     :data:`~wamopt.deformation.banded.SINGULAR`.
 
-    ``iterations`` is ``u`` for ARAP and for the two Laplacian-coordinate variants with
-    ``adaptive`` false (Table 1 as printed). With ``adaptive`` true it is a cap: the
-    iteration goes on while the coarse E2 (Eq. (8) between ``P'`` and ``P̂``, weights
-    ``wc``) strictly decreases, and the first iterate that does not lower it is discarded,
-    so the result is the iterate of least coarse E2 before the first increase.
+    With ``adaptive`` false ``iterations`` is ``u`` (Table 1 as printed). With ``adaptive``
+    true it is a cap: the iteration goes on while the coarse E2 (Eq. (8) between ``P'`` and
+    ``P̂``, weights ``wc``) strictly decreases, and the first iterate that does not lower it
+    is discarded, so the result is the iterate of least coarse E2 before the first increase.
     """
     m, d = Pc.shape
     cond = np.empty(m)
     origin = np.empty(m, dtype=np.int64)
-    if variant == 2:
-        soft_w2 = np.zeros(m)
-        soft_val = np.zeros((m, d))
-        for k in range(cidx.shape[0]):
-            soft_w2[cidx[k]] = cw * cw
-            for c in range(d):
-                soft_val[cidx[k], c] = cval[k, c]
-        # Warm start from the coarse LTE solution: it already bends the right way, where
-        # ARAP's own membrane start does not, so far fewer local/global rounds are needed.
-        rc = banded_lstsq(lo, di, up, delta_c, np.ones(m), fixed, fixval, cidx, cval, cw, Phat_out)
-        if rc != 0:
-            return rc
-        rc = arap_kernel(
-            Pc, wa, fixed, fixval, soft_w2, soft_val, iterations, Phat_out, Rhat_out, warm_start
-        )
-        if rc != 0:
-            return SINGULAR
-        taken_out[0] = iterations
-        tangents(Phat_out, That_out)
-        ring_rotations(Pc, Phat_out, wa, Rhat_out, cond)
-        fix_degenerate(Rhat_out, cond, Tc, That_out, origin)
-        stretch(Phat_out, ec, shat_out)
-        return 0
     delta_hat = delta_c.copy()
     ones = np.ones(m)
     trial = np.empty((m, d))
@@ -257,6 +233,59 @@ def adapt_kernel(  # noqa: C901 - a compiled kernel (pyproject.toml, [tool.ruff.
                 for c in range(d):
                     acc += Rhat_out[k, r, c] * delta_c[k, c]
                 delta_hat[k, r] = f * acc
+    return 0
+
+
+@njit(cache=True)
+def arap_adapt_kernel(
+    Pc,
+    wa,
+    lo,
+    di,
+    up,
+    delta_c,
+    Tc,
+    ec,
+    fixed,
+    fixval,
+    cidx,
+    cval,
+    cw,
+    iterations,
+    warm_start,
+    Phat_out,
+    Rhat_out,
+    shat_out,
+    That_out,
+    taken_out,
+):
+    """The ARAP variant of :func:`adapt_kernel`: ``iterations`` (``u``) local/global
+    rounds of ARAP on the support points with the coarse ARAP weights ``wa``
+    (:func:`~wamopt.deformation.arap.arap_kernel`), the same outputs."""
+    m, d = Pc.shape
+    cond = np.empty(m)
+    origin = np.empty(m, dtype=np.int64)
+    soft_w2 = np.zeros(m)
+    soft_val = np.zeros((m, d))
+    for k in range(cidx.shape[0]):
+        soft_w2[cidx[k]] = cw * cw
+        for c in range(d):
+            soft_val[cidx[k], c] = cval[k, c]
+    # Warm start from the coarse LTE solution: it already bends the right way, where
+    # ARAP's own membrane start does not, so far fewer local/global rounds are needed.
+    rc = banded_lstsq(lo, di, up, delta_c, np.ones(m), fixed, fixval, cidx, cval, cw, Phat_out)
+    if rc != 0:
+        return rc
+    rc = arap_kernel(
+        Pc, wa, fixed, fixval, soft_w2, soft_val, iterations, Phat_out, Rhat_out, warm_start
+    )
+    if rc != 0:
+        return SINGULAR
+    taken_out[0] = iterations
+    tangents(Phat_out, That_out)
+    ring_rotations(Pc, Phat_out, wa, Rhat_out, cond)
+    fix_degenerate(Rhat_out, cond, Tc, That_out, origin)
+    stretch(Phat_out, ec, shat_out)
     return 0
 
 
@@ -468,7 +497,7 @@ def join_rows(S, k, join):
     return 0, ell + 1 if k == S.shape[0] - 2 else ell
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # into the reconstruction kernels: one library fewer
 def rotated_coordinates(delta, tau, S, Rhat, shat, scale, join, Ds_out):
     """Rotated (and stretched) Laplacian coordinates of §3.5 into ``Ds_out`` (n, d).
 

@@ -72,7 +72,9 @@ def arap_factor(w, fixed, soft_w2):
     return D, Lsub, off
 
 
-@njit(cache=True)
+# inlined into its one compiled caller (the coarse adaption): one code library fewer to
+# optimise and compile again there; Python calls it as a kernel of its own as before
+@njit(cache=True, inline="always")
 def arap_kernel(P, w, fixed, fixval, soft_w2, soft_val, iterations, X_out, R_out, warm=False):  # noqa: C901 - a compiled kernel (pyproject.toml, [tool.ruff.lint.mccabe])
     """Run ARAP; writes the result into ``X_out`` (n, d) and the last rotations into ``R_out``.
 

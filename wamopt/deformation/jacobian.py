@@ -75,6 +75,11 @@ _G = 8
 #: Most support points one segment depends on.
 _U = 32
 
+# The helpers of the c2 kernel's deep call tree are inlined into it (numba's
+# ``inline="always"``, no change in the arithmetic): as kernels of their own, each would be a
+# code library that its caller links in and LLVM optimises and compiles to machine code once
+# more, level by level: about a fifth of this kernel's first-run compile time.
+
 
 @njit(cache=True, inline="always")
 def _segment_work(scale):
@@ -143,7 +148,7 @@ def _unit_jacobian(x, out):
     return xh
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _tangent_jacobians(Y, T, tidx_out, tblk_out):
     """``dt̂_k = Σ_q tblk[k, q] dY_{tidx[k, q]}`` for the tangents of Eqs. (11)–(12)
     (:func:`wamopt.deformation.geometry.tangents`, including its reversal fallback)."""
@@ -179,7 +184,7 @@ def _tangent_jacobians(Y, T, tidx_out, tblk_out):
             _add_block(tidx_out, tblk_out, k, k, -B)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _rotation_jacobians(P, S, Pc, Y, w, Tc, ring, That, R, gidx_out, gblk_out, tidx, tblk):  # noqa: C901 - a compiled kernel (pyproject.toml, [tool.ruff.lint.mccabe])
     """Adaption rotations ``R̂`` (m, 3, 3) at ``P̂ = Y`` and their derivatives,
     ``ξ_k = Σ_q gblk[k, q] dY_{gidx[k, q]}`` (module docstring). ``ring`` selects the
@@ -314,7 +319,7 @@ def _slot(U_out, nU, j):
     return nU, nU + 1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _segment_parameters(P, S, Y, R, That, ec, k, scale, gidx, gblk, tidx, tblk, U_out, D_out):  # noqa: C901 - a compiled kernel (pyproject.toml, [tool.ruff.lint.mccabe])
     """The local parameters θ of segment ``k`` and ``D_out = ∂θ/∂Y`` over the support points
     ``U_out``: θ = (p̂_k, p̂_{k+1}, ξ_k, ξ_{k+1}[, t̂_k, t̂_{k+1}, s̄_k, s̄_{k+1}, ŝ_k]).
@@ -360,7 +365,7 @@ def _segment_parameters(P, S, Y, R, That, ec, k, scale, gidx, gblk, tidx, tblk, 
     return nU
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _coordinate_response(delta, tau, S, R, shat, k, scale, join, dDs_out):
     """Rows ``join_rows`` of ``dDs_out`` (·, 3·NP): the rotated Laplacian coordinates of
     segment ``k`` (:func:`~wamopt.deformation.multires.rotated_coordinates`) differentiated
@@ -492,7 +497,7 @@ def _segment_response(
     return rc
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _adaption_jacobians(P, S, Pc, Y, w, Tc, ec, ring):
     """``T̂, ŝ, R̂`` at ``P̂ = Y`` and the block lists of ``dT̂`` and ``ξ`` w.r.t. ``Y``."""
     m = S.shape[0]

@@ -74,6 +74,7 @@ from wamopt.deformation._multires_kernels import (
     NO_IDX,
     adapt_kernel,
     align_unit_edges,
+    arap_adapt_kernel,
     reconstruct_c1_kernel,
     reconstruct_c2_kernel,
     segment_tau,
@@ -225,30 +226,18 @@ class MultiresPlan:
             cidx, cval, cw = NO_IDX, pos[:0], 1.0
         else:
             cidx, cval, cw = self.cpos, pos, self.omega
-        rc = adapt_kernel(
-            self.Pc,
-            self.wc,
-            self.wa,
-            *self.cbands,
-            self.delta_c,
-            self.Tc,
-            self.ec,
-            self.fixed,
-            fixval,
-            cidx,
-            cval,
-            cw,
-            self.variant,
-            self.iterations,
-            self.adaptive,
-            self.scale_adapt,
-            self.warm_start,
-            Phat,
-            Rhat,
-            shat,
-            That,
-            taken,
-        )
+        if self.variant == ADAPTIONS.get("arap"):
+            rc = arap_adapt_kernel(
+                self.Pc, self.wa, *self.cbands, self.delta_c, self.Tc, self.ec, self.fixed,
+                fixval, cidx, cval, cw, self.iterations, self.warm_start, Phat, Rhat, shat,
+                That, taken,
+            )  # fmt: skip
+        else:
+            rc = adapt_kernel(
+                self.Pc, self.wc, *self.cbands, self.delta_c, self.Tc, self.ec, self.fixed,
+                fixval, cidx, cval, cw, self.variant, self.iterations, self.adaptive,
+                self.scale_adapt, Phat, Rhat, shat, That, taken,
+            )  # fmt: skip
         if rc != 0:
             raise SolverError("the support-point system is singular")
         self.last_iterations = int(taken[0])
