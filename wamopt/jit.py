@@ -347,3 +347,7 @@ class CompileMonitor:
 
 if __name__ == "__main__":
     _compile_background_kernels(sys.argv[1:])
+    # The kernels are in numba's cache now. End without the interpreter's teardown: after a
+    # large compile it takes seconds (freeing numba's and LLVM's objects one by one), and the
+    # first process waits for this one's exit.
+    os._exit(0)
