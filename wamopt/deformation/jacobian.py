@@ -518,18 +518,16 @@ def _adaption_jacobians(P, S, Pc, Y, w, Tc, ec, ring):
 
 @njit(cache=True)
 def _c2_kernel(  # noqa: C901 - a compiled kernel (pyproject.toml, [tool.ruff.lint.mccabe])
-    P, S, delta, tau, Pc, Y, w, Tc, ec, ring, scale, uniform, lo, di, up, row_w, on_support, gX
+    P, S, delta, tau, Pc, Y, w, Tc, ec, ring, scale, lo, di, up, row_w, on_support, gX
 ):
-    """The c2 join's Jacobian as a dense ``(n, 9m)`` array ``out`` with
-    ``J[3i + c, col] = out[i, 3m c + col]`` (so ``out.reshape(3n, 3m)`` is ``J``) — or, if
-    ``gX`` (n, 3) is not empty, only
-    ``Jᵀ gX`` (3m,) by one adjoint solve. Returns ``(out, JᵀgX, rc)``.
+    """The right-hand sides ``rhs`` (n, 9m) of the c2 join's Jacobian — the ``9m`` columns of
+    ``∂D̃/∂Y``, column ``3m c + col`` for coordinate ``c`` — or, if ``gX`` (n, 3) is not
+    empty, ``Jᵀ gX`` (3m,) by one adjoint solve. Returns ``(rhs, JᵀgX, rc)``.
 
     The c2 solve is linear in the support positions and in the rotated coordinates
-    ``D̃``: ``dX = G(dD̃, dY)``. The Jacobian pushes the ``9m`` columns of ``∂D̃/∂Y`` (and the
-    unit support moves) through one multi-column solve (banded QR, or the closed form for
-    uniform weights), O(n m); the VJP applies
-    ``Gᵀ`` to ``gX`` (:func:`~wamopt.deformation.banded.banded_normal_solve`), O(n).
+    ``D̃``: ``dX = G(dD̃, dY)``. The Jacobian pushes these columns (and the unit support
+    moves) through one multi-column solve, O(n m), which :func:`_c2_solve` runs; the VJP
+    applies ``Gᵀ`` to ``gX`` (:func:`~wamopt.deformation.banded.banded_normal_solve`), O(n).
     """
     n = P.shape[0]
     m = S.shape[0]
@@ -593,22 +591,28 @@ def _c2_kernel(  # noqa: C901 - a compiled kernel (pyproject.toml, [tool.ruff.li
                             gY[3 * U[u] + cc] += acc * lam[a + i, c]
                         else:
                             rhs[a + i, m3 * c + 3 * U[u] + cc] += acc
-    if vjp:
-        return rhs, gY, rc
+    return rhs, gY, rc
+
+
+def _c2_solve(plan: MultiresPlan, rhs: np.ndarray) -> tuple[np.ndarray, int]:
+    """The c2 join's Jacobian as a dense ``(n, 9m)`` array ``out`` with
+    ``J[3i + c, col] = out[i, 3m c + col]`` (so ``out.reshape(3n, 3m)`` is ``J``): the c2
+    solve (banded QR, or the closed form for uniform weights) of the right-hand sides ``rhs``
+    of :func:`_c2_kernel` with the unit support moves fixed. Returns ``(out, rc)``. Called
+    from Python, not inside the kernel: the solve kernels are those the reconstruction has
+    compiled already, so that a first run does not compile them into the kernel again."""
+    n, m = plan.P.shape[0], plan.S.size
     fixval = np.zeros((n, 9 * m))
-    for k in range(m):
-        for c in range(3):
-            fixval[S[k], m3 * c + 3 * k + c] = 1.0
+    cols = 3 * np.arange(m)
+    for c in range(3):
+        fixval[plan.S, 3 * m * c + cols + c] = 1.0
+    if plan.uniform:
+        c2_closed_form(fixval, rhs, plan.S)  # in place: the fixed rows are its input
+        return fixval, 0
     out = np.empty((n, 9 * m))
-    if uniform:
-        for i in range(n):
-            for col in range(9 * m):
-                out[i, col] = fixval[i, col]
-        c2_closed_form(out, rhs, S)
-        return out, gY, 0
-    rc = banded_lstsq(lo, di, up, rhs, row_w, on_support, fixval, np.zeros(0, dtype=np.int64),
-                      rhs[:0], 1.0, out)  # fmt: skip
-    return out, gY, rc
+    rc = banded_lstsq(*plan.bands, rhs, plan.row_w, plan.on_support, fixval,
+                      np.zeros(0, dtype=np.int64), rhs[:0], 1.0, out)  # fmt: skip
+    return out, rc
 
 
 @njit(cache=True)
@@ -695,8 +699,10 @@ def _run(plan: MultiresPlan, Y: np.ndarray, gX: np.ndarray) -> tuple:
         await_background()  # a first run may compile this kernel in a second process
         out, gY, rc = _c2_kernel(
             plan.P, plan.S, plan.delta, plan.tau, plan.Pc, Y, w, plan.Tc, plan.ec, ring,
-            plan.scale_recon, plan.uniform, *plan.bands, plan.row_w, plan.on_support, g,
+            plan.scale_recon, *plan.bands, plan.row_w, plan.on_support, g,
         )  # fmt: skip
+        if rc == 0 and not gX.size:
+            out, rc = _c2_solve(plan, out)
         if rc != 0:  # pragma: no cover - fixed support points make the solve regular
             raise InputError("Y", "a non-singular reconstruction solve", rc)
         return out, gY

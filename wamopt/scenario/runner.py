@@ -180,7 +180,7 @@ FIRST_RUN_BACKGROUND: tuple[KernelSpec, ...] = (
     (
         "wamopt.deformation.jacobian",
         "_c2_kernel",
-        "F2 I1 F2 F1 F2 F2 F1 F2 F1 b b b F1 F1 F1 F1 B1 F2",
+        "F2 I1 F2 F1 F2 F2 F1 F2 F1 b b F1 F1 F1 F1 B1 F2",
     ),
 )
 #: Kernels the run compiles while it waits for that process: the ones it needs after it.
