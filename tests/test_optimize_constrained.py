@@ -79,9 +79,11 @@ def test_objective_and_constraint_gradients_are_exact(problem, start, objective)
 def test_recentre_moves_the_frame_to_the_lagrangian_metric_only_where_e_prime_binds(
     problem, start, rng
 ):
-    """A later active-set round restarts at ``y`` with ``Tᵀ (H_GN(y) + μ ∂²E′) T / f₀ = I``,
-    ``μ = λ f₀ / ε``; with the E′ row's multiplier 0 the frame stays. The changed variables
-    still map to what SLSQP's callbacks see (gradient against central differences)."""
+    """A later active-set round restarts at ``y`` with ``Tᵀ (H_GN(y) + μ |∂²E′|) T / f₀ = I``,
+    ``μ = λ f₀ / ε``, ``|∂²E′|`` the exact Hessian (dense central differences of the exact
+    gradient here) with its eigenvalues' absolute values; with the E′ row's multiplier 0
+    the frame stays. The changed variables still map to what SLSQP's callbacks see
+    (gradient against central differences)."""
     o = ConstrainedOptions(e_prime_limit=0.01)
     model = C._Model(problem, start.Y)
     y_s = model.y(start.Y)
@@ -96,10 +98,18 @@ def test_recentre_moves_the_frame_to_the_lagrangian_metric_only_where_e_prime_bi
     assert s.recentre(y, np.array([lam, 0.3]))
     np.testing.assert_allclose(s.yz(np.zeros(y.size)), y, rtol=0, atol=0)
     q = model.point(y)
-    HE = problem.e_prime_hessian()[np.ix_(model.cols, model.cols)]
-    H = model.gauss_newton(q) + lam * s.f0 / s.e_scale * HE
+    Y, cols, h = model.Y(y), model.cols, 1e-6
+    HE = np.zeros((cols.size, cols.size))
+    for k, c in enumerate(cols):
+        dY = np.zeros(Y.size)
+        dY[c] = h
+        gp = problem.e_prime_and_gradient(Y + dY.reshape(Y.shape))[1].ravel()[cols]
+        gm = problem.e_prime_and_gradient(Y - dY.reshape(Y.shape))[1].ravel()[cols]
+        HE[:, k] = (gp - gm) / (2 * h)
+    ev, V = np.linalg.eigh(0.5 * (HE + HE.T))
+    H = model.gauss_newton(q) + lam * s.f0 / s.e_scale * (V * np.abs(ev)) @ V.T
     M = s.T.T @ H @ s.T / s.f0
-    np.testing.assert_allclose(M, np.eye(y.size), rtol=0, atol=1e-6)
+    np.testing.assert_allclose(M, np.eye(y.size), rtol=0, atol=1e-5)
     z = 1e-3 * np.linspace(-1.0, 1.0, y.size)
     h = 1e-4
     fd = np.array([(s.fun(z + h * e) - s.fun(z - h * e)) / (2 * h) for e in np.eye(y.size)])

@@ -31,11 +31,12 @@ Active set: distance constraints only for the (sample, ball) pairs within
 only for the entries with ``|q̈_ij| ≥ 0.8 a_max``; a round ends at SLSQP's
 optimum, and if any other pair comes near the margin (or entry near ``a_max``) there, it
 joins the set and the next round starts from there — where the E′ limit binds, in the
-metric of the Lagrangian's Hessian estimate ``H_GN + μ ∂²E′/∂Y²`` at that point (μ SLSQP's
+metric of the Lagrangian's Hessian estimate ``H_GN + μ |∂²E′/∂Y²|`` at that point (μ SLSQP's
 multiplier of the E′ row; :meth:`_Solve.recentre`), not the start's ``H_GN``: measured on
-``wam4_ball`` at ε = 1e-4, the same optimum (c_τ to 3e-9 relative) in 205 instead of 258
-lower-level evaluations, 220 instead of 350 with the C¹ join; at the other limits and on the
-other shipped scenarios no later round has a binding E′ row, and nothing changes.
+``wam4_ball`` at ε = 1e-4, the same optimum (c_τ to 3e-9 relative) in 192 instead of 258
+lower-level evaluations (205 with E′'s Hessian for fixed rotations), with the C¹ join in
+203 instead of 350; at the other limits and on the other shipped scenarios no later round
+has a binding E′ row, and nothing changes.
 Every evaluated point that satisfies every constraint is remembered; the result is the
 best of them, so it is feasible and never costs more than a feasible start. A start above
 ``a_max`` (a via point's corner) is repaired by SLSQP: if no screened candidate reached a
@@ -362,19 +363,21 @@ class _Solve:
     def recentre(self, y: np.ndarray, multipliers: np.ndarray) -> bool:
         """Before a further active-set round from ``y``: if the E′ row binds there (SLSQP's
         multiplier ``λ > 0`` of its first row), ``z = 0`` moves to ``y`` and the metric to
-        the Lagrangian's Hessian estimate ``H_GN(y) + μ ∂²E′/∂Y²`` (``μ = λ f₀ / ε`` in
-        units of c_τ per m²; E′'s Hessian for fixed ring rotations). Else, or if ``y``
-        cannot be linearised, nothing changes (returns False). Why: the new round's SLSQP
-        starts from the identity in ``z``, so it would learn E′'s curvature again, one
-        direction per iteration — measured on ``wam4_ball`` at ε = 1e-4, the second round
-        took 38 iterations (75 evaluations) to move c_τ by 1e-3 onto the new rows."""
+        the Lagrangian's Hessian estimate ``H_GN(y) + μ |∂²E′/∂Y²|`` (``μ = λ f₀ / ε`` in
+        units of c_τ per m²; E′'s exact Hessian, rotations re-fitted, with its eigenvalues'
+        absolute values: :func:`_start_hessian`). Else, or if ``y`` cannot be linearised,
+        nothing changes (returns False). Why: the new round's SLSQP starts from the
+        identity in ``z``, so it would learn E′'s curvature again, one direction per
+        iteration — measured on ``wam4_ball`` at ε = 1e-4, the second round took 38
+        iterations (75 evaluations) to move c_τ by 1e-3 onto the new rows."""
         if not (self.e_row and multipliers.size and multipliers[0] > 0.0):
             return False
         pt = self.point(y)
         if not self.m.linearise(pt):
             return False
         m = self.m
-        HE = m.pb.e_prime_hessian()[np.ix_(m.cols, m.cols)]
+        lam, V = np.linalg.eigh(_start_hessian(m.pb, m.Y(y), 0.0)[np.ix_(m.cols, m.cols)])
+        HE = (V * np.abs(lam)) @ V.T
         mu = float(multipliers[0]) * self.f0 / self.e_scale
         self.T = self._frame(m.gauss_newton(pt) + mu * HE)
         self.origin = y
