@@ -184,3 +184,39 @@ def test_cli_cache_loading_loads_cached_kernels_and_still_compiles_the_rest(tmp_
         "print(json.dumps([applied, u(), a, hit, lazy, b, len(ll.ffi.lib._lock._cblist)]))"
     )
     assert _cached_kernel_run(tmp_path, check) == [True, True, [0, 2, 4], 1, True, [3, 3], 0]
+
+
+def test_cli_cache_loading_parses_a_kernels_bitcode_only_when_something_needs_it(tmp_path):
+    """Kernels loaded from the cache run without their LLVM bitcode parsed; a compile that
+    links one into a new kernel parses that one (and the new kernel computes right), and a
+    symbol lookup that misses parses the rest, whose symbols are then listed as numba
+    lists them."""
+    (tmp_path / "cached_kernels.py").write_text(_CACHED_KERNELS)
+    fill = (
+        "import numpy as np, cached_kernels as k; k.doubled(np.ones(3)); k.tripled(np.ones(2)); "
+        "print('[]')"
+    )
+    assert _cached_kernel_run(tmp_path, fill) == []
+    check = (
+        "import json, numpy as np, llvmlite.binding as ll, cached_kernels as k\n"
+        "from numba import njit\n"
+        "from wamopt.jit import use_cli_cache_loading as u\n"
+        "u()\n"
+        "calls, real = [], ll.parse_bitcode\n"
+        "ll.parse_bitcode = lambda b: calls.append(1) or real(b)\n"
+        "a = k.doubled(np.arange(3.0)).tolist() + k.tripled(np.ones(2)).tolist()\n"
+        "hits = [sum(f.stats.cache_hits.values()) for f in (k.doubled, k.tripled)]\n"
+        "loaded = len(calls)\n"
+        "quad = njit(lambda x: k.doubled(k.doubled(x)))\n"
+        "b = quad(np.ones(2)).tolist()\n"
+        "linked = len(calls)\n"
+        "cres = k.tripled.overloads[k.tripled.signatures[0]]\n"
+        "eng = cres.library._codegen._engine\n"
+        "miss = eng.is_symbol_defined('no_such_symbol')\n"
+        "listed = eng.is_symbol_defined(cres.fndesc.llvm_cpython_wrapper_name)\n"
+        "print(json.dumps([a, hits, loaded, b, linked, miss, len(calls), listed]))\n"
+    )
+    a, hits, loaded, b, linked, miss, parsed, listed = _cached_kernel_run(tmp_path, check)
+    assert a == [0, 2, 4, 3, 3] and hits == [1, 1] and loaded == 0  # cached, not parsed
+    assert b == [4, 4] and linked == 1  # linking parsed doubled's bitcode, only that
+    assert miss is False and parsed == 2 and listed  # the miss parsed tripled's

@@ -174,7 +174,12 @@ def use_cli_cache_loading() -> bool:
 
     numba also announces every call into LLVM as a pair of ``numba:llvm_lock`` events,
     which only its compile statistics read; loading the kernels calls into LLVM ten
-    thousand times (listing each cached module's symbols), so those announcements go too."""
+    thousand times (listing each cached module's symbols), so those announcements go too.
+
+    And a cached kernel is machine code plus its LLVM bitcode, which numba parses at once so
+    that a later compile could link the kernel into another one and to list its symbols: a
+    third of the loading's time, for kernels that only run. This process parses a kernel's
+    bitcode when something asks for it (:func:`_parse_bitcode_on_demand`)."""
     import llvmlite.binding as ll
     from numba.core import caching
     from numba.core.runtime import rtsys
@@ -184,6 +189,7 @@ def use_cli_cache_loading() -> bool:
         return True
     if not all(hasattr(cache, a) for a in ("_load_overload", "_guard_against_spurious_io_errors")):
         return False
+    _parse_bitcode_on_demand()
     lock = getattr(getattr(ll.ffi, "lib", None), "_lock", None)
     for acquire, release in list(getattr(lock, "_cblist", ())):
         if getattr(acquire, "__module__", "") == "numba.core.base":
@@ -197,6 +203,88 @@ def use_cli_cache_loading() -> bool:
 
     load_overload._wamopt_no_refresh = True  # type: ignore[attr-defined]
     cache.load_overload = load_overload  # type: ignore[method-assign]
+    return True
+
+
+def _parse_bitcode_on_demand() -> bool:
+    """Load cached kernels (numba's "object" kind: machine code and the bitcode of the module
+    to link) without parsing the bitcode; it is parsed, and its symbols listed as numba does,
+    the first time another compile links the kernel (``_get_module_for_linking``) or a
+    symbol lookup misses (``JitEngine.is_symbol_defined``). The kernel's own entry points
+    come from the machine code's loaded symbols. Idempotent; False, changing nothing, on a
+    numba without these internals."""
+    import weakref
+
+    import llvmlite.binding as ll
+    from numba.core import codegen as cg
+
+    lib_cls, engine_cls = cg.JITCodeLibrary, cg.JitEngine
+    unserialize = getattr(cg.CPUCodeLibrary, "_unserialize", None)
+    if getattr(unserialize, "_wamopt_on_demand", False):
+        return True
+    needed = (
+        "enable_object_caching",
+        "_set_compiled_object",
+        "_finalize_final_module",
+        "_get_module_for_linking",
+        "get_pointer_to_function",
+        "_ensure_finalized",
+    )
+    if unserialize is None or not all(hasattr(lib_cls, a) for a in needed):
+        return False
+    if not all(hasattr(engine_cls, a) for a in ("is_symbol_defined", "_load_defined_symbols")):
+        return False
+    original = unserialize.__func__
+    unparsed: weakref.WeakSet = weakref.WeakSet()  # the loaded libraries not yet parsed
+
+    def parse(lib: object) -> None:
+        bitcode = getattr(lib, "_wamopt_bitcode", None)
+        if bitcode is not None:  # what numba's own loading does, now
+            lib._wamopt_bitcode = None
+            lib._shared_module = ll.parse_bitcode(bitcode)
+            lib._codegen._engine._load_defined_symbols(lib._shared_module)
+            unparsed.discard(lib)
+
+    def _unserialize(cls: type, codegen: object, state: tuple) -> object:
+        name, kind, data = state
+        if kind != "object":
+            return original(cls, codegen, state)
+        object_code, bitcode = data
+        lib = codegen.create_library(name)
+        lib.enable_object_caching()
+        lib._set_compiled_object(object_code)
+        lib._wamopt_bitcode = bitcode
+        lib._finalize_final_module()
+        unparsed.add(lib)
+        return lib
+
+    link = lib_cls._get_module_for_linking
+
+    def _get_module_for_linking(self: object) -> object:
+        parse(self)
+        return link(self)
+
+    pointer = lib_cls.get_pointer_to_function
+
+    def get_pointer_to_function(self: object, name: str) -> int:
+        if getattr(self, "_wamopt_bitcode", None) is None:
+            return pointer(self, name)
+        self._ensure_finalized()
+        return self._codegen._engine.get_function_address(name)  # 0 if not defined
+
+    defined = engine_cls.is_symbol_defined
+
+    def is_symbol_defined(self: object, name: str) -> bool:
+        if not defined(self, name):  # perhaps in a library loaded but not yet parsed
+            for lib in list(unparsed):
+                parse(lib)
+        return defined(self, name)
+
+    _unserialize._wamopt_on_demand = True  # type: ignore[attr-defined]
+    cg.CPUCodeLibrary._unserialize = classmethod(_unserialize)  # type: ignore[method-assign]
+    lib_cls._get_module_for_linking = _get_module_for_linking  # type: ignore[method-assign]
+    lib_cls.get_pointer_to_function = get_pointer_to_function  # type: ignore[method-assign]
+    engine_cls.is_symbol_defined = is_symbol_defined  # type: ignore[method-assign]
     return True
 
 
