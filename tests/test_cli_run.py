@@ -83,17 +83,21 @@ def test_a_run_imports_scipy_without_its_docstring_notes_and_unused_numpy_module
     """``wamopt run`` imports SciPy without the array-API notes SciPy appends to docstrings
     and without the numpy submodules its array-API layer would import (in a fresh
     interpreter): the docstrings otherwise begin as SciPy's (unparsed: laid out as
-    written), the functions and SciPy's table of their array-API support are the same, and
-    those numpy submodules import when used, in numpy's namespace and in SciPy's copy."""
+    written), the functions are the same, so is SciPy's table of their array-API support
+    for every module imported (the lean import loads fewer: the next test), and those
+    numpy submodules import when used, in numpy's namespace and in SciPy's copy."""
     code = (
         "import json, sys; from wamopt._lean_import import lean_scipy_import as lean; "
         "lean() if len(sys.argv) > 1 else None; import numpy as np, scipy.optimize as o; "
         "from scipy._lib._array_api import xp_capabilities_table as t; d = o.rosen.__doc__; "
         "unused = [m in sys.modules for m in ('numpy.f2py', 'numpy.testing', 'numpy.ma')]; "
         "from scipy._lib.array_api_compat import numpy as xnp; "
+        "name = lambda f: getattr(f, '__module__', 'numpy') + '.' + f.__name__; "
+        "table = {name(f): repr(sorted(c.items())) for f, c in t.items()}; "
         "print(json.dumps([unused, 'Array API Standard Support' in d, d.split()[:40], "
-        "len(t), o.rosen([1.0, 1.0]), xnp.ma.MaskedArray is np.ma.MaskedArray, "
-        "callable(np.f2py.run_main), callable(np.testing.assert_equal)]))"
+        "o.rosen([1.0, 1.0]), xnp.ma.MaskedArray is np.ma.MaskedArray, "
+        "callable(np.f2py.run_main), callable(np.testing.assert_equal), table, "
+        "sorted(sys.modules)]))"
     )
     run = [sys.executable, "-c", code]
     plain, lean = (
@@ -102,7 +106,36 @@ def test_a_run_imports_scipy_without_its_docstring_notes_and_unused_numpy_module
     )
     assert plain[:2] == [[True, True, True], True]
     assert lean[:2] == [[False, False, False], False]
-    assert plain[2:] == lean[2:] and lean[-3:] == [True, True, True]
+    assert plain[2:7] == lean[2:7] and lean[4:7] == [True, True, True]
+    (plain_table, _), (lean_table, lean_modules) = plain[7:], lean[7:]
+    assert lean_table and all(plain_table.get(k) == v for k, v in lean_table.items())
+    for name in set(plain_table) - set(lean_table):  # only from modules not imported
+        assert name.rsplit(".", 1)[0] not in lean_modules, name
+
+
+def test_a_run_imports_scipy_optimize_without_linprog_and_shgo_until_they_are_called():
+    """With the lean import (a fresh interpreter) ``scipy.optimize`` imports without the
+    modules of ``linprog`` and ``shgo`` (nor ``scipy.fft`` and ``scipy.spatial``, which
+    only they bring); their first calls import them and answer as without it, and the real
+    functions then take the stand-ins' places."""
+    code = (
+        "import json, sys; from wamopt._lean_import import lean_scipy_import as lean; "
+        "lean() if len(sys.argv) > 1 else None; import scipy.optimize as o; "
+        "mods = ('scipy.optimize._linprog', 'scipy.optimize._shgo', 'scipy.fft', "
+        "'scipy.spatial'); before = [m in sys.modules for m in mods]; "
+        "lp = o.linprog([1.0, 2.0], A_ub=[[-1.0, -1.0]], b_ub=[-1.0]); "
+        "sh = o.shgo(lambda x: (x[0] - 0.3) ** 2, [(0.0, 1.0)]); "
+        "print(json.dumps([before, lp.x.tolist(), lp.fun, sh.x.tolist(), "
+        "o.linprog.__module__, o.shgo.__module__, [m in sys.modules for m in mods[:2]]]))"
+    )
+    run = [sys.executable, "-c", code]
+    plain, lean = (
+        json.loads(subprocess.run([*run, *extra], capture_output=True, text=True).stdout)
+        for extra in ([], ["lean"])
+    )
+    assert plain[0] == [True, True, True, True] and lean[0] == [False, False, False, False]
+    assert lean[1:] == plain[1:]
+    assert lean[4:] == ["scipy.optimize._linprog", "scipy.optimize._shgo", [True, True]]
 
 
 def test_progress_and_summary_are_printed(tmp_path, capsys):

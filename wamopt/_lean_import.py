@@ -1,10 +1,11 @@
 """A lean SciPy import for the command line's processes (``wamopt run``).
 
 SciPy (>= 1.17) does work at import that a run never needs: its array-API layer copies
-numpy's namespace, importing numpy submodules on the way, and it parses some 280 docstrings
-to append notes to them. :func:`lean_scipy_import` skips both, through SciPy's internals;
-it does nothing where those differ. Imported by :mod:`wamopt.cli` before anything imports
-SciPy; the library itself never calls it.
+numpy's namespace, importing numpy submodules on the way, it parses some 280 docstrings
+to append notes to them, and ``scipy.optimize`` imports every solver it has, ``linprog``'s
+and ``shgo``'s with ``scipy.fft`` and ``scipy.spatial``. :func:`lean_scipy_import` skips
+these, through SciPy's internals; it does nothing where those differ. Imported by
+:mod:`wamopt.cli` before anything imports SciPy; the library itself never calls it.
 """
 
 from __future__ import annotations
@@ -51,6 +52,31 @@ class _LazySubmodule(types.ModuleType):
 #: a tenth of a second (numpy.f2py alone two thirds of it).
 _UNUSED_NUMPY = ("f2py", "testing", "ma")
 
+#: ``scipy.optimize``'s submodules a run never uses, with the names its package takes from
+#: them: ``linprog`` (its interior-point method imports ``scipy.linalg.interpolative`` and
+#: through it ``scipy.fft``) and ``shgo`` (``scipy.spatial``) — a third of the modules
+#: ``import scipy.optimize`` loads.
+_UNUSED_OPTIMIZE = {"_linprog": ("linprog", "linprog_verbose_callback"), "_shgo": ("shgo",)}
+
+
+def _on_first_call(module: str, name: str) -> object:
+    """Stands in for the function ``name`` of ``module`` in ``scipy.optimize``'s namespace
+    (:func:`lean_scipy_import`): the first call imports the module, puts the real function
+    in its place and returns what it returns."""
+
+    def call(*args: object, **kwargs: object) -> object:
+        import importlib
+
+        import scipy.optimize
+
+        real = getattr(importlib.import_module(module), name)
+        setattr(scipy.optimize, name, real)
+        return real(*args, **kwargs)
+
+    call.__name__ = call.__qualname__ = name
+    call.__doc__ = f"``{module}.{name}``, imported at its first call."
+    return call
+
 
 def lean_scipy_import() -> None:
     """Import SciPy's base the lean way, before anything else imports SciPy (>= 1.17):
@@ -61,7 +87,9 @@ def lean_scipy_import() -> None:
     * while ``scipy.optimize`` imports, SciPy parses the docstrings of some 280 functions
       to append a note to each (on their array-API or batch support), a tenth of the
       run's imports, for docstrings a run never shows: this process skips the notes (the
-      functions, and SciPy's table of their array-API support, stay as they are).
+      functions, and SciPy's table of their array-API support, stay as they are);
+    * ``scipy.optimize`` imports without :data:`_UNUSED_OPTIMIZE`: their functions in its
+      namespace import them at their first call.
 
     Does nothing if SciPy is imported already or has another layout."""
     if any(m.startswith("scipy") for m in sys.modules):
@@ -82,3 +110,31 @@ def lean_scipy_import() -> None:
     for module in (_array_api, _util):  # the two that decorate with notes
         if hasattr(module, "FunctionDoc"):
             module.FunctionDoc = _UnparsedDoc
+    _import_optimize_without_unused()
+
+
+def _import_optimize_without_unused() -> None:
+    """``import scipy.optimize`` with stand-ins for :data:`_UNUSED_OPTIMIZE` while it
+    imports (its package takes names from them, nothing else does); the real modules
+    import when used. A SciPy that takes other names from them imports as usual, later."""
+    standins = {}
+    for sub, names in _UNUSED_OPTIMIZE.items():
+        full = f"scipy.optimize.{sub}"
+        standins[full] = module = types.ModuleType(full)
+        for name in names:
+            setattr(module, name, _on_first_call(full, name))
+    sys.modules.update(standins)
+    try:
+        import scipy.optimize
+    except ImportError:  # a SciPy that takes more from them: nothing imported
+        for name in [m for m in sys.modules if m.startswith("scipy.optimize")]:
+            del sys.modules[name]
+        return
+    finally:
+        for full, module in standins.items():
+            if sys.modules.get(full) is module:
+                del sys.modules[full]
+    for full, module in standins.items():  # no stand-in stays as the package's attribute
+        sub = full.rsplit(".", 1)[1]
+        if getattr(scipy.optimize, sub, None) is module:
+            delattr(scipy.optimize, sub)
