@@ -79,6 +79,16 @@ def test_the_garbage_collector_is_back_on_after_a_run(tmp_path):
         gc.enable()
 
 
+def _without_and_with_lean_import(code: str) -> tuple[list, list]:
+    """What ``code`` prints (JSON) in a fresh interpreter, without and with an argument
+    (``code`` calls the lean SciPy import when it has one)."""
+    run = [sys.executable, "-c", code]
+    return tuple(
+        json.loads(subprocess.run([*run, *extra], capture_output=True, text=True).stdout)
+        for extra in ([], ["lean"])
+    )
+
+
 def test_a_run_imports_scipy_without_its_docstring_notes_and_unused_numpy_modules():
     """``wamopt run`` imports SciPy without the array-API notes SciPy appends to docstrings
     and without the numpy submodules its array-API layer would import (in a fresh
@@ -99,11 +109,7 @@ def test_a_run_imports_scipy_without_its_docstring_notes_and_unused_numpy_module
         "callable(np.f2py.run_main), callable(np.testing.assert_equal), table, "
         "sorted(sys.modules)]))"
     )
-    run = [sys.executable, "-c", code]
-    plain, lean = (
-        json.loads(subprocess.run([*run, *extra], capture_output=True, text=True).stdout)
-        for extra in ([], ["lean"])
-    )
+    plain, lean = _without_and_with_lean_import(code)
     assert plain[:2] == [[True, True, True], True]
     assert lean[:2] == [[False, False, False], False]
     assert plain[2:7] == lean[2:7] and lean[4:7] == [True, True, True]
@@ -128,11 +134,7 @@ def test_a_run_imports_scipy_optimize_without_linprog_and_shgo_until_they_are_ca
         "print(json.dumps([before, lp.x.tolist(), lp.fun, sh.x.tolist(), "
         "o.linprog.__module__, o.shgo.__module__, [m in sys.modules for m in mods[:2]]]))"
     )
-    run = [sys.executable, "-c", code]
-    plain, lean = (
-        json.loads(subprocess.run([*run, *extra], capture_output=True, text=True).stdout)
-        for extra in ([], ["lean"])
-    )
+    plain, lean = _without_and_with_lean_import(code)
     assert plain[0] == [True, True, True, True] and lean[0] == [False, False, False, False]
     assert lean[1:] == plain[1:]
     assert lean[4:] == ["scipy.optimize._linprog", "scipy.optimize._shgo", [True, True]]
