@@ -9,12 +9,13 @@ collision-free start, descent, final python-fcl check) with the share of each st
 writing the results (JSON, CSV, PNG), and a cold ``wamopt run`` process (imports and numba
 cache loading included). Then the exact analytic gradient against central finite
 differences of the same objective, measured side by side (interleaved repeats), with their
-relative difference.
+relative difference. Every other shipped scenario's whole run, each time right after one of
+``wam4_ball``, with the median of the pairs' ratios (target for the two box scenarios: <= 2x).
 
 Then the constrained method (targets: each solve <= 150 ms, c_tau at or below the peer):
-the E′ frontier on ``wam4_ball`` at five
-limits — c_τ, E′, the motion-quality figures and the solve time (median of repeats, warm
-in process), next to a general-purpose peer's frontier interpolated at the same E′ — for
+the E′ frontier on ``wam4_ball`` at five limits — c_τ, E′, the motion-quality figures and
+the solve time (median of five, warm in process, the limits in turn in each round), next
+to a general-purpose peer's frontier interpolated at the same E′ — for
 the scenarios' curvature-continuous join (c2) and the paper's C1 join (with Scaling1, its
 smoother variant), the five-limit sweep as one call of ``frontier`` (the free optimum once,
 then each limit from the previous solution), a warm re-solve after the ball moves 1 cm
@@ -153,57 +154,62 @@ def main() -> str:
         f"  central finite differences:     {1e3 * mf:8.2f} ms   ({6 * n_free} evaluations)",
         f"  speed-up: {mf / me:.0f}x   |g - g_FD| / |g_FD| = {rel:.1e}   cosine = {cos:.8f}",
     ]
-    lines += ["", *obstacle_scenarios(med), "", *other_scenarios(med), "", *constrained_frontier()]
+    lines += ["", *obstacle_scenarios(cfg), "", *other_scenarios(cfg), "", *constrained_frontier()]
     text = "\n".join(lines) + "\n"
     write_text(ROOT / "results" / "bench_optimize.txt", text)
     return text
 
 
-def obstacle_scenarios(ball_s: float) -> list[str]:
-    """The shipped scenarios with boxes against ``wam4_ball``'s in-process solve (``ball_s``,
-    the median above)."""
+def obstacle_scenarios(ball_cfg) -> list[str]:
+    """The shipped scenarios with boxes against ``wam4_ball`` (``ball_cfg``), run alternately
+    with it (:func:`_scenario_rows`)."""
     head = (
-        "[obstacles beyond balls] in-process run_scenario, warm, against wam4_ball "
-        f"({ball_s:.3f} s); target <= 2x"
+        "[obstacles beyond balls] in-process run_scenario, warm, each run alternately with "
+        "wam4_ball (ratio: median of the pairs' ratios); target <= 2x"
     )
-    return [head, *_scenario_rows(("wam4_table", "panda_shelf"), ball_s, target=True)]
+    return [head, *_scenario_rows(("wam4_table", "panda_shelf"), ball_cfg, target=True)]
 
 
-def other_scenarios(ball_s: float) -> list[str]:
+def other_scenarios(ball_cfg) -> list[str]:
     """Every other shipped scenario, the same way (no target: for comparison)."""
     skip = {"wam4_ball", "wam4_table", "panda_shelf"}
     names = sorted(f.stem for f in (ROOT / "scenarios").glob("*.toml") if f.stem not in skip)
     head = (
-        "[other shipped scenarios] in-process run_scenario, warm, against wam4_ball "
-        f"({ball_s:.3f} s)"
+        "[other shipped scenarios] in-process run_scenario, warm, each run alternately with "
+        "wam4_ball"
     )
-    return [head, *_scenario_rows(names, ball_s, target=False)]
+    return [head, *_scenario_rows(names, ball_cfg, target=False)]
 
 
-def _scenario_rows(names, ball_s: float, *, target: bool) -> list[str]:
-    """The whole run_scenario of each scenario: medians of 5 after a warm-up, and the ratio
-    to ``ball_s``; with ``target``, whether it is at most twice that."""
+def _scenario_rows(names, ball_cfg, *, target: bool) -> list[str]:
+    """The whole run_scenario of each scenario after a warm-up, 5 times, each time right
+    after one of ``wam4_ball`` (``ball_cfg``): medians, and the median of the 5 ratios, which
+    this machine's swings in speed (up to 2x within a minute) move far less than a ratio of
+    medians taken minutes apart; with ``target``, whether that ratio is at most 2."""
     lines = [
-        f"  {'scenario':<14} {'obstacles':>9} {'solve_s':>8} {'ratio':>6} {'init_s':>7} "
-        f"{'optim_s':>7} {'iters':>5} {'evals':>5}" + ("  target" if target else "")
+        f"  {'scenario':<14} {'obstacles':>9} {'solve_s':>8} {'ball_s':>7} {'ratio':>6} "
+        f"{'init_s':>7} {'optim_s':>7} {'iters':>5} {'evals':>5}" + ("  target" if target else "")
     ]
     for name in names:
         cfg = load_scenario(ROOT / "scenarios" / f"{name}.toml")
         run_scenario(cfg)  # warm-up: this scenario's kernels (boxes, GJK)
-        totals, init, optim = [], [], []
+        totals, balls, init, optim = [], [], [], []
         for _ in range(5):
+            t0 = time.perf_counter()
+            run_scenario(ball_cfg)
+            balls.append(time.perf_counter() - t0)
             t0 = time.perf_counter()
             run = run_scenario(cfg)
             totals.append(time.perf_counter() - t0)
             init.append(run.result["timing"]["initialisation_s"])
             optim.append(run.result["timing"]["optimisation_s"])
-        med = statistics.median(totals)
+        ratio = statistics.median(t / b for t, b in zip(totals, balls, strict=True))
         r = run.result
-        verdict = ("  MET" if med <= 2 * ball_s else "  MISSED") if target else ""
+        verdict = ("  MET" if ratio <= 2 else "  MISSED") if target else ""
         lines.append(
-            f"  {name:<14} {len(r['obstacles']):>9} {med:8.3f} {med / ball_s:6.2f} "
-            f"{statistics.median(init):7.3f} {statistics.median(optim):7.3f} "
-            f"{r['iterations']:5d} {r['evaluations']:5d}{verdict}"
+            f"  {name:<14} {len(r['obstacles']):>9} {statistics.median(totals):8.3f} "
+            f"{statistics.median(balls):7.3f} {ratio:6.2f} {statistics.median(init):7.3f} "
+            f"{statistics.median(optim):7.3f} {r['iterations']:5d} {r['evaluations']:5d}{verdict}"
         )
     return lines
 
@@ -259,9 +265,18 @@ def constrained_frontier() -> list[str]:
             head,
         ]
         costs, times = [], []
+        # the limits in turn, five rounds: a slow minute of the machine hits them alike
+        seconds = {eps: [] for eps in LIMITS}
+        solved = {}
+        for _ in range(5):
+            for eps in LIMITS:
+                t0 = time.perf_counter()
+                solved[eps] = constrained_solve(
+                    problem, start, ConstrainedOptions(e_prime_limit=eps)
+                )
+                seconds[eps].append(time.perf_counter() - t0)
         for eps in LIMITS:
-            o = ConstrainedOptions(e_prime_limit=eps)
-            dt, res = _median_time(lambda o=o, pb=problem, s=start: constrained_solve(pb, s, o))
+            dt, res = statistics.median(seconds[eps]), solved[eps]
             ev = res.evaluation
             costs.append(ev.c_tau)
             times.append(dt)
