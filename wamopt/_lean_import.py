@@ -87,7 +87,8 @@ def lean_scipy_import() -> None:
     * while ``scipy.optimize`` imports, SciPy parses the docstrings of some 280 functions
       to append a note to each (on their array-API or batch support), a tenth of the
       run's imports, for docstrings a run never shows: this process skips the notes (the
-      functions, and SciPy's table of their array-API support, stay as they are);
+      functions, and SciPy's table of their array-API support for every module imported,
+      stay as they are);
     * ``scipy.optimize`` imports without :data:`_UNUSED_OPTIMIZE`: their functions in its
       namespace import them at their first call.
 

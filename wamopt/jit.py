@@ -173,8 +173,9 @@ def use_cli_cache_loading() -> bool:
     the methods this relies on.
 
     numba also announces every call into LLVM as a pair of ``numba:llvm_lock`` events,
-    which only its compile statistics read; loading the kernels calls into LLVM ten
-    thousand times (listing each cached module's symbols), so those announcements go too.
+    which only its compile statistics read; its own loading of the kernels calls into LLVM
+    ten thousand times (listing each cached module's symbols; this loading, below, only
+    where a module is parsed), so those announcements go too.
 
     And a cached kernel is machine code plus its LLVM bitcode, which numba parses at once so
     that a later compile could link the kernel into another one and to list its symbols: a
